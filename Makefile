@@ -1,0 +1,43 @@
+# qd-grasp: every target runs inside .venv/, created by `make setup`.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+ROBOT ?= kuka_wsg50
+OBJECT ?= power_drill
+METHOD ?= me_scs
+BUDGET ?= 5000
+WORKERS ?= 2
+SEED ?= 0
+RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
+
+.PHONY: setup test lint dataset bench difficulty-sanity clean
+
+setup: $(STAMP)
+
+# Reinstall only when the dependency list changed (the stamp is newer than pyproject.toml otherwise).
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+dataset: $(STAMP)
+	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
+		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR)
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_eval.py
+
+difficulty-sanity: $(STAMP)
+	$(PY) benchmarks/difficulty_sanity.py
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,50 @@
+# Kuka iiwa + Allegro right hand ("kuka_allegro_close" in the paper). The arm comes from
+# pybullet_data (kuka_iiwa/model.urdf), the hand from the example-robot-data wheel (BSD); they are
+# merged into one URDF in the cache with a fixed joint on the flange, so the hand cannot drift.
+name: kuka_allegro
+kind: allegro
+model: kuka_iiwa/model.urdf
+hand_model: robots/allegro_hand_description/urdf/allegro_right_hand.urdf
+hand_mount_offset: 0.149                    # palm_link origin above lbr_iiwa_link_7 (flush on the flange;
+                                            # (ref) 0.23 above its own iiwa14 link-7 frame, same world height)
+ee_offset: 0.139                            # end-effector frame 1 cm below the palm origin (ref 0.22)
+base_position: [0.0, -0.5, -0.5]            # (ref)
+base_orientation: [0.0, 0.0, 0.0, 1.0]
+arm_joints: [0, 1, 2, 3, 4, 5, 6]
+initial_arm_positions: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728,
+                        1.2162870375730164, -0.20887871697148447, -0.9065636946584263,
+                        3.141592653589793]  # rest pose, wrist at pi: palm facing the table (ref)
+arm_forces: [176, 176, 110, 110, 110, 40, 40]   # URDF efforts of the (ref) iiwa 14
+arm_max_velocity: 0.5                       # (ref)
+ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
+               -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
+# Hand joints by example-robot-data name. Index 0-3, middle 4-7, ring 8-11, thumb 12-15.
+hand_fixed: {"joint_0.0": 0.0, "joint_4.0": 0.0, "joint_8.0": 0.0, "joint_12.0": 1.396,
+             "joint_13.0": 0.0}             # not actuated; thumb in opposition (ref)
+fingers:
+  index: ["joint_1.0", "joint_2.0", "joint_3.0"]
+  middle: ["joint_5.0", "joint_6.0", "joint_7.0"]
+  ring: ["joint_9.0", "joint_10.0", "joint_11.0"]
+  thumb: ["joint_14.0", "joint_15.0"]
+# The paper's six grasp primitives (gene 19 split uniformly into six parts).
+primitives:
+  - [index, thumb]
+  - [middle, thumb]
+  - [ring, thumb]
+  - [index, middle, thumb]
+  - [middle, ring, thumb]
+  - [index, middle, ring, thumb]
+finger_force: 1.5                           # N·m; the URDF allows 15, (ref) used 100 on effort-0 joints,
+                                            # which is explosive on these 10-65 g links (SPEC §10)
+finger_max_velocity: 1.0                    # (ref)
+finger_lateral_friction: 1.0
+contact_links: hand                         # every link of the hand
+disabled_collision_pairs: []
+episode_sim_steps: 1500                     # (ref)
+hold_control_steps: 50                      # (ref)
+workspace:
+  low: [-0.4, -0.1, -0.3]
+  high: [0.4, 0.3, 0.1]
+energy_bounds: [-25000.0, -5000.0]          # (ref)
+object_position: [0.0, 0.1]                 # (ref)
+table_top_z: -0.19375                       # (ref: table at z -0.9435)

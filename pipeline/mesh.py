@@ -1,0 +1,192 @@
+"""Mesh checks, convex decomposition, mass properties and URDF writing for one object."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from pipeline.errors import UserError
+
+MIN_EXTENT_M = 0.01
+MAX_EXTENT_M = 1.0
+
+
+@dataclass(frozen=True)
+class DecompositionParams:
+    """``pybullet.vhacd`` parameters. Defaults: resolution 1e5 instead of V-HACD's 1e6.
+
+    SPEC §10: 1e6 reproduces the reference decompositions (mug 54 hulls, 14-17 s) but every hull
+    costs simulation time; 1e5 is 5-20× faster to compute with similar contact behaviour.
+    """
+
+    resolution: int = 100_000
+    concavity: float = 0.0025
+    max_vertices_per_hull: int = 64
+    depth: int = 20
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    mass: float
+    com: np.ndarray  #: centre of mass in the raw (scaled) mesh frame, metres
+    inertia: np.ndarray  #: 3×3 inertia tensor about the COM, kg·m²
+    volume: float  #: volume of the union of hulls (overlaps counted twice), m³
+
+
+def load_mesh(path: Path, scale: float = 1.0) -> tuple[trimesh.Trimesh, list[str]]:
+    """Load and sanity-check a mesh; returns it scaled to metres and a list of notes.
+
+    Raises:
+        UserError: unreadable file, empty mesh, non-finite vertices, zero volume, absurd size.
+    """
+    if not (np.isfinite(scale) and scale > 0):
+        raise UserError(f"--scale must be a positive number, got {scale}")
+    try:
+        mesh = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise UserError(f"cannot read mesh {path}: {exc}".splitlines()[0]) from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.vertices) == 0 or len(mesh.faces) == 0:
+        raise UserError(f"{path}: the mesh is empty (no triangles)")
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    if not np.isfinite(vertices).all():
+        raise UserError(f"{path}: the mesh has NaN or infinite vertex coordinates")
+    mesh = trimesh.Trimesh(vertices * scale, mesh.faces, process=True)
+    extents = mesh.extents
+    if extents.min() < 1e-6 or mesh.convex_hull.volume < 1e-12:
+        raise UserError(f"{path}: the mesh has zero volume (it is flat or degenerate)")
+    largest = float(extents.max())
+    if largest < MIN_EXTENT_M or largest > MAX_EXTENT_M:
+        unit_hint = 1000.0 if largest > MAX_EXTENT_M else 0.001
+        raise UserError(
+            f"{path}: largest extent is {largest:.4g} m, outside [{MIN_EXTENT_M}, {MAX_EXTENT_M}] m; "
+            f"if the file is in other units pass --scale (e.g. --scale {1 / unit_hint:g} for mm)")
+    notes = []
+    if not mesh.is_watertight:
+        notes.append("mesh is not watertight: mass properties come from the convex decomposition")
+    return mesh, notes
+
+
+@contextlib.contextmanager
+def _quiet_stdout(log_path: Path):
+    """V-HACD prints progress on the C-level stdout; send it to a log file instead."""
+    with open(log_path, "ab") as log:
+        saved = os.dup(1)
+        try:
+            os.dup2(log.fileno(), 1)
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path
+              ) -> list[trimesh.Trimesh]:
+    """Convex decomposition with ``pybullet.vhacd``; returns the hulls in the mesh frame."""
+    import pybullet
+
+    with tempfile.TemporaryDirectory(prefix="qdgrasp-vhacd-") as tmp:
+        source, target = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
+        mesh.export(source)
+        with _quiet_stdout(log_path):
+            pybullet.vhacd(str(source), str(target), str(log_path), resolution=params.resolution,
+                           concavity=params.concavity,
+                           maxNumVerticesPerCH=params.max_vertices_per_hull, depth=params.depth)
+        if not target.exists():
+            raise UserError("convex decomposition failed (V-HACD wrote nothing); see vhacd.log")
+        hulls = read_obj_groups(target)
+    if not hulls:
+        raise UserError("convex decomposition produced no hulls")
+    return hulls
+
+
+def read_obj_groups(path: Path) -> list[trimesh.Trimesh]:
+    """Read an OBJ whose ``o`` groups are separate hulls (pybullet loads it the same way)."""
+    vertices: list[list[float]] = []
+    groups: list[list[list[int]]] = []
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("o ") or (line.startswith("f ") and not groups):
+            groups.append([])
+        if line.startswith("v "):
+            vertices.append([float(x) for x in line.split()[1:4]])
+        elif line.startswith("f "):
+            groups[-1].append([int(tok.split("/")[0]) - 1 for tok in line.split()[1:4]])
+    all_vertices = np.asarray(vertices)
+    hulls = []
+    for faces in groups:
+        if faces:
+            hull = trimesh.Trimesh(all_vertices, np.asarray(faces), process=True)
+            hull.remove_unreferenced_vertices()
+            hulls.append(trimesh.convex.convex_hull(hull))
+    return hulls
+
+
+def write_obj_groups(path: Path, hulls: list[trimesh.Trimesh]) -> None:
+    lines, offset = [], 1
+    for i, hull in enumerate(hulls):
+        lines.append(f"o hull_{i}")
+        lines += [f"v {x:.7f} {y:.7f} {z:.7f}" for x, y, z in hull.vertices]
+        lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in hull.faces]
+        offset += len(hull.vertices)
+    from pipeline.atomic import write_text
+
+    write_text(path, "\n".join(lines) + "\n")
+
+
+def mass_properties(hulls: list[trimesh.Trimesh], mass: float | None, density: float
+                    ) -> MassProperties:
+    """Mass, COM and inertia of the union of the hulls.
+
+    SPEC §10: on the YCB meshes this is within 1 mm (COM) and 5 % (inertia) of a voxel fill,
+    whereas trimesh's volume of the raw (non-watertight) meshes is wrong and pybullet's defaults
+    (bounding-box inertia, COM at the mesh origin) keep the bowl from ever settling.
+    """
+    union = trimesh.util.concatenate(hulls)
+    volume = float(sum(h.volume for h in hulls))
+    if volume <= 0:
+        raise UserError("the object's convex decomposition has zero volume")
+    total_mass = float(mass) if mass is not None else density * volume
+    if not (np.isfinite(total_mass) and total_mass > 0):
+        raise UserError(f"mass must be positive, got {total_mass}")
+    union.density = total_mass / volume
+    props = union.mass_properties
+    return MassProperties(total_mass, np.asarray(props.center_mass),
+                          np.asarray(props.inertia), volume)
+
+
+def urdf_text(name: str, props: MassProperties, visual: str, collision: str) -> str:
+    """URDF for a mesh already centred on its COM (so the base frame is the COM frame)."""
+    i = props.inertia
+    return f"""<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="object">
+    <contact>
+      <lateral_friction value="0.5"/>
+      <spinning_friction value="0.01"/>
+      <rolling_friction value="0.001"/>
+    </contact>
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="{props.mass:.6f}"/>
+      <inertia ixx="{i[0, 0]:.9g}" ixy="{i[0, 1]:.9g}" ixz="{i[0, 2]:.9g}"
+               iyy="{i[1, 1]:.9g}" iyz="{i[1, 2]:.9g}" izz="{i[2, 2]:.9g}"/>
+    </inertial>
+    <visual>
+      <geometry><mesh filename="{visual}"/></geometry>
+      <material name="object"><color rgba="0.8 0.5 0.2 1"/></material>
+    </visual>
+    <collision>
+      <geometry><mesh filename="{collision}"/></geometry>
+    </collision>
+  </link>
+</robot>
+"""
+
+
+def params_dict(params: DecompositionParams) -> dict:
+    return {"method": "pybullet.vhacd", **asdict(params)}

@@ -1,0 +1,184 @@
+"""Object ingestion: a catalogue name or mesh file becomes a cached, simulation-ready asset.
+
+Asset folder (``<cache>/objects/<name>-<key>/``): ``visual.obj``, ``collision.obj`` (one convex
+hull per ``o`` group), ``object.urdf`` (COM at the origin, explicit inertia), ``vhacd.log`` and
+``manifest.json``, written last: a folder without it is incomplete and is rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from pipeline.atomic import write_json, write_text
+from pipeline.catalogue import MeshSource, resolve
+from pipeline.errors import UserError
+from pipeline.mesh import (DecompositionParams, decompose, load_mesh, mass_properties, params_dict,
+                           urdf_text, write_obj_groups)
+from pipeline.paths import cache_dir
+from pipeline.sim.robot_config import SIM_HZ, RobotConfig
+from pipeline.sim.scene import ObjectAsset, add_floor_and_table, add_object, configure_physics
+
+FORMAT = "object-v1"  #: bump when the asset layout or its computation changes
+SETTLE_MIN_STEPS = 700  #: (ref) 700 settle steps before the robot is loaded
+SETTLE_MAX_SECONDS = 5.0
+REST_LINEAR_SPEED = 2e-3  #: m/s
+REST_ANGULAR_SPEED = 2e-2  #: rad/s
+REST_STEPS = 60  #: consecutive quiet steps (0.25 s) that count as resting
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
+                  density: float | None = None,
+                  decomposition: DecompositionParams = DecompositionParams(),
+                  robot: RobotConfig | None = None, force: bool = False,
+                  log=print) -> dict:
+    """Ingest ``spec`` (catalogue name, YCB id or mesh path) and return the asset manifest.
+
+    Raises:
+        UserError: any problem with the input, in one line.
+    """
+    from pipeline.catalogue import _catalogue  # the default density lives with the catalogue
+
+    source = resolve(spec)
+    checksum = _file_sha256(source.path)
+    if mass is not None and not (np.isfinite(mass) and mass > 0):
+        raise UserError(f"--mass must be a positive number of kg, got {mass}")
+    if density is not None and not (np.isfinite(density) and density > 0):
+        raise UserError(f"--density must be a positive number of kg/m^3, got {density}")
+    chosen_mass = mass if mass is not None else (source.mass if density is None else None)
+    chosen_density = density if density is not None else float(_catalogue()["default_density"])
+    key_fields = {"format": FORMAT, "sha256": checksum, "scale": scale, "mass": chosen_mass,
+                  "density": chosen_density, "decomposition": asdict(decomposition)}
+    key = hashlib.sha256(json.dumps(key_fields, sort_keys=True).encode()).hexdigest()[:12]
+    folder = cache_dir() / "objects" / f"{source.name}-{key}"
+    manifest_path = folder / "manifest.json"
+    if manifest_path.exists() and not force:
+        manifest = json.loads(manifest_path.read_text())
+        log(f"ingest: {source.name} cached at {folder}")
+    else:
+        manifest = _build(source, folder, checksum, scale, chosen_mass, chosen_density,
+                          decomposition, log)
+    if robot is not None:
+        check_fits_workspace(manifest, robot)
+    return manifest
+
+
+def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: float | None,
+           density: float, decomposition: DecompositionParams, log) -> dict:
+    started = time.perf_counter()
+    mesh, notes = load_mesh(source.path, scale)
+    if folder.exists():
+        shutil.rmtree(folder)
+    staging = folder.with_name(folder.name + ".partial")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    log(f"ingest: {source.name}: {len(mesh.faces)} triangles, extents "
+        f"{np.round(mesh.extents, 3).tolist()} m; convex decomposition (V-HACD)…")
+    hulls = decompose(mesh, decomposition, staging / "vhacd.log")
+    props = mass_properties(hulls, mass, density)
+    # Centre everything on the COM so the URDF base frame is the COM frame (SPEC §10: with the
+    # COM at the mesh origin, pybullet reports positions 4-12 cm off on these meshes).
+    mesh.apply_translation(-props.com)
+    for hull in hulls:
+        hull.apply_translation(-props.com)
+    mesh.export(staging / "visual.obj")
+    write_obj_groups(staging / "collision.obj", hulls)
+    urdf = urdf_text(source.name, props, "visual.obj", "collision.obj")
+    write_text(staging / "object.urdf", urdf)
+    extents = [float(x) for x in mesh.extents]
+    manifest = {
+        "format": FORMAT, "name": source.name,
+        "source": {"spec": str(source.path), "origin": source.origin, "ycb_id": source.ycb_id,
+                   "licence": source.licence, "sha256": checksum},
+        "scale": scale, "mass": props.mass, "density": props.mass / props.volume,
+        "mass_from": "given" if mass is not None else "density",
+        "com_in_source_frame": props.com.tolist(), "inertia": props.inertia.tolist(),
+        "volume": props.volume, "extents": extents,
+        "watertight": bool(mesh.is_watertight), "notes": notes,
+        "decomposition": {**params_dict(decomposition), "hulls": len(hulls)},
+        "urdf": str(folder / "object.urdf"),
+    }
+    asset = ObjectAsset(source.name, staging / "object.urdf", (0.0, 0.0, 0.0, 1.0),
+                        0.0, props.mass, tuple(extents))
+    manifest["resting_pose"] = settle(asset, source.name)
+    manifest["ingest_seconds"] = round(time.perf_counter() - started, 2)
+    write_json(staging / "manifest.json", manifest)
+    staging.rename(folder)
+    log(f"ingest: {source.name}: {len(hulls)} hulls, mass {props.mass:.3f} kg, rests "
+        f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
+        f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")
+    return manifest
+
+
+def settle(asset: ObjectAsset, name: str) -> dict:
+    """Drop the object on a table (top at z = 0) and record where it comes to rest.
+
+    Raises:
+        UserError: it does not come to rest within a few seconds, or falls off the table.
+    """
+    client = pb.connect(pb.DIRECT)
+    try:
+        configure_physics(client)
+        _, table = add_floor_and_table(client, 0.0)
+        body = add_object(client, asset, [0, 0, 0], [0, 0, 0, 1])
+        low = pb.getAABB(body, -1, physicsClientId=client)[0][2]
+        start = np.array([0.0, 0.2, -low + 0.005])
+        pb.resetBasePositionAndOrientation(body, start.tolist(), [0, 0, 0, 1],
+                                           physicsClientId=client)
+        quiet = 0
+        max_steps = int(SETTLE_MAX_SECONDS * SIM_HZ)
+        for step in range(1, max_steps + 1):
+            pb.stepSimulation(physicsClientId=client)
+            lin, ang = pb.getBaseVelocity(body, physicsClientId=client)
+            resting = (np.linalg.norm(lin) < REST_LINEAR_SPEED
+                       and np.linalg.norm(ang) < REST_ANGULAR_SPEED)
+            quiet = quiet + 1 if resting else 0
+            if step >= SETTLE_MIN_STEPS and quiet >= REST_STEPS:
+                break
+        else:
+            raise UserError(f"{name} does not come to rest on the table within "
+                            f"{SETTLE_MAX_SECONDS:g} s (check its mass, scale and shape)")
+        pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+        if not pb.getContactPoints(body, table, physicsClientId=client) or pos[2] < 0:
+            raise UserError(f"{name} rolls off the table instead of coming to rest")
+        z_axis = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)[:, 2]
+        aabb = pb.getAABB(body, -1, physicsClientId=client)
+        return {"orientation": [float(q) for q in quat], "com_height_above_table": float(pos[2]),
+                "settle_steps": step, "drift_xy": float(np.linalg.norm(np.subtract(pos[:2],
+                                                                                  start[:2]))),
+                "tilt_degrees": float(np.degrees(np.arccos(np.clip(z_axis[2], -1, 1)))),
+                "resting_extents": [float(b - a) for a, b in zip(*aabb, strict=True)]}
+    finally:
+        pb.disconnect(client)
+
+
+def check_fits_workspace(manifest: dict, robot: RobotConfig) -> None:
+    """Reject objects larger than the robot's waypoint box."""
+    size = np.array(manifest["resting_pose"]["resting_extents"])
+    box = robot.workspace.high - robot.workspace.low
+    if np.any(size > box):
+        raise UserError(
+            f"{manifest['name']} is {np.round(size, 3).tolist()} m at rest, larger than the "
+            f"{robot.name} workspace {np.round(box, 3).tolist()} m; pass --scale to shrink it")
+
+
+def asset_from_manifest(manifest: dict) -> ObjectAsset:
+    rest = manifest["resting_pose"]
+    return ObjectAsset(manifest["name"], Path(manifest["urdf"]), tuple(rest["orientation"]),
+                       float(rest["com_height_above_table"]), float(manifest["mass"]),
+                       tuple(manifest["extents"]))

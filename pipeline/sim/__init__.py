@@ -1,0 +1,1 @@
+"""Simulation: scene, robots, controller and the grasp evaluation (pybullet)."""

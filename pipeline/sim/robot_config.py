@@ -1,0 +1,105 @@
+"""Robot configurations (``configs/robots/<name>.yaml``) as typed, validated objects."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from pipeline.errors import UserError
+from pipeline.paths import CONFIG_DIR
+
+SIM_STEPS_PER_CONTROL = 10  #: (ref) one control step = 10 pybullet steps at 240 Hz
+SIM_HZ = 240.0
+
+
+@dataclass(frozen=True)
+class Workspace:
+    low: np.ndarray
+    high: np.ndarray
+
+    def denormalise(self, unit: np.ndarray) -> np.ndarray:
+        """Map genes in [-1, 1] to positions in the box."""
+        return self.low + (np.asarray(unit) + 1.0) * 0.5 * (self.high - self.low)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Everything that makes a robot domain; see ``configs/robots/*.yaml`` for each value."""
+
+    name: str
+    kind: str  #: ``wsg50`` or ``allegro``: which builder assembles the model
+    model: str
+    base_position: tuple[float, float, float]
+    base_orientation: tuple[float, float, float, float]
+    arm_joints: tuple[int, ...]
+    initial_arm_positions: tuple[float, ...]
+    arm_forces: tuple[float, ...]
+    arm_max_velocity: float
+    ik_rest_pose: tuple[float, ...]
+    fingers: dict
+    finger_force: float
+    finger_max_velocity: float
+    finger_lateral_friction: float
+    contact_links: Any
+    disabled_collision_pairs: tuple
+    episode_sim_steps: int
+    hold_control_steps: int
+    workspace: Workspace
+    energy_bounds: tuple[float, float]
+    object_position: tuple[float, float]
+    table_top_z: float
+    raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def control_steps(self) -> int:
+        return self.episode_sim_steps // SIM_STEPS_PER_CONTROL
+
+    @property
+    def genome_size(self) -> int:
+        return 18 + (1 if self.kind == "allegro" else 0)
+
+    @property
+    def primitives(self) -> list[list[str]]:
+        return self.raw.get("primitives", [])
+
+
+def available_robots() -> list[str]:
+    return sorted(p.stem for p in (CONFIG_DIR / "robots").glob("*.yaml"))
+
+
+def load_robot_config(name: str) -> RobotConfig:
+    """Load ``configs/robots/<name>.yaml``.
+
+    Raises:
+        UserError: unknown robot (with close matches).
+    """
+    path = CONFIG_DIR / "robots" / f"{name}.yaml"
+    if not path.is_file():
+        names = available_robots()
+        close = difflib.get_close_matches(name, names, n=2)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UserError(f"unknown robot '{name}' (known: {', '.join(names)}){hint}")
+    raw = yaml.safe_load(path.read_text())
+    ws = raw["workspace"]
+    return RobotConfig(
+        name=raw["name"], kind=raw["kind"], model=raw["model"],
+        base_position=tuple(raw["base_position"]), base_orientation=tuple(raw["base_orientation"]),
+        arm_joints=tuple(raw["arm_joints"]),
+        initial_arm_positions=tuple(raw["initial_arm_positions"]),
+        arm_forces=tuple(float(f) for f in raw["arm_forces"]),
+        arm_max_velocity=float(raw["arm_max_velocity"]), ik_rest_pose=tuple(raw["ik_rest_pose"]),
+        fingers=raw["fingers"], finger_force=float(raw["finger_force"]),
+        finger_max_velocity=float(raw["finger_max_velocity"]),
+        finger_lateral_friction=float(raw["finger_lateral_friction"]),
+        contact_links=raw["contact_links"],
+        disabled_collision_pairs=tuple(tuple(p) for p in raw["disabled_collision_pairs"]),
+        episode_sim_steps=int(raw["episode_sim_steps"]),
+        hold_control_steps=int(raw["hold_control_steps"]),
+        workspace=Workspace(np.array(ws["low"], float), np.array(ws["high"], float)),
+        energy_bounds=tuple(raw["energy_bounds"]), object_position=tuple(raw["object_position"]),
+        table_top_z=float(raw["table_top_z"]), raw=raw,
+    )

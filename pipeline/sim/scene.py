@@ -1,0 +1,122 @@
+"""The grasping scene: plane, table, the settled object and the robot, in one pybullet client.
+
+Reset strategy (SPEC §10, measured again in ``tests/sim/test_determinism.py`` and
+``benchmarks/bench_eval.py``): ``restoreState`` is cheap but not bit-deterministic — contact and
+solver warm-start state survive it — so the default rebuilds the world from scratch before every
+evaluation, with the object placed at the resting pose recorded at ingestion (no settling).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+import pybullet_data
+
+from pipeline.sim.robot_config import SIM_HZ, RobotConfig
+from pipeline.sim.robots import Robot, load_robot
+
+PLANE_Z = -1.0  #: (ref) floor height
+TABLE_HALF_EXTENTS = (0.9, 0.4, 0.00625)  #: (ref) table top 1.8 × 0.8 m
+TABLE_CENTRE_XY = (0.0, 0.2)  #: (ref)
+TABLE_FRICTION = 1.0  #: (ref)
+OBJECT_FRICTION = {"lateralFriction": 0.5, "spinningFriction": 0.01, "rollingFriction": 0.001}
+RESET_MODES = ("rebuild", "restore")
+
+
+@dataclass(frozen=True)
+class ObjectAsset:
+    """A simulation-ready object, as written by the ingest stage."""
+
+    name: str
+    urdf: Path
+    rest_orientation: tuple[float, float, float, float]  #: xyzw quaternion on the table
+    rest_height: float  #: COM height above the table top when resting, metres
+    mass: float
+    extents: tuple[float, float, float]
+
+
+def connect() -> int:
+    """A headless pybullet client."""
+    return pb.connect(pb.DIRECT)
+
+
+def configure_physics(client: int) -> None:
+    pb.resetSimulation(physicsClientId=client)
+    # (ref) settings; pybullet's defaults for the rest (240 Hz, 50 solver iterations).
+    pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / SIM_HZ, deterministicOverlappingPairs=1,
+                                 physicsClientId=client)
+    pb.setGravity(0, 0, -9.81, physicsClientId=client)
+    pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
+
+
+def add_floor_and_table(client: int, table_top_z: float) -> tuple[int, int]:
+    plane = pb.loadURDF("plane.urdf", [0, 0, PLANE_Z], useFixedBase=True, physicsClientId=client)
+    shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_EXTENTS,
+                                    physicsClientId=client)
+    visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_EXTENTS,
+                                  rgbaColor=[0.6, 0.45, 0.3, 1], physicsClientId=client)
+    table = pb.createMultiBody(0, shape, visual,
+                               [*TABLE_CENTRE_XY, table_top_z - TABLE_HALF_EXTENTS[2]],
+                               physicsClientId=client)
+    pb.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, physicsClientId=client)
+    return plane, table
+
+
+def add_object(client: int, asset: ObjectAsset, position, orientation) -> int:
+    body = pb.loadURDF(str(asset.urdf), position, orientation, useMaximalCoordinates=True,
+                       physicsClientId=client)
+    pb.changeDynamics(body, -1, **OBJECT_FRICTION, physicsClientId=client)
+    return body
+
+
+class World:
+    """One pybullet client holding the grasping scene for one robot and one object."""
+
+    def __init__(self, robot_config: RobotConfig, asset: ObjectAsset,
+                 reset_mode: str = "rebuild") -> None:
+        if reset_mode not in RESET_MODES:
+            raise ValueError(f"reset_mode must be one of {RESET_MODES}, got {reset_mode!r}")
+        self.robot_config = robot_config
+        self.asset = asset
+        self.reset_mode = reset_mode
+        self.client = connect()
+        self._saved_state: int | None = None
+        self.plane = self.table = self.object = -1
+        self.robot: Robot | None = None
+        self._build()
+        if reset_mode == "restore":
+            self._saved_state = pb.saveState(physicsClientId=self.client)
+
+    @property
+    def object_rest_position(self) -> np.ndarray:
+        x, y = self.robot_config.object_position
+        return np.array([x, y, self.robot_config.table_top_z + self.asset.rest_height])
+
+    def _build(self) -> None:
+        cfg, c = self.robot_config, self.client
+        configure_physics(c)
+        self.plane, self.table = add_floor_and_table(c, cfg.table_top_z)
+        self.object = add_object(c, self.asset, self.object_rest_position,
+                                 self.asset.rest_orientation)
+        self.robot = load_robot(cfg, c)
+
+    def reset(self) -> None:
+        """Put the scene back in its initial state before an evaluation."""
+        if self.reset_mode == "restore":
+            pb.restoreState(self._saved_state, physicsClientId=self.client)
+        else:
+            self._build()
+
+    def close(self) -> None:
+        if self.client >= 0 and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

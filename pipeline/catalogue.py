@@ -90,9 +90,10 @@ def _paper_object(short: str, entry: dict, archive_url: str) -> MeshSource:
     for path, origin in candidates:
         if path.is_file():
             if _sha256(path) != entry["sha256"]:
-                raise UserError(f"{path}: checksum does not match the catalogue's pinned sha256 for "
-                                f"{short}; the mirror holds a different file")
-            return MeshSource(short, path, origin, entry["ycb_id"], entry["mass"], "CC BY 4.0 (YCB)")
+                raise UserError(f"{path}: checksum does not match the catalogue's pinned "
+                                f"sha256 for {short}; the mirror holds a different file")
+            return MeshSource(short, path, origin, entry["ycb_id"], entry["mass"],
+                              "CC BY 4.0 (YCB)")
     _download(entry, archive_url, downloaded)
     return MeshSource(short, downloaded, "download", entry["ycb_id"], entry["mass"],
                       "CC BY 4.0 (YCB)")
@@ -139,7 +140,8 @@ def resolve(spec: str) -> MeshSource:
     names = catalogue_names()
     if spec not in names:
         close = difflib.get_close_matches(spec, list(names), n=3, cutoff=0.6)
-        hint = f"; did you mean {', '.join(close)}?" if close else "; see `python -m pipeline objects`"
+        hint = (f"; did you mean {', '.join(close)}?" if close
+                else "; `python -m pipeline objects` lists the catalogue")
         raise UserError(f"unknown object '{spec}'{hint}")
     ycb_id = names[spec]
     for short, entry in catalogue["paper_objects"].items():

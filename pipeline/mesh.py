@@ -58,14 +58,16 @@ def load_mesh(path: Path, scale: float = 1.0) -> tuple[trimesh.Trimesh, list[str
         raise UserError(f"{path}: the mesh has NaN or infinite vertex coordinates")
     mesh = trimesh.Trimesh(vertices * scale, mesh.faces, process=True)
     extents = mesh.extents
-    if extents.min() < 1e-6 or mesh.convex_hull.volume < 1e-12:
+    # Relative test, so a tiny but solid mesh gets the size message (with --scale) instead.
+    if extents.min() < 1e-6 * extents.max() or mesh.convex_hull.volume < 1e-9 * extents.max() ** 3:
         raise UserError(f"{path}: the mesh has zero volume (it is flat or degenerate)")
     largest = float(extents.max())
     if largest < MIN_EXTENT_M or largest > MAX_EXTENT_M:
-        unit_hint = 1000.0 if largest > MAX_EXTENT_M else 0.001
+        suggestion = 10.0 ** round(np.log10(0.2 / largest))  # brings it to about 20 cm
         raise UserError(
-            f"{path}: largest extent is {largest:.4g} m, outside [{MIN_EXTENT_M}, {MAX_EXTENT_M}] m; "
-            f"if the file is in other units pass --scale (e.g. --scale {1 / unit_hint:g} for mm)")
+            f"{path}: largest extent is {largest:.4g} m, outside [{MIN_EXTENT_M}, "
+            f"{MAX_EXTENT_M}] m; if the file uses other units pass --scale "
+            f"(e.g. --scale {suggestion:g})")
     notes = []
     if not mesh.is_watertight:
         notes.append("mesh is not watertight: mass properties come from the convex decomposition")
@@ -87,8 +89,13 @@ def _quiet_stdout(log_path: Path):
 
 def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path
               ) -> list[trimesh.Trimesh]:
-    """Convex decomposition with ``pybullet.vhacd``; returns the hulls in the mesh frame."""
-    import pybullet
+    """Convex decomposition with ``pybullet.vhacd``; returns the hulls in the mesh frame.
+
+    A convex mesh is its own (exact) decomposition: V-HACD's voxelisation would only inflate it.
+    """
+    if mesh.is_watertight and mesh.is_convex:
+        return [trimesh.convex.convex_hull(mesh)]
+    from pipeline.sim.bullet import pb as pybullet
 
     with tempfile.TemporaryDirectory(prefix="qdgrasp-vhacd-") as tmp:
         source, target = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
@@ -138,23 +145,23 @@ def write_obj_groups(path: Path, hulls: list[trimesh.Trimesh]) -> None:
     write_text(path, "\n".join(lines) + "\n")
 
 
-def mass_properties(hulls: list[trimesh.Trimesh], mass: float | None, density: float
-                    ) -> MassProperties:
-    """Mass, COM and inertia of the union of the hulls.
+def mass_properties(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh], mass: float | None,
+                    density: float) -> MassProperties:
+    """Mass, COM and inertia: from the mesh when it is watertight, else from the hulls' union.
 
-    SPEC §10: on the YCB meshes this is within 1 mm (COM) and 5 % (inertia) of a voxel fill,
-    whereas trimesh's volume of the raw (non-watertight) meshes is wrong and pybullet's defaults
-    (bounding-box inertia, COM at the mesh origin) keep the bowl from ever settling.
+    SPEC §10: on the non-watertight YCB meshes the union of hulls is within 1 mm (COM) and 5 %
+    (inertia) of a voxel fill, whereas trimesh's volume of the raw mesh is wrong and pybullet's
+    defaults (bounding-box inertia, COM at the mesh origin) keep the bowl from ever settling.
     """
-    union = trimesh.util.concatenate(hulls)
-    volume = float(sum(h.volume for h in hulls))
+    solid = mesh if mesh.is_watertight and mesh.volume > 0 else trimesh.util.concatenate(hulls)
+    volume = float(solid.volume) if solid is mesh else float(sum(h.volume for h in hulls))
     if volume <= 0:
         raise UserError("the object's convex decomposition has zero volume")
     total_mass = float(mass) if mass is not None else density * volume
     if not (np.isfinite(total_mass) and total_mass > 0):
         raise UserError(f"mass must be positive, got {total_mass}")
-    union.density = total_mass / volume
-    props = union.mass_properties
+    solid.density = total_mass / volume
+    props = solid.mass_properties
     return MassProperties(total_mass, np.asarray(props.center_mass),
                           np.asarray(props.inertia), volume)
 

@@ -15,14 +15,21 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 
 from pipeline.atomic import write_json, write_text
 from pipeline.catalogue import MeshSource, resolve
 from pipeline.errors import UserError
-from pipeline.mesh import (DecompositionParams, decompose, load_mesh, mass_properties, params_dict,
-                           urdf_text, write_obj_groups)
+from pipeline.mesh import (
+    DecompositionParams,
+    decompose,
+    load_mesh,
+    mass_properties,
+    params_dict,
+    urdf_text,
+    write_obj_groups,
+)
 from pipeline.paths import cache_dir
+from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, RobotConfig
 from pipeline.sim.scene import ObjectAsset, add_floor_and_table, add_object, configure_physics
 
@@ -90,7 +97,7 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
     log(f"ingest: {source.name}: {len(mesh.faces)} triangles, extents "
         f"{np.round(mesh.extents, 3).tolist()} m; convex decomposition (V-HACD)…")
     hulls = decompose(mesh, decomposition, staging / "vhacd.log")
-    props = mass_properties(hulls, mass, density)
+    props = mass_properties(mesh, hulls, mass, density)
     # Centre everything on the COM so the URDF base frame is the COM frame (SPEC §10: with the
     # COM at the mesh origin, pybullet reports positions 4-12 cm off on these meshes).
     mesh.apply_translation(-props.com)

@@ -15,10 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, Slerp
 
+from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig
 
 EULER_BOUND = 6.28  #: (ref) Euler genes span [-6.28, 6.28] rad

@@ -9,11 +9,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-import pybullet as pb
 
+from pipeline.sim.bullet import pb
 from pipeline.sim.controller import Plan, decode
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
-from pipeline.sim.scene import PLANE_Z, World
+from pipeline.sim.scene import World
 
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)

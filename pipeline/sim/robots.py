@@ -10,11 +10,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
 from pipeline.atomic import write_text
 from pipeline.paths import cache_dir
+from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig
 
 _FORMAT = "robots-v1"  # bump when generated model files change

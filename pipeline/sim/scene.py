@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
+from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, RobotConfig
 from pipeline.sim.robots import Robot, load_robot
 

@@ -1,0 +1,144 @@
+"""Command line: ``python -m pipeline <command> --robot R --object O [--run-dir D] ...``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pipeline.errors import UserError
+
+# Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
+BUILT_STAGES = ("ingest",)
+PLANNED_STAGES = ("difficulty", "generate", "replay", "export")
+
+
+def _stage_module(name: str):
+    import importlib
+
+    return importlib.import_module(f"stages.{name}")
+
+
+def default_run_dir(robot: str, object_spec: str) -> Path:
+    return Path("runs") / robot / Path(object_spec).stem
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", default="kuka_wsg50",
+                        help="robot domain: kuka_wsg50 or kuka_allegro (default %(default)s)")
+    parser.add_argument("--object", required=True,
+                        help="catalogue name (power_drill, mug, 025_mug, banana, …) or a mesh "
+                             "file (.obj .stl .ply .glb .off)")
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="run directory (default runs/<robot>/<object>)")
+    parser.add_argument("--force", action="store_true", help="rerun even if outputs are current")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m pipeline",
+        description="qd-grasp: generate grasp demonstrations with Quality-Diversity search.",
+        epilog="Environment: QDGRASP_ASSETS (offline mirror of YCB meshes), QDGRASP_CACHE "
+               "(asset cache, default ~/.cache/qd-grasp).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="command")
+    for name in BUILT_STAGES:
+        module = _stage_module(name)
+        stage_parser = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        _common(stage_parser)
+        module.add_arguments(stage_parser)
+
+    dataset = sub.add_parser("dataset", help="run every stage that exists, in order",
+                             description="Run ingest → difficulty → generate → replay → export "
+                                         "(the stages built so far) with sensible defaults.")
+    _common(dataset)
+    for name in BUILT_STAGES:
+        _stage_module(name).add_arguments(dataset)
+    dataset.add_argument("--method", default="me_scs", help="QD method (generate stage)")
+    dataset.add_argument("--budget", type=int, default=5000, help="evaluations (generate stage)")
+    dataset.add_argument("--workers", type=int, default=2, help="worker processes")
+    dataset.add_argument("--seed", type=int, default=0, help="random seed")
+
+    evaluate = sub.add_parser("evaluate", help="evaluate one genome and print the result",
+                              description="Simulate one genome (comma-separated genes in "
+                                          "[-1, 1]) and print the evaluation as JSON.")
+    _common(evaluate)
+    evaluate.add_argument("--genome", required=True, help="comma-separated genes")
+    evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
+                          default="interpolate", help="waypoint schedule (default %(default)s)")
+
+    sub.add_parser("objects", help="list the object catalogue",
+                   description="List every catalogue name and the YCB id it resolves to.")
+    return parser
+
+
+def _run_dir(args) -> Path:
+    return args.run_dir or default_run_dir(args.robot, args.object)
+
+
+def _check_robot(name: str) -> None:
+    from pipeline.sim.robot_config import load_robot_config
+
+    load_robot_config(name)  # raises UserError for unknown robots
+
+
+def cmd_stage(args) -> None:
+    from pipeline.runner import run_stage
+
+    _check_robot(args.robot)
+    run_stage(_stage_module(args.command), args, _run_dir(args), force=args.force)
+
+
+def cmd_dataset(args) -> None:
+    from pipeline.runner import run_stage
+
+    _check_robot(args.robot)
+    run_dir = _run_dir(args)
+    for name in BUILT_STAGES:
+        run_stage(_stage_module(name), args, run_dir, force=args.force)
+    print(f"dataset: ran {', '.join(BUILT_STAGES)} into {run_dir}; not built yet: "
+          f"{', '.join(PLANNED_STAGES)} — no dataset was produced.")
+
+
+def cmd_evaluate(args) -> None:
+    import numpy as np
+
+    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.sim.evaluation import evaluate
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    cfg = load_robot_config(args.robot)
+    try:
+        genome = np.array([float(x) for x in args.genome.replace(" ", "").split(",") if x])
+    except ValueError:
+        raise UserError("--genome must be comma-separated numbers") from None
+    if genome.shape != (cfg.genome_size,) or not np.isfinite(genome).all():
+        raise UserError(f"--genome needs {cfg.genome_size} finite genes for {cfg.name}, "
+                        f"got {genome.size}")
+    asset = asset_from_manifest(ingest_object(args.object, robot=cfg, log=lambda *a: None))
+    with World(cfg, asset) as world:
+        result = evaluate(world, genome, schedule=args.schedule)
+    print(json.dumps(result.to_dict(), indent=2))
+
+
+def cmd_objects(_args) -> None:
+    from pipeline.catalogue import catalogue_names
+
+    for name, ycb_id in sorted(catalogue_names().items()):
+        if name != ycb_id:
+            print(f"{name:28s} {ycb_id}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects}
+    try:
+        handlers.get(args.command, cmd_stage)(args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return 0

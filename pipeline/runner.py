@@ -1,0 +1,54 @@
+"""Stage runner: one stage, one folder of the run directory, one manifest written last.
+
+``<run-dir>/<stage>/manifest.json`` records the stage's config, the hashes of its inputs,
+provenance (code and package versions) and timings. A stage whose manifest matches the current
+config is skipped; ``--force`` reruns it. Only the CLI and this module know the stages.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
+
+from pipeline.atomic import write_json
+from pipeline.provenance import provenance
+
+MANIFEST = "manifest.json"
+
+
+def config_hash(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def stage_dir(run_dir: Path, name: str) -> Path:
+    return Path(run_dir) / name
+
+
+def read_manifest(run_dir: Path, name: str) -> dict | None:
+    path = stage_dir(run_dir, name) / MANIFEST
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
+              log: Callable[[str], None] = print) -> dict:
+    """Run ``stage`` (a module of ``stages/``) unless its outputs are current."""
+    config = stage.config(args)
+    digest = config_hash(config)
+    previous = read_manifest(run_dir, stage.NAME)
+    if previous is not None and previous.get("config_hash") == digest and not force:
+        log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
+        return previous
+    folder = stage_dir(run_dir, stage.NAME)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / MANIFEST).unlink(missing_ok=True)  # outputs are about to change
+    started = time.time()
+    outputs = stage.run(args, folder, log)
+    manifest = {"stage": stage.NAME, "config": config, "config_hash": digest,
+                "outputs": outputs, "started": started,
+                "wall_seconds": round(time.time() - started, 3), **provenance()}
+    write_json(folder / MANIFEST, manifest)
+    return manifest

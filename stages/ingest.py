@@ -1,0 +1,47 @@
+"""Stage 1, ingest: object → cached simulation-ready asset, resting pose, manifest."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pipeline.atomic import write_json
+from pipeline.mesh import DecompositionParams
+from pipeline.objects import FORMAT, ingest_object
+from pipeline.sim.robot_config import load_robot_config
+
+NAME = "ingest"
+HELP = "turn a catalogue object or a mesh file into a simulation-ready asset"
+OUTPUT = "object.json"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("ingest")
+    group.add_argument("--scale", type=float, default=1.0,
+                       help="multiply mesh coordinates by this (e.g. 0.001 for a mesh in mm)")
+    group.add_argument("--mass", type=float, default=None,
+                       help="object mass in kg (default: catalogue mass, else from --density)")
+    group.add_argument("--density", type=float, default=None,
+                       help="density in kg/m^3 when the mass is unknown (default 600)")
+    group.add_argument("--vhacd-resolution", type=int, default=DecompositionParams.resolution,
+                       help="V-HACD voxel resolution (default %(default)s; 1000000 reproduces "
+                            "the paper's decompositions, slower to ingest and to simulate)")
+
+
+def config(args: argparse.Namespace) -> dict:
+    source = Path(args.object)
+    spec = str(source.resolve()) if source.exists() else args.object
+    return {"object": spec, "robot": args.robot, "scale": args.scale, "mass": args.mass,
+            "density": args.density, "vhacd_resolution": args.vhacd_resolution,
+            "format": FORMAT}
+
+
+def run(args: argparse.Namespace, folder: Path, log) -> dict:
+    manifest = ingest_object(args.object, scale=args.scale, mass=args.mass,
+                             density=args.density,
+                             decomposition=DecompositionParams(resolution=args.vhacd_resolution),
+                             robot=load_robot_config(args.robot),
+                             force=getattr(args, "force", False), log=log)
+    write_json(folder / OUTPUT, manifest)
+    return {"object": str(folder / OUTPUT), "name": manifest["name"],
+            "hulls": manifest["decomposition"]["hulls"], "mass": manifest["mass"]}

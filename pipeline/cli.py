@@ -63,7 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
                               description="Simulate one genome (comma-separated genes in "
                                           "[-1, 1]) and print the evaluation as JSON.")
     _common(evaluate)
-    evaluate.add_argument("--genome", required=True, help="comma-separated genes")
+    evaluate.add_argument("--genome", required=True,
+                          help="comma-separated genes; write --genome=-0.1,0.2,... when the "
+                               "first gene is negative")
     evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
                           default="interpolate", help="waypoint schedule (default %(default)s)")
 

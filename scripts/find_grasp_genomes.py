@@ -48,7 +48,7 @@ def main() -> None:
         return 2.0 * (np.clip(position, ws.low, ws.high) - ws.low) / (ws.high - ws.low) - 1.0
 
     def sample() -> np.ndarray:
-        yaw = rng.uniform(-np.pi, np.pi)
+        yaw = rng.uniform(-np.pi, np.pi) if cfg.kind == "wsg50" else rng.uniform(-0.5, 0.5)
         top = cfg.table_top_z
         p2 = np.array([obj[0] + rng.normal(0, 0.03), obj[1] + offset_y + rng.normal(0, 0.03),
                        top + grasp_height[0] + rng.normal(0, grasp_height[1])])

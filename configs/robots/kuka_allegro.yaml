@@ -34,7 +34,7 @@ primitives:
   - [index, middle, thumb]
   - [middle, ring, thumb]
   - [index, middle, ring, thumb]
-finger_force: 3.0                           # N·m; the URDF allows 15, (ref) used 100 on effort-0 joints,
+finger_force: 6.0                           # N·m; the URDF allows 15, (ref) used 100 on effort-0 joints,
                                             # which is explosive on these 10-65 g links (SPEC §10)
 finger_max_velocity: 1.0                    # (ref)
 finger_lateral_friction: 1.0

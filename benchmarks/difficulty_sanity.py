@@ -1,0 +1,115 @@
+"""Random-sampling sanity check of the ten grasping domains (paper §5.1, not a test).
+
+Question: do our domains have the paper's difficulty? N uniform random genomes per domain give
+the outcome ratio η_o = touched/N and success ratio η_s = successes/N. The paper found η_o
+31-54 % for kuka_allegro, 9-19 % for kuka_wsg50, and η_s at most ≈ 0.06 %.
+
+Usage: python benchmarks/difficulty_sanity.py [--n 2000] [--workers 2] [--out runs/difficulty_sanity]
+       [--robots kuka_wsg50,kuka_allegro] [--objects power_drill,mug,...]
+Resumable: every evaluation is appended to <out>/<robot>__<object>.jsonl; a rerun skips what is
+there. Prints one JSON object per domain, then a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import sys
+from pathlib import Path
+
+import numpy as np
+
+PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def genomes(robot: str, n: int, seed: int) -> np.ndarray:
+    from pipeline.sim.robot_config import load_robot_config
+
+    size = load_robot_config(robot).genome_size
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, size))
+
+
+def run_domain(job: tuple[str, str, int, int, str]) -> str:
+    robot, obj, n, seed, out = job
+    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.sim.evaluation import evaluate
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    path = Path(out) / f"{robot}__{obj}.jsonl"
+    done = len(path.read_text().splitlines()) if path.exists() else 0
+    if done >= n:
+        return str(path)
+    cfg = load_robot_config(robot)
+    world = World(cfg, asset_from_manifest(ingest_object(obj, robot=cfg, log=lambda *a: None)))
+    batch = genomes(robot, n, seed)
+    with open(path, "a") as handle:
+        for i in range(done, n):
+            result = evaluate(world, batch[i])
+            row = {"i": i, "touched": result.touched and result.valid, "success": result.success,
+                   "invalid": result.invalid_reason, "fitness": result.fitness,
+                   "touched_any": result.touched, "sim_steps": result.sim_steps}
+            handle.write(json.dumps(row) + "\n")
+            handle.flush()
+            if i % 100 == 0:
+                print(f"{robot}/{obj}: {i}/{n}", file=sys.stderr, flush=True)
+    world.close()
+    return str(path)
+
+
+def summarise(path: Path) -> dict:
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    n = len(rows)
+    touched = sum(r["touched"] for r in rows)
+    successes = sum(r["success"] for r in rows)
+    invalid: dict[str, int] = {}
+    for r in rows:
+        if r["invalid"]:
+            key = r["invalid"].split(" at ")[0]
+            invalid[key] = invalid.get(key, 0) + 1
+    robot, obj = path.stem.split("__")
+    return {"robot": robot, "object": obj, "n": n, "touched": touched, "successes": successes,
+            "eta_o": touched / n, "eta_o_ci95": wilson(touched, n),
+            "eta_s": successes / n, "eta_s_ci95": wilson(successes, n), "invalid": invalid}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=2000)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("runs/difficulty_sanity"))
+    parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
+    parser.add_argument("--objects", default=",".join(PAPER_OBJECTS))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [(r, o, args.n, args.seed, str(args.out)) for r in args.robots.split(",")
+            for o in args.objects.split(",")]
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        paths = pool.map(run_domain, jobs, chunksize=1)
+    summaries = [summarise(Path(p)) for p in paths]
+    for s in summaries:
+        print(json.dumps(s))
+    print("\n| robot | object | N | η_o | 95 % CI | η_s | 95 % CI | invalid |")
+    print("|---|---|---|---|---|---|---|---|")
+    for s in summaries:
+        lo, hi = s["eta_o_ci95"]
+        slo, shi = s["eta_s_ci95"]
+        print(f"| {s['robot']} | {s['object']} | {s['n']} | {s['eta_o']:.1%} | "
+              f"{lo:.1%}–{hi:.1%} | {s['eta_s']:.3%} | {slo:.3%}–{shi:.3%} | "
+              f"{sum(s['invalid'].values())} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+"""Committed genomes that grasp and lift, per robot and object.
+
+How they were found: ``python scripts/find_grasp_genomes.py ROBOT OBJECT --evals N --seed 0``
+(waypoints sampled around the object with the gripper pointing down, successes mutated), keeping
+the fittest success. They are regression anchors: if one stops grasping, the domain changed.
+"""
+
+GRASPS = {
+    ("kuka_wsg50", "power_drill"): [  # eval 495 of 600, fitness 0.846
+        -0.0293, -0.1394, 0.9125, 0.6129, -0.064, -0.1573, 0.0961, -0.1812, 0.2916, 0.4804,
+        0.0807, -0.0604, -0.1222, -0.0683, 0.9323, 0.5296, -0.0329, -0.0236],
+    ("kuka_wsg50", "mug"): [  # eval 381 of 400, fitness 0.864
+        0.0183, -0.1612, 0.7501, 0.5185, -0.0002, -0.4349, -0.0393, -0.1439, 0.0562, 0.5013,
+        -0.0087, -0.4349, -0.002, -0.1111, 0.9548, 0.4863, -0.0204, -0.4349],
+    ("kuka_allegro", "mug"): [  # eval 3 of 150, fitness 0.602
+        0.0296, -0.2355, 0.1786, 0.4393, 0.2333, -0.283, 0.0296, -0.2355, 0.578, 0.477, 0.2106,
+        -0.283, -0.0289, -0.0616, 1.0, 0.3928, 0.1967, -0.283, 0.8543],
+}
+
+# All three waypoints in the far corner of the workspace: the gripper never reaches the object.
+NEVER_TOUCHES = [-1.0, -1.0, 1.0, 0.0, 0.0, 0.0] * 3
+
+# Gripper pointing forward (+y) at drill height, sweeping through the drill: it is hit, closes on
+# nothing graspable and knocks it over. (Knocking an object *off* the table is out of reach: the
+# waypoint box of both robots lies well inside the 1.8 × 0.8 m table.)
+KNOCKS_OVER_DRILL = [0, -1, -0.6, -0.25, 0, 0, 0, 0.143, -0.6, -0.25, 0, 0,
+                     0, 1, -0.6, -0.25, 0, 0]

@@ -25,3 +25,8 @@ NEVER_TOUCHES = [-1.0, -1.0, 1.0, 0.0, 0.0, 0.0] * 3
 # waypoint box of both robots lies well inside the 1.8 × 0.8 m table.)
 KNOCKS_OVER_DRILL = [0, -1, -0.6, -0.25, 0, 0, 0, 0.143, -0.6, -0.25, 0, 0,
                      0, 1, -0.6, -0.25, 0, 0]
+
+# A user mesh: the 5 × 5 × 12 cm box of ``tests.meshes.box`` at the default density (600 kg/m³),
+# found with scripts/find_grasp_genomes.py kuka_wsg50 box.stl --evals 200 (eval 71, fitness 0.912).
+USER_BOX_WSG50 = [0.0272, -0.0728, 0.7581, 0.4971, 0.016, 0.3133, -0.012, -0.0684, 0.2479, 0.5198,
+                  0.0172, 0.3133, -0.0819, -0.0595, 0.9153, 0.5541, 0.0278, 0.3133]

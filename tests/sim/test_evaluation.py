@@ -75,3 +75,16 @@ def test_wrong_genome_size_is_refused(ingested):
     with _world("kuka_allegro", "mug", ingested) as world, pytest.raises(ValueError,
                                                                          match="shape"):
         evaluate(world, np.zeros(18))
+
+
+def test_user_mesh_from_a_file_is_ingested_and_grasped(tmp_path):
+    from pipeline.objects import asset_from_manifest, ingest_object
+    from tests import meshes
+    from tests.sim.grasps import USER_BOX_WSG50
+
+    cfg = load_robot_config("kuka_wsg50")
+    manifest = ingest_object(str(meshes.box(tmp_path)), robot=cfg, log=lambda *a: None)
+    assert manifest["source"]["origin"] == "file"
+    with World(cfg, asset_from_manifest(manifest)) as world:
+        result = evaluate(world, np.array(USER_BOX_WSG50))
+    assert result.success and result.fitness > 0, result.to_dict()

@@ -1,0 +1,126 @@
+"""Evaluation speed per domain on one worker, against the bare physics of the same episodes.
+
+Question: how much does our controller/evaluation code cost on top of pybullet's stepping, and
+what does each reset strategy cost and guarantee? For each domain, N random genomes are
+evaluated (timed); then the same episodes are replayed with only the recorded motor commands and
+``stepSimulation`` (timed, the "bare physics" cost). Both are measured in the same run, so the
+overhead ratio is meaningful on a noisy machine. Reset strategies: ``rebuild`` (default) and
+``restoreState``, with their cost and whether re-evaluating the genomes gives identical results.
+
+Usage: python benchmarks/bench_eval.py [--n 20] [--robots kuka_wsg50,kuka_allegro]
+       [--objects power_drill,mug,...] [--seed 0]
+Output: one JSON object per domain on stdout, then a summary object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from pipeline.objects import asset_from_manifest, ingest_object
+from pipeline.sim.bullet import pb
+from pipeline.sim.evaluation import evaluate
+from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config
+from pipeline.sim.scene import World
+
+PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
+
+
+def bare_replay(world: World, trajectory: dict, primitive: int) -> tuple[float, float, int]:
+    """Reset, then replay the recorded motor commands with nothing but stepping.
+
+    Returns (reset seconds, stepping seconds, sim steps).
+    """
+    robot, cfg, c = world.robot, world.robot_config, world.client
+    t0 = time.perf_counter()
+    world.reset()
+    t1 = time.perf_counter()
+    arm_forces = list(cfg.arm_forces)
+    hand_forces = [cfg.finger_force] * len(robot.hand_joints)
+    steps = 0
+    for arm, closed in zip(trajectory["arm_targets"], trajectory["gripper_closed"], strict=True):
+        hand = robot.close_targets[primitive] if closed else robot.open_targets
+        pb.setJointMotorControlArray(robot.body, robot.arm_joints, pb.POSITION_CONTROL,
+                                     targetPositions=list(arm), forces=arm_forces,
+                                     physicsClientId=c)
+        pb.setJointMotorControlArray(robot.body, robot.hand_joints, pb.POSITION_CONTROL,
+                                     targetPositions=list(hand), forces=hand_forces,
+                                     physicsClientId=c)
+        for _ in range(SIM_STEPS_PER_CONTROL):
+            pb.stepSimulation(physicsClientId=c)
+        steps += SIM_STEPS_PER_CONTROL
+    return t1 - t0, time.perf_counter() - t1, steps
+
+
+def key(result) -> tuple:
+    descriptor = None if result.descriptor is None else tuple(result.descriptor)
+    return (result.energy, descriptor, result.sim_steps, result.success, result.fitness)
+
+
+def bench_domain(robot: str, obj: str, n: int, seed: int) -> dict:
+    cfg = load_robot_config(robot)
+    asset = asset_from_manifest(ingest_object(obj, robot=cfg, log=lambda *a: None))
+    genomes = np.random.default_rng(seed).uniform(-1, 1, (n, cfg.genome_size))
+    out: dict = {"robot": robot, "object": obj, "n": n}
+    with World(cfg, asset) as world:
+        started = time.perf_counter()
+        results = [evaluate(world, g) for g in genomes]
+        eval_seconds = time.perf_counter() - started
+        recorded = [evaluate(world, g, record=True) for g in genomes]
+        resets, stepping, steps = 0.0, 0.0, 0
+        for r in recorded:
+            a, b, s = bare_replay(world, r.trajectory, r.primitive)
+            resets, stepping, steps = resets + a, stepping + b, steps + s
+        rebuild_repeat = [key(evaluate(world, g)) for g in genomes[::-1]][::-1]
+    with World(cfg, asset, reset_mode="restore") as world:
+        started = time.perf_counter()
+        for _ in range(n):
+            world.reset()
+        restore_reset = (time.perf_counter() - started) / n
+        first = [key(evaluate(world, g)) for g in genomes]
+        restore_repeat = [key(evaluate(world, g)) for g in genomes[::-1]][::-1]
+    sim_steps = sum(r.sim_steps for r in results)
+    out.update({
+        "evals_per_second": n / eval_seconds,
+        "seconds_per_eval": eval_seconds / n,
+        "sim_steps_per_eval": sim_steps / n,
+        "bare_stepping_seconds_per_eval": stepping / n,
+        "reset_seconds_per_eval": resets / n,
+        "overhead_vs_bare_stepping": eval_seconds / stepping - 1.0,
+        "overhead_excluding_reset": (eval_seconds - resets) / stepping - 1.0,
+        "replayed_sim_steps_match": steps == sim_steps,
+        "touched": sum(r.touched for r in results),
+        "rebuild_mismatches": sum(a != b for a, b in zip(map(key, results), rebuild_repeat,
+                                                         strict=True)),
+        "restore_reset_seconds": restore_reset,
+        "restore_mismatches": sum(a != b for a, b in zip(first, restore_repeat, strict=True)),
+    })
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=20)
+    parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
+    parser.add_argument("--objects", default=",".join(PAPER_OBJECTS))
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    rows = []
+    for robot in args.robots.split(","):
+        for obj in args.objects.split(","):
+            rows.append(bench_domain(robot, obj, args.n, args.seed))
+            print(json.dumps(rows[-1]), flush=True)
+    print(json.dumps({"summary": True,
+                      "median_overhead": float(np.median([r["overhead_vs_bare_stepping"]
+                                                          for r in rows])),
+                      "median_overhead_excluding_reset": float(np.median(
+                          [r["overhead_excluding_reset"] for r in rows])),
+                      "rebuild_mismatches": sum(r["rebuild_mismatches"] for r in rows),
+                      "restore_mismatches": sum(r["restore_mismatches"] for r in rows)}))
+
+
+if __name__ == "__main__":
+    main()

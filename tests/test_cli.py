@@ -1,0 +1,62 @@
+"""The command line: help everywhere, one-line errors with exit code 2, stages that skip."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from pipeline.cli import build_parser, main
+from pipeline.paths import REPO_ROOT
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], cwd=REPO_ROOT,
+                          env=os.environ.copy(), capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("command", ["ingest", "dataset", "evaluate", "objects"])
+def test_every_command_has_help(command):
+    with pytest.raises(SystemExit) as info:
+        build_parser().parse_args([command, "--help"])
+    assert info.value.code == 0
+
+
+def test_unknown_object_is_one_line_and_exit_2():
+    out = _run("ingest", "--object", "powerdrill")
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines() == [
+        "error: unknown object 'powerdrill'; did you mean power_drill, 035_power_drill?"]
+    assert "Traceback" not in out.stderr
+
+
+def test_missing_file_and_unknown_robot(tmp_path, capsys):
+    assert main(["ingest", "--object", str(tmp_path / "nope.stl")]) == 2
+    assert "mesh file not found" in capsys.readouterr().err
+    assert main(["ingest", "--robot", "kuka_allegor", "--object", "mug"]) == 2
+    assert "did you mean kuka_allegro" in capsys.readouterr().err
+
+
+def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main(["ingest", "--object", "mug", "--run-dir", str(run_dir)]) == 0
+    manifest = (run_dir / "ingest" / "manifest.json").read_text()
+    assert '"code_version"' in manifest and '"packages"' in manifest
+    assert (run_dir / "ingest" / "object.json").exists()
+    capsys.readouterr()
+    assert main(["ingest", "--object", "mug", "--run-dir", str(run_dir)]) == 0
+    assert "skipped" in capsys.readouterr().out
+
+
+def test_dataset_runs_built_stages_and_names_missing_ones(tmp_path, capsys):
+    assert main(["dataset", "--object", "mug", "--run-dir", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert "not built yet" in out and "no dataset was produced" in out
+
+
+def test_evaluate_rejects_a_bad_genome(capsys):
+    assert main(["evaluate", "--object", "mug", "--genome", "1,2,x"]) == 2
+    assert main(["evaluate", "--object", "mug", "--genome", "0.1,0.2"]) == 2
+    assert "18 finite genes" in capsys.readouterr().err

@@ -48,7 +48,13 @@ def run_domain(job: tuple[str, str, int, int, str]) -> str:
     from pipeline.sim.scene import World
 
     path = Path(out) / f"{robot}__{obj}.jsonl"
-    done = len(path.read_text().splitlines()) if path.exists() else 0
+    done = 0
+    if path.exists():  # keep whole lines only: a kill may have cut the last one
+        lines = path.read_text().splitlines()
+        complete = [line for line in lines if line.endswith("}")]
+        if len(complete) != len(lines):
+            path.write_text("".join(line + "\n" for line in complete))
+        done = len(complete)
     if done >= n:
         return str(path)
     cfg = load_robot_config(robot)

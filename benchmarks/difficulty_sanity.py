@@ -14,23 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import multiprocessing as mp
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from pipeline.stats import wilson_interval
+
 PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def genomes(robot: str, n: int, seed: int) -> np.ndarray:
@@ -86,8 +78,8 @@ def summarise(path: Path) -> dict:
             invalid[key] = invalid.get(key, 0) + 1
     robot, obj = path.stem.split("__")
     return {"robot": robot, "object": obj, "n": n, "touched": touched, "successes": successes,
-            "eta_o": touched / n, "eta_o_ci95": wilson(touched, n),
-            "eta_s": successes / n, "eta_s_ci95": wilson(successes, n), "invalid": invalid}
+            "eta_o": touched / n, "eta_o_ci95": wilson_interval(touched, n),
+            "eta_s": successes / n, "eta_s_ci95": wilson_interval(successes, n), "invalid": invalid}
 
 
 def main() -> None:

@@ -10,8 +10,8 @@ from pathlib import Path
 from pipeline.errors import UserError
 
 # Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
-BUILT_STAGES = ("ingest",)
-PLANNED_STAGES = ("difficulty", "generate", "replay", "export")
+BUILT_STAGES = ("ingest", "difficulty", "generate")
+PLANNED_STAGES = ("replay", "export")
 
 
 def _stage_module(name: str):
@@ -44,20 +44,19 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="command")
     for name in BUILT_STAGES:
         module = _stage_module(name)
-        stage_parser = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        stage_parser = sub.add_parser(name, help=module.HELP, description=module.HELP,
+                                      conflict_handler="resolve")
         _common(stage_parser)
-        module.add_arguments(stage_parser)
+        for required in (*getattr(module, "REQUIRES", ()), name):
+            _stage_module(required).add_arguments(stage_parser)
 
     dataset = sub.add_parser("dataset", help="run every stage that exists, in order",
                              description="Run ingest → difficulty → generate → replay → export "
-                                         "(the stages built so far) with sensible defaults.")
+                                         "(the stages built so far) with sensible defaults.",
+                             conflict_handler="resolve")
     _common(dataset)
     for name in BUILT_STAGES:
         _stage_module(name).add_arguments(dataset)
-    dataset.add_argument("--method", default="me_scs", help="QD method (generate stage)")
-    dataset.add_argument("--budget", type=int, default=5000, help="evaluations (generate stage)")
-    dataset.add_argument("--workers", type=int, default=2, help="worker processes")
-    dataset.add_argument("--seed", type=int, default=0, help="random seed")
 
     evaluate = sub.add_parser("evaluate", help="evaluate one genome and print the result",
                               description="Simulate one genome (comma-separated genes in "
@@ -88,7 +87,10 @@ def cmd_stage(args) -> None:
     from pipeline.runner import run_stage
 
     _check_robot(args.robot)
-    run_stage(_stage_module(args.command), args, _run_dir(args), force=args.force)
+    module = _stage_module(args.command)
+    for required in getattr(module, "REQUIRES", ()):
+        run_stage(_stage_module(required), args, _run_dir(args))
+    run_stage(module, args, _run_dir(args), force=args.force)
 
 
 def cmd_dataset(args) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from types import ModuleType
 
 from pipeline.atomic import write_json
+from pipeline.errors import UserError
 from pipeline.provenance import provenance
 
 MANIFEST = "manifest.json"
@@ -39,9 +40,14 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
     config = stage.config(args)
     digest = config_hash(config)
     previous = read_manifest(run_dir, stage.NAME)
-    if previous is not None and previous.get("config_hash") == digest and not force:
-        log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
-        return previous
+    if previous is not None and not force:
+        if previous.get("config_hash") == digest:
+            log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
+            return previous
+        changed = sorted(k for k in config if previous.get("config", {}).get(k) != config[k])
+        raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with another "
+                        f"config (changed: {', '.join(changed)}); pass --force to replace it "
+                        f"or choose another --run-dir")
     folder = stage_dir(run_dir, stage.NAME)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / MANIFEST).unlink(missing_ok=True)  # outputs are about to change

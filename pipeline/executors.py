@@ -1,0 +1,212 @@
+"""Where evaluations run: serially, in persistent local worker processes, or on Dask.
+
+All executors take a batch of genomes and return results in the same order; evaluation is
+deterministic, so the archive does not depend on the executor or the number of workers.
+Each worker holds its own pybullet client and scene for its whole life.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+from multiprocessing.connection import wait
+
+import numpy as np
+
+from pipeline.errors import UserError
+from pipeline.sim.evaluation import EvalResult
+
+EXECUTORS = ("serial", "processes", "dask")
+
+
+class _Evaluator:
+    """A scene for one robot and object, built on first use in whichever process runs it."""
+
+    def __init__(self, robot: str, manifest: dict) -> None:
+        self.robot, self.manifest = robot, manifest
+        self._world = None
+
+    def __call__(self, genomes: np.ndarray) -> list[EvalResult]:
+        from pipeline.sim.evaluation import evaluate
+
+        if self._world is None:
+            from pipeline.objects import asset_from_manifest
+            from pipeline.sim.robot_config import load_robot_config
+            from pipeline.sim.scene import World
+
+            self._world = World(load_robot_config(self.robot), asset_from_manifest(self.manifest))
+        return [evaluate(self._world, g) for g in genomes]
+
+
+class SerialExecutor:
+    """Evaluate in this process (tests, debugging)."""
+
+    workers = 1
+
+    def __init__(self, robot: str, manifest: dict) -> None:
+        self._evaluate = _Evaluator(robot, manifest)
+
+    def map(self, genomes: np.ndarray) -> list[EvalResult]:
+        return self._evaluate(genomes)
+
+    def close(self) -> None:
+        pass
+
+
+def _worker_main(robot: str, manifest: dict, conn) -> None:
+    evaluate = _Evaluator(robot, manifest)
+    while True:
+        message = conn.recv()
+        if message is None:
+            return
+        batch_id, genomes = message
+        conn.send((batch_id, evaluate(genomes)))
+
+
+class ProcessExecutor:
+    """Persistent local worker processes; genomes go out in batches.
+
+    A worker that dies mid-batch is replaced and its batch sent again, so nothing is lost or
+    counted twice (results are keyed by batch, and only the batch's first answer is kept).
+    """
+
+    def __init__(self, robot: str, manifest: dict, workers: int | None = None,
+                 batch_size: int = 10) -> None:
+        self.robot, self.manifest = robot, manifest
+        self.workers = workers or os.cpu_count() or 1
+        self.batch_size = batch_size
+        self._ctx = mp.get_context("spawn")  # no fork: pybullet clients must not be shared
+        self._procs: list = [None] * self.workers
+        self._conns: list = [None] * self.workers
+        self.restarts = 0
+        for slot in range(self.workers):
+            self._start(slot)
+
+    def _start(self, slot: int) -> None:
+        parent, child = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_worker_main, args=(self.robot, self.manifest, child),
+                                 daemon=True, name=f"qdgrasp-worker-{slot}")
+        proc.start()
+        child.close()
+        self._procs[slot], self._conns[slot] = proc, parent
+
+    def worker_pids(self) -> list[int]:
+        return [p.pid for p in self._procs]
+
+    def map(self, genomes: np.ndarray) -> list[EvalResult]:
+        genomes = np.asarray(genomes)
+        batches = [genomes[i:i + self.batch_size] for i in range(0, len(genomes),
+                                                                   self.batch_size)]
+        results: dict[int, list[EvalResult]] = {}
+        pending = list(range(len(batches)))[::-1]
+        busy: dict[int, int] = {}  # slot -> batch id
+
+        def dispatch(slot: int) -> None:
+            if pending:
+                batch_id = pending.pop()
+                busy[slot] = batch_id
+                self._conns[slot].send((batch_id, batches[batch_id]))
+
+        for slot in range(self.workers):
+            dispatch(slot)
+        while busy:
+            ready = wait([self._conns[s] for s in busy] + [self._procs[s].sentinel for s in busy])
+            for slot in list(busy):
+                conn, proc = self._conns[slot], self._procs[slot]
+                if conn in ready and conn.poll():
+                    try:
+                        batch_id, batch_results = conn.recv()
+                    except (EOFError, OSError):
+                        batch_id, batch_results = None, None
+                    if batch_results is not None:
+                        results.setdefault(batch_id, batch_results)
+                        del busy[slot]
+                        dispatch(slot)
+                        continue
+                if not proc.is_alive():
+                    # The worker died with this batch: replace it and send the batch again.
+                    pending.append(busy.pop(slot))
+                    self.restarts += 1
+                    self._start(slot)
+                    dispatch(slot)
+        return [r for batch_id in range(len(batches)) for r in results[batch_id]]
+
+    def close(self) -> None:
+        for conn, proc in zip(self._conns, self._procs, strict=True):
+            with contextlib.suppress(OSError):
+                conn.send(None)
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+
+
+class DaskExecutor:
+    """Dask distributed: an existing scheduler (``tcp://host:port``) or a LocalCluster.
+
+    Each task evaluates a batch; every Dask worker process keeps its scene between tasks.
+    Dask re-runs the tasks of a worker that dies.
+    """
+
+    def __init__(self, robot: str, manifest: dict, workers: int | None = None,
+                 scheduler: str | None = None, batch_size: int = 10) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise UserError("the dask executor needs dask[distributed]: "
+                            "pip install 'dask[distributed]'") from None
+        self.batch_size = batch_size
+        self._cluster = None
+        try:
+            if scheduler:
+                self._client = Client(scheduler, timeout="10s")
+            else:
+                self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                             threads_per_worker=1, processes=True,
+                                             dashboard_address=None)
+                self._client = Client(self._cluster)
+        except (OSError, TimeoutError) as exc:
+            raise UserError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+        self.workers = len(self._client.scheduler_info()["workers"])
+        self._evaluator = _Evaluator(robot, manifest)
+
+    def map(self, genomes: np.ndarray) -> list[EvalResult]:
+        genomes = np.asarray(genomes)
+        batches = [genomes[i:i + self.batch_size] for i in range(0, len(genomes),
+                                                                   self.batch_size)]
+        futures = self._client.map(_dask_evaluate, [self._evaluator] * len(batches), batches,
+                                   pure=False, retries=3)
+        return [r for batch in self._client.gather(futures) for r in batch]
+
+    def close(self) -> None:
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+_DASK_EVALUATORS: dict = {}
+
+
+def _dask_evaluate(evaluator: _Evaluator, genomes: np.ndarray) -> list[EvalResult]:
+    # Keep one scene per worker process across tasks (the evaluator arrives freshly unpickled).
+    key = (evaluator.robot, evaluator.manifest["urdf"])
+    cached = _DASK_EVALUATORS.setdefault(key, evaluator)
+    return cached(genomes)
+
+
+def make_executor(kind: str, robot: str, manifest: dict, workers: int | None = None,
+                  scheduler: str | None = None):
+    """Build an executor by name.
+
+    Raises:
+        UserError: unknown executor, non-positive worker count, unreachable scheduler.
+    """
+    if kind not in EXECUTORS:
+        raise UserError(f"unknown executor '{kind}'; available: {', '.join(EXECUTORS)}")
+    if workers is not None and workers <= 0:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    if kind == "serial":
+        return SerialExecutor(robot, manifest)
+    if kind == "processes":
+        return ProcessExecutor(robot, manifest, workers)
+    return DaskExecutor(robot, manifest, workers, scheduler)

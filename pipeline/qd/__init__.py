@@ -1,0 +1,1 @@
+"""Quality-Diversity search on pyribs: archives, the paper's metrics, emitters and methods."""

@@ -1,0 +1,79 @@
+"""The generate loop: ask → evaluate (executor) → tell, with metrics and crash-safe checkpoints.
+
+State (method with its archive and RNGs, outcome tracker, metrics rows) is pickled atomically
+every ``checkpoint_every`` evaluations at generation boundaries. After a crash or ``kill -9``,
+rerunning resumes from the last checkpoint; because evaluation is deterministic and every RNG is
+in the checkpoint, the final archives equal those of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import pickle
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.atomic import write_bytes
+from pipeline.qd.archives import grid_archive
+from pipeline.qd.metrics import Tracker
+from pipeline.qd.results import Batch
+
+CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass
+class GenerationState:
+    config_hash: str
+    method: object
+    tracker: Tracker
+    rows: list = field(default_factory=list)
+    wall_seconds: float = 0.0
+    format: int = CHECKPOINT_FORMAT
+
+    @property
+    def evaluations(self) -> int:
+        return self.tracker.evaluations
+
+
+def new_state(config_hash: str, method, robot_config, seed: int) -> GenerationState:
+    return GenerationState(config_hash, method, Tracker(grid_archive(robot_config, seed=seed)))
+
+
+def load_checkpoint(folder: Path) -> GenerationState | None:
+    path = Path(folder) / CHECKPOINT
+    if not path.exists():
+        return None
+    with open(path, "rb") as handle:
+        state = pickle.load(handle)
+    return state if getattr(state, "format", None) == CHECKPOINT_FORMAT else None
+
+
+def save_checkpoint(folder: Path, state: GenerationState) -> None:
+    write_bytes(Path(folder) / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def run_generation(state: GenerationState, executor, budget: int, folder: Path, *,
+                   checkpoint_every: int = 500,
+                   progress: Callable[[GenerationState, float], None] | None = None
+                   ) -> GenerationState:
+    """Run until ``budget`` evaluations, checkpointing into ``folder``."""
+    last_checkpoint = state.evaluations
+    while state.evaluations < budget:
+        started = time.perf_counter()
+        genomes = np.asarray(state.method.ask())[: budget - state.evaluations]
+        batch = Batch.from_results(genomes, executor.map(genomes))
+        state.method.tell(batch)
+        state.tracker.add(batch)
+        state.rows.append(state.tracker.row())
+        elapsed = time.perf_counter() - started
+        state.wall_seconds += elapsed
+        if state.evaluations - last_checkpoint >= checkpoint_every or state.evaluations >= budget:
+            save_checkpoint(folder, state)
+            last_checkpoint = state.evaluations
+        if progress is not None:
+            progress(state, len(batch) / max(elapsed, 1e-9))
+    return state

@@ -1,0 +1,89 @@
+"""QD methods behind one ask/tell interface, selectable by name.
+
+Every method asks for genomes and is told the evaluated batch; the generate loop also offers
+every batch to the outcome archive (``pipeline.qd.metrics``). Add a method by registering a
+factory in ``METHODS``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import UserError
+from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.emitters import ParentSelectionEmitter
+from pipeline.qd.results import Batch
+from pipeline.sim.robot_config import RobotConfig
+
+
+@dataclass(frozen=True)
+class MethodParams:
+    """Paper defaults (§4.3.3): μ = λ = 100, σ = 0.5, per-gene mutation probability 0.3."""
+
+    batch_size: int = 100
+    initial_population: int = 100
+    sigma: float = 0.5
+    gene_probability: float = 0.3
+
+
+class RandomSearch:
+    """Uniform random genomes (the paper's *Random* baseline)."""
+
+    name = "random"
+
+    def __init__(self, cfg: RobotConfig, seed: int, params: MethodParams) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.size = cfg.genome_size
+        self.batch_size = params.batch_size
+
+    def ask(self) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, size=(self.batch_size, self.size))
+
+    def tell(self, batch: Batch) -> None:
+        pass
+
+
+class MapElites:
+    """MAP-Elites on the 24 × 25 × 25 grid with a parent-selection rule (ME-rand, ME-scs)."""
+
+    def __init__(self, name: str, selection: str, cfg: RobotConfig, seed: int,
+                 params: MethodParams) -> None:
+        self.name = name
+        self.archive = grid_archive(cfg, seed=seed)
+        self.emitter = ParentSelectionEmitter(
+            self.archive, selection=selection, sigma=params.sigma,
+            gene_probability=params.gene_probability, batch_size=params.batch_size,
+            initial_population=params.initial_population, seed=seed + 1)
+
+    def ask(self) -> np.ndarray:
+        return self.emitter.ask()
+
+    def tell(self, batch: Batch) -> None:
+        mask = batch.eligible  # non-eligible evaluations never occupy a cell
+        if mask.any():
+            objective = archive_objective(batch.success[mask], batch.fitness[mask])
+            info = self.archive.add(batch.genomes[mask], objective, batch.descriptors[mask],
+                                    success=batch.success[mask], fitness=batch.fitness[mask])
+            self.emitter.tell(batch.genomes[mask], objective, batch.descriptors[mask], info)
+
+
+METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], object]] = {
+    "random": RandomSearch,
+    "me_rand": lambda cfg, seed, p: MapElites("me_rand", "uniform", cfg, seed, p),
+    "me_scs": lambda cfg, seed, p: MapElites("me_scs", "success", cfg, seed, p),
+}
+
+
+def make_method(name: str, cfg: RobotConfig, seed: int, params: MethodParams = MethodParams()):
+    """Build a method by name.
+
+    Raises:
+        UserError: unknown method (lists the known ones).
+    """
+    key = name.lower().replace("-", "_")
+    if key not in METHODS:
+        raise UserError(f"unknown method '{name}'; available: {', '.join(sorted(METHODS))}")
+    return METHODS[key](cfg, seed, params)

@@ -1,0 +1,68 @@
+"""The paper's evaluation framework: every evaluation of any method goes to the outcome archive.
+
+A_o = cells reached by eligible evaluations; A_s = cells of A_o holding a success. Coverage is
+filled cells over *all* cells (15,000; the reference code divided by the wrong number).
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+
+import numpy as np
+from ribs.archives import GridArchive
+
+from pipeline.qd.archives import archive_objective, n_cells, success_elites
+from pipeline.qd.results import Batch
+
+TOP_N = 10
+
+
+@dataclass
+class Tracker:
+    """Outcome archive plus running counters; ``row()`` is one line of the metrics table."""
+
+    outcome: GridArchive
+    evaluations: int = 0
+    touched: int = 0
+    successes: int = 0
+    invalid: int = 0
+    first_success_at: int | None = None
+    top: list = field(default_factory=list)  #: min-heap of the TOP_N best fitnesses
+
+    def add(self, batch: Batch) -> None:
+        mask = batch.eligible
+        if mask.any():
+            self.outcome.add(batch.genomes[mask],
+                             archive_objective(batch.success[mask], batch.fitness[mask]),
+                             batch.descriptors[mask], success=batch.success[mask],
+                             fitness=batch.fitness[mask])
+        for i in range(len(batch)):
+            self.evaluations += 1
+            if batch.success[i]:
+                self.successes += 1
+                if self.first_success_at is None:
+                    self.first_success_at = self.evaluations
+                heapq.heappush(self.top, float(batch.fitness[i]))
+                if len(self.top) > TOP_N:
+                    heapq.heappop(self.top)
+        self.touched += int(mask.sum())
+        self.invalid += int(batch.invalid.sum())
+
+    def row(self) -> dict:
+        cells = n_cells(self.outcome)
+        a_s = success_elites(self.outcome)
+        top = sorted(self.top, reverse=True)
+        return {
+            "evaluations": self.evaluations,
+            "cvg_outcome": len(self.outcome) / cells,
+            "cvg_success": len(a_s["fitness"]) / cells,
+            "qd_score_success": float(np.sum(a_s["fitness"])),
+            "outcome_ratio": self.touched / max(self.evaluations, 1),
+            "success_ratio": self.successes / max(self.evaluations, 1),
+            "successes": self.successes,
+            "invalid": self.invalid,
+            "first_success_at": self.first_success_at,
+            "top10_mean": float(np.mean(top)) if top else 0.0,
+            "top10": ";".join(f"{f:.6f}" for f in top),
+        }

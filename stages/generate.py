@@ -1,0 +1,102 @@
+"""Stage 3, generate: QD search (ME-scs by default) → outcome and success archives, metrics."""
+
+from __future__ import annotations
+
+import argparse
+import io
+from pathlib import Path
+
+import pandas as pd
+from tqdm import tqdm
+
+from pipeline.atomic import write_json, write_text
+from pipeline.errors import UserError
+from pipeline.executors import make_executor
+from pipeline.qd.archives import success_elites
+from pipeline.qd.generation import load_checkpoint, new_state, run_generation
+from pipeline.qd.methods import METHODS, MethodParams, make_method
+from pipeline.runner import config_hash
+from pipeline.sim.robot_config import load_robot_config
+from stages.common import add_executor_arguments, ingested_object
+
+NAME = "generate"
+HELP = "run Quality-Diversity search and write the outcome and success archives"
+REQUIRES = ("ingest",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("generate")
+    group.add_argument("--method", default="me_scs",
+                       help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
+    group.add_argument("--budget", type=int, default=5000,
+                       help="number of evaluations (default %(default)s)")
+    group.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    group.add_argument("--checkpoint-every", type=int, default=500,
+                       help="evaluations between checkpoints (default %(default)s)")
+    add_executor_arguments(parser)
+
+
+def config(args: argparse.Namespace) -> dict:
+    return {"robot": args.robot, "object": args.object, "method": args.method,
+            "budget": args.budget, "seed": args.seed, "params": vars(MethodParams())}
+
+
+def _archive_csv(data: dict, genome_size: int) -> str:
+    frame = pd.DataFrame({"cell": data["index"], "success": data["success"],
+                          "fitness": data["fitness"]})
+    for k, name in enumerate("xyz"):
+        frame[f"descriptor_{name}"] = data["measures"][:, k]
+    for k in range(genome_size):
+        frame[f"gene_{k}"] = data["solution"][:, k]
+    buffer = io.StringIO()
+    frame.sort_values("cell").to_csv(buffer, index=False, float_format="%.17g")
+    return buffer.getvalue()
+
+
+def run(args: argparse.Namespace, folder: Path, log) -> dict:
+    if args.budget <= 0:
+        raise UserError(f"--budget must be positive, got {args.budget}")
+    cfg = load_robot_config(args.robot)
+    method = make_method(args.method, cfg, args.seed)  # validates the name before any work
+    manifest = ingested_object(folder)
+    digest = config_hash(config(args))
+    state = load_checkpoint(folder)
+    if state is not None and state.config_hash != digest:
+        if not getattr(args, "force", False):
+            raise UserError(f"{folder} holds an unfinished run with another config; pass "
+                            f"--force to discard it or choose another --run-dir")
+        state = None
+    if state is None:
+        state = new_state(digest, method, cfg, args.seed)
+    else:
+        log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
+    executor = make_executor(args.executor, args.robot, manifest, args.workers, args.scheduler)
+    bar = tqdm(total=args.budget, initial=state.evaluations, unit="eval", desc=args.method,
+               dynamic_ncols=True)
+
+    def progress(s, rate: float) -> None:
+        row = s.rows[-1]
+        bar.update(s.evaluations - bar.n)
+        bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
+                        cvg_As=f"{row['cvg_success']:.4f}")
+
+    try:
+        state = run_generation(state, executor, args.budget, folder,
+                               checkpoint_every=args.checkpoint_every, progress=progress)
+    finally:
+        bar.close()
+        executor.close()
+    rows = pd.DataFrame(state.rows)
+    write_text(folder / "metrics.csv", rows.to_csv(index=False))
+    outcome = state.tracker.outcome.data()
+    write_text(folder / "outcome_archive.csv", _archive_csv(outcome, cfg.genome_size))
+    write_text(folder / "success_archive.csv",
+               _archive_csv(success_elites(state.tracker.outcome), cfg.genome_size))
+    summary = {**state.rows[-1], "method": args.method, "seed": args.seed,
+               "wall_seconds": state.wall_seconds,
+               "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
+               "workers": executor.workers, "executor": args.executor}
+    write_json(folder / "summary.json", summary)
+    log(f"generate: {state.evaluations} evaluations, {summary['successes']} successes, "
+        f"cvg(A_s) = {summary['cvg_success']:.4f}, {summary['evals_per_second']:.2f} evals/s")
+    return {"summary": summary, "success_archive": str(folder / "success_archive.csv")}

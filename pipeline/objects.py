@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import time
 from dataclasses import asdict
@@ -89,9 +90,9 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
            density: float, decomposition: DecompositionParams, log) -> dict:
     started = time.perf_counter()
     mesh, notes = load_mesh(source.path, scale)
-    if folder.exists():
-        shutil.rmtree(folder)
-    staging = folder.with_name(folder.name + ".partial")
+    # Each process builds in its own staging folder; concurrent ingestions of one object (two
+    # workers, two runs) must not delete each other's files.
+    staging = folder.with_name(f"{folder.name}.partial-{os.getpid()}")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
     log(f"ingest: {source.name}: {len(mesh.faces)} triangles, extents "
@@ -125,7 +126,12 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
     manifest["resting_pose"] = settle(asset, source.name)
     manifest["ingest_seconds"] = round(time.perf_counter() - started, 2)
     write_json(staging / "manifest.json", manifest)
-    staging.rename(folder)
+    if folder.exists():  # rebuilt on request, or another process finished first
+        shutil.rmtree(folder, ignore_errors=True)
+    try:
+        staging.rename(folder)
+    except OSError:  # another process renamed its identical build in between
+        shutil.rmtree(staging, ignore_errors=True)
     log(f"ingest: {source.name}: {len(hulls)} hulls, mass {props.mass:.3f} kg, rests "
         f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
         f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")

@@ -31,6 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--budget", type=int, default=5000,
                        help="number of evaluations (default %(default)s)")
     group.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
+    group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,
+                       help="λ: offspring per generation (default %(default)s, the paper's)")
+    group.add_argument("--initial-population", type=int,
+                       default=MethodParams.initial_population,
+                       help="uniform random genomes first (default %(default)s)")
     group.add_argument("--checkpoint-every", type=int, default=500,
                        help="evaluations between checkpoints (default %(default)s)")
     add_executor_arguments(parser)
@@ -38,7 +43,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config(args: argparse.Namespace) -> dict:
     return {"robot": args.robot, "object": args.object, "method": args.method,
-            "budget": args.budget, "seed": args.seed, "params": vars(MethodParams())}
+            "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
+
+
+def _params(args: argparse.Namespace) -> MethodParams:
+    for flag in ("batch_size", "initial_population"):
+        if getattr(args, flag) <= 0:
+            name = flag.replace("_", "-")
+            raise UserError(f"--{name} must be positive, got {getattr(args, flag)}")
+    return MethodParams(batch_size=args.batch_size, initial_population=args.initial_population)
 
 
 def _archive_csv(data: dict, genome_size: int) -> str:
@@ -57,7 +70,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     if args.budget <= 0:
         raise UserError(f"--budget must be positive, got {args.budget}")
     cfg = load_robot_config(args.robot)
-    method = make_method(args.method, cfg, args.seed)  # validates the name before any work
+    method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
     manifest = ingested_object(folder)
     digest = config_hash(config(args))
     state = load_checkpoint(folder)

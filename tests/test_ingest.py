@@ -85,7 +85,7 @@ def test_ingest_is_cached_and_manifest_records_provenance(tmp_path):
         assert key in first
     assert first["source"]["sha256"] and first["decomposition"]["method"] == "pybullet.vhacd"
     folder = objects.cache_dir() / "objects"
-    assert not list(folder.glob("*.partial"))  # no half-built asset left behind
+    assert not list(folder.glob("*.partial*"))  # no half-built asset left behind
 
 
 def test_density_sets_mass_when_not_given(tmp_path):

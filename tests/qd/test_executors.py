@@ -1,0 +1,58 @@
+"""Executors give bit-identical results; a worker killed mid-batch is replaced, nothing lost."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+
+from pipeline.executors import DaskExecutor, ProcessExecutor, SerialExecutor
+from pipeline.objects import ingest_object
+from pipeline.sim.robot_config import load_robot_config
+
+
+def _setup():
+    cfg = load_robot_config("kuka_wsg50")
+    manifest = ingest_object("power_drill", robot=cfg, log=lambda *a: None)
+    genomes = np.random.default_rng(7).uniform(-1, 1, (6, cfg.genome_size))
+    return manifest, genomes
+
+
+def _dicts(results):
+    return [r.to_dict() for r in results]
+
+
+def test_serial_processes_and_dask_agree_bit_for_bit():
+    manifest, genomes = _setup()
+    serial = _dicts(SerialExecutor("kuka_wsg50", manifest).map(genomes))
+    pool = ProcessExecutor("kuka_wsg50", manifest, workers=2, batch_size=2)
+    try:
+        assert _dicts(pool.map(genomes)) == serial
+    finally:
+        pool.close()
+    dask = DaskExecutor("kuka_wsg50", manifest, workers=1, batch_size=3)
+    try:
+        assert _dicts(dask.map(genomes)) == serial
+    finally:
+        dask.close()
+
+
+def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun():
+    manifest, genomes = _setup()
+    serial = _dicts(SerialExecutor("kuka_wsg50", manifest).map(genomes))
+    pool = ProcessExecutor("kuka_wsg50", manifest, workers=1, batch_size=len(genomes))
+    out = {}
+    try:
+        victim = pool.worker_pids()[0]
+        thread = threading.Thread(target=lambda: out.update(results=pool.map(genomes)))
+        thread.start()
+        time.sleep(1.0)  # the only batch (≥ 2 s of simulation) is in flight
+        os.kill(victim, signal.SIGKILL)
+        thread.join(timeout=120)
+        assert pool.restarts == 1 and victim not in pool.worker_pids()
+        assert _dicts(out["results"]) == serial  # all there, none twice, same values
+    finally:
+        pool.close()

@@ -1,0 +1,89 @@
+"""Generate and difficulty stages: outputs, resume after kill -9, bad input, config guard."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from pipeline.cli import main
+from pipeline.paths import REPO_ROOT
+
+SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "30",
+         "--batch-size", "10", "--initial-population", "10", "--checkpoint-every", "10"]
+
+
+def _generate(run_dir, *extra) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "pipeline", "generate", *SMALL,
+                             "--run-dir", str(run_dir), *extra], cwd=REPO_ROOT,
+                            env=os.environ.copy(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _outputs(run_dir) -> dict:
+    folder = run_dir / "generate"
+    return {name: (folder / name).read_text()
+            for name in ("outcome_archive.csv", "success_archive.csv", "metrics.csv")}
+
+
+def test_kill_9_then_resume_equals_an_uninterrupted_run_on_another_executor(tmp_path):
+    reference = _generate(tmp_path / "reference", "--executor", "processes", "--workers", "2")
+    killed = _generate(tmp_path / "killed", "--executor", "serial")
+    checkpoint = tmp_path / "killed" / "generate" / "checkpoint.pkl"
+    deadline = time.time() + 300
+    while not checkpoint.exists() and time.time() < deadline and killed.poll() is None:
+        time.sleep(0.05)
+    assert killed.poll() is None, "the run finished before it could be killed"
+    os.kill(killed.pid, signal.SIGKILL)
+    killed.wait()
+    assert not (tmp_path / "killed" / "generate" / "manifest.json").exists()
+    resumed = _generate(tmp_path / "killed", "--executor", "serial")
+    assert resumed.wait(timeout=600) == 0, resumed.stderr.read()
+    assert reference.wait(timeout=600) == 0, reference.stderr.read()
+    assert _outputs(tmp_path / "killed") == _outputs(tmp_path / "reference")
+    manifest = json.loads((tmp_path / "killed" / "generate" / "manifest.json").read_text())
+    assert manifest["config"]["seed"] == 0 and manifest["code_version"] and manifest["packages"]
+    summary = manifest["outputs"]["summary"]
+    assert summary["evaluations"] == 30 and summary["evals_per_second"] > 0
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--method", "cma_xx"], "unknown method"),
+    (["--budget", "0"], "--budget must be positive"),
+    (["--workers", "0"], "--workers must be at least 1"),
+    (["--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask"),
+])
+def test_bad_generate_input_is_one_line(tmp_path, capsys, flags, message):
+    args = ["generate", *SMALL, "--run-dir", str(tmp_path / "r"), *flags]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_a_run_dir_from_another_config_is_not_overwritten(tmp_path, capsys):
+    run_dir = tmp_path / "r"
+    base = ["generate", *SMALL[:4], "--budget", "10", "--batch-size", "10",
+            "--initial-population", "10", "--executor", "serial", "--run-dir", str(run_dir)]
+    assert main(base) == 0
+    before = (run_dir / "generate" / "outcome_archive.csv").read_text()
+    capsys.readouterr()
+    assert main([*base, "--seed", "1"]) == 2
+    assert "another config (changed: seed)" in capsys.readouterr().err
+    assert (run_dir / "generate" / "outcome_archive.csv").read_text() == before
+    assert main(base) == 0 and "skipped" in capsys.readouterr().out
+
+
+def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
+    run_dir = tmp_path / "d"
+    assert main(["difficulty", "--robot", "kuka_wsg50", "--object", "mug", "--n-ed", "12",
+                 "--executor", "serial", "--run-dir", str(run_dir)]) == 0
+    result = json.loads((run_dir / "difficulty" / "difficulty.json").read_text())
+    assert result["n_ed"] == 12
+    lo, hi = result["eta_o_ci95"]
+    assert 0 <= lo <= result["eta_o"] <= hi <= 1
+    assert not (run_dir / "difficulty" / "difficulty.partial.json").exists()

@@ -40,20 +40,14 @@ def run_domain(job: tuple[str, str, int, int, str]) -> str:
     from pipeline.sim.scene import World
 
     path = Path(out) / f"{robot}__{obj}.jsonl"
-    done = 0
-    if path.exists():  # keep whole lines only: a kill may have cut the last one
-        lines = path.read_text().splitlines()
-        complete = [line for line in lines if line.endswith("}")]
-        if len(complete) != len(lines):
-            path.write_text("".join(line + "\n" for line in complete))
-        done = len(complete)
-    if done >= n:
+    done = _load_rows(path)
+    if len(done) >= n:
         return str(path)
     cfg = load_robot_config(robot)
     world = World(cfg, asset_from_manifest(ingest_object(obj, robot=cfg, log=lambda *a: None)))
     batch = genomes(robot, n, seed)
     with open(path, "a") as handle:
-        for i in range(done, n):
+        for i in (i for i in range(n) if i not in done):
             result = evaluate(world, batch[i])
             row = {"i": i, "touched": result.touched and result.valid, "success": result.success,
                    "invalid": result.invalid_reason, "fitness": result.fitness,
@@ -66,8 +60,21 @@ def run_domain(job: tuple[str, str, int, int, str]) -> str:
     return str(path)
 
 
-def summarise(path: Path) -> dict:
-    rows = [json.loads(line) for line in path.read_text().splitlines()]
+def _load_rows(path: Path) -> dict[int, dict]:
+    """Rows by genome index; a cut last line (killed run) or a repeated index is ignored."""
+    rows: dict[int, dict] = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            rows.setdefault(row["i"], row)
+    return rows
+
+
+def summarise(path: Path, n: int) -> dict:
+    rows = [row for i, row in sorted(_load_rows(path).items()) if i < n]
     n = len(rows)
     touched = sum(r["touched"] for r in rows)
     successes = sum(r["success"] for r in rows)
@@ -96,7 +103,7 @@ def main() -> None:
             for o in args.objects.split(",")]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         paths = pool.map(run_domain, jobs, chunksize=1)
-    summaries = [summarise(Path(p)) for p in paths]
+    summaries = [summarise(Path(p), args.n) for p in paths]
     for s in summaries:
         print(json.dumps(s))
     print("\n| robot | object | N | η_o | 95 % CI | η_s | 95 % CI | invalid |")

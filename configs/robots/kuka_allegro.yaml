@@ -37,6 +37,7 @@ primitives:
 finger_force: 6.0                           # N·m; the URDF allows 15, (ref) used 100 on effort-0 joints,
                                             # which is explosive on these 10-65 g links (SPEC §10)
 finger_max_velocity: 1.0                    # (ref)
+finger_limit_margin: 0.05                   # rad inside the joint limits for open/closed targets
 finger_lateral_friction: 1.0
 contact_links: hand                         # every link of the hand
 disabled_collision_pairs: []

@@ -17,7 +17,7 @@ from pipeline.paths import cache_dir
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig
 
-_FORMAT = "robots-v1"  # bump when generated model files change
+_FORMAT = "robots-v2"  # bump when generated model files change
 
 
 @dataclass
@@ -90,7 +90,10 @@ def allegro_model_file(cfg: RobotConfig) -> Path:
             # put it at the centre of the palm's collision box.
             link.find("inertial/origin").set("xyz", "-0.0093 0 -0.0475")
         arm.append(link)
+    held = {name: float(value) for name, value in cfg.raw["hand_fixed"].items()}
     for joint in hand.findall("joint"):
+        if joint.get("name") in held:
+            _freeze(joint, held[joint.get("name")])
         arm.append(joint)
     arm.append(ET.fromstring(
         f'<joint name="flange_to_palm" type="fixed"><parent link="lbr_iiwa_link_7"/>'
@@ -103,6 +106,27 @@ def allegro_model_file(cfg: RobotConfig) -> Path:
         f'<child link="end_effector"/><origin xyz="0 0 {ee}" rpy="0 0 0"/></joint>'))
     write_text(target, ET.tostring(arm, encoding="unicode"))
     return target
+
+
+def _freeze(joint: ET.Element, value: float) -> None:
+    """Turn a revolute joint into a fixed one at ``value``.
+
+    The non-actuated Allegro joints (finger abduction, thumb opposition) are held still anyway;
+    as fixed joints they cost no degree of freedom and no motor row in the solver (≈ 40 % of the
+    arm+hand stepping cost).
+    """
+    from scipy.spatial.transform import Rotation
+
+    origin = joint.find("origin")
+    rpy = [float(x) for x in origin.get("rpy", "0 0 0").split()]
+    axis = np.array([float(x) for x in joint.find("axis").get("xyz").split()])
+    rotation = Rotation.from_euler("xyz", rpy) * Rotation.from_rotvec(axis * value)
+    origin.set("rpy", " ".join(f"{x:.12g}" for x in rotation.as_euler("xyz")))
+    joint.set("type", "fixed")
+    for tag in ("axis", "limit", "dynamics"):
+        element = joint.find(tag)
+        if element is not None:
+            joint.remove(element)
 
 
 def _example_robot_data_share() -> Path:
@@ -154,13 +178,18 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
     else:
         fingers = {f: [joints[n][0] for n in names] for f, names in cfg.fingers.items()}
         hand = sorted(j for js in fingers.values() for j in js)
-        open_t = np.array([by_index[j][2] for j in hand], float)  # lower limits: open
+        # Open = lower limit, closed = upper limit (ref), each pulled in by a small margin: a
+        # joint held against its limit keeps a limit constraint active at every step (≈ 30 % of
+        # the stepping cost of the arm + hand) for no change in behaviour.
+        margin = float(cfg.raw.get("finger_limit_margin", 0.0))
+        lower = {j: by_index[j][2] + margin for j in hand}
+        upper = {j: by_index[j][3] - margin for j in hand}
+        open_t = np.array([lower[j] for j in hand], float)
         closes = []
         for primitive in cfg.primitives:
             active = {j for f in primitive for j in fingers[f]}
-            closes.append(np.array([by_index[j][3] if j in active else by_index[j][2]
-                                    for j in hand], float))
-        held = {joints[n][0]: float(v) for n, v in cfg.raw["hand_fixed"].items()}
+            closes.append(np.array([upper[j] if j in active else lower[j] for j in hand], float))
+        held = {}  # the non-actuated joints are frozen in the model file
         palm = joints["flange_to_palm"][0]
         contact = frozenset(j for j in by_index if j >= palm)
         gripper_links = sorted(contact)

@@ -17,7 +17,8 @@ def _run(*args: str) -> subprocess.CompletedProcess:
                           env=os.environ.copy(), capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("command", ["ingest", "dataset", "evaluate", "objects"])
+@pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "dataset", "evaluate",
+                                     "objects"])
 def test_every_command_has_help(command):
     with pytest.raises(SystemExit) as info:
         build_parser().parse_args([command, "--help"])
@@ -51,9 +52,16 @@ def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
 
 
 def test_dataset_runs_built_stages_and_names_missing_ones(tmp_path, capsys):
-    assert main(["dataset", "--object", "mug", "--run-dir", str(tmp_path / "r")]) == 0
+    run_dir = tmp_path / "r"
+    tiny = ["--n-ed", "4", "--budget", "8", "--batch-size", "4", "--initial-population", "4",
+            "--executor", "serial"]
+    assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     out = capsys.readouterr().out
-    assert "not built yet" in out and "no dataset was produced" in out
+    assert "not built yet: replay, export" in out and "no dataset was produced" in out
+    for stage in ("ingest", "difficulty", "generate"):
+        assert (run_dir / stage / "manifest.json").exists()
+    assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
+    assert capsys.readouterr().out.count("skipped") == 3  # finished stages are reused
 
 
 def test_evaluate_rejects_a_bad_genome(capsys):

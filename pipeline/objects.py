@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.atomic import write_json, write_text
-from pipeline.catalogue import MeshSource, resolve
+from pipeline.catalogue import MeshSource, default_density, file_sha256, resolve
 from pipeline.errors import UserError
 from pipeline.mesh import (
     DecompositionParams,
@@ -42,14 +42,6 @@ REST_ANGULAR_SPEED = 2e-2  #: rad/s
 REST_STEPS = 60  #: consecutive quiet steps (0.25 s) that count as resting
 
 
-def _file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for chunk in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
 def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
                   density: float | None = None,
                   decomposition: DecompositionParams = DecompositionParams(),
@@ -60,16 +52,14 @@ def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
     Raises:
         UserError: any problem with the input, in one line.
     """
-    from pipeline.catalogue import _catalogue  # the default density lives with the catalogue
-
     source = resolve(spec)
-    checksum = _file_sha256(source.path)
+    checksum = file_sha256(source.path)
     if mass is not None and not (np.isfinite(mass) and mass > 0):
         raise UserError(f"--mass must be a positive number of kg, got {mass}")
     if density is not None and not (np.isfinite(density) and density > 0):
         raise UserError(f"--density must be a positive number of kg/m^3, got {density}")
     chosen_mass = mass if mass is not None else (source.mass if density is None else None)
-    chosen_density = density if density is not None else float(_catalogue()["default_density"])
+    chosen_density = density if density is not None else default_density()
     key_fields = {"format": FORMAT, "sha256": checksum, "scale": scale, "mass": chosen_mass,
                   "density": chosen_density, "decomposition": asdict(decomposition)}
     key = hashlib.sha256(json.dumps(key_fields, sort_keys=True).encode()).hexdigest()[:12]

@@ -205,22 +205,22 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
     total_ctrl = n_ctrl + HOLD_CONTROL_STEPS
     for step in range(total_ctrl):
         in_final_hold = step >= n_ctrl
-        joint_states = pb.getJointStates(body, robot.arm_joints, physicsClientId=c)
         if in_final_hold:
-            if step == n_ctrl:
-                hold_targets = [s[0] for s in joint_states]
+            if step == n_ctrl:  # the 1 s hold: the arm keeps its pose, the gripper stays shut
+                hold_targets = [s[0] for s in pb.getJointStates(body, robot.arm_joints,
+                                                                physicsClientId=c)]
             arm_targets = hold_targets
         elif step <= hold_until:
             arm_targets = hold_targets
         else:
             target_pos, target_quat = plan.target(schedule_step)
             schedule_step += 1
-            rest = list(ik_rest)
-            current = [s[0] for s in pb.getJointStates(body, robot.movable_joints,
-                                                        physicsClientId=c)]
-            rest_full = current[:]
+            # Rest pose for the arm (ref), current positions for the fingers; IK ignores the
+            # lists unless they cover every movable joint (SPEC §10).
+            rest_full = [s[0] for s in pb.getJointStates(body, robot.movable_joints,
+                                                         physicsClientId=c)]
             for k, i in enumerate(arm_idx):
-                rest_full[i] = rest[k]
+                rest_full[i] = ik_rest[k]
             solution = pb.calculateInverseKinematics(
                 body, robot.ik_link, target_pos.tolist(), target_quat.tolist(),
                 lowerLimits=robot.ik_lower, upperLimits=robot.ik_upper,
@@ -250,6 +250,7 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
                     hold_until = step + cfg.hold_control_steps
                     hold_targets = [s[0] for s in pb.getJointStates(
                         body, robot.arm_joints, physicsClientId=c)]
+                    arm_targets = hold_targets
                     command_arm(hold_targets)
 
         torques = pb.getJointStates(body, controlled, physicsClientId=c)

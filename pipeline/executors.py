@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
+import traceback
 from multiprocessing.connection import wait
 
 import numpy as np
@@ -18,6 +19,7 @@ from pipeline.errors import UserError
 from pipeline.sim.evaluation import EvalResult
 
 EXECUTORS = ("serial", "processes", "dask")
+MAX_RETRIES = 3  #: times a batch is re-sent after its worker died
 
 
 class _Evaluator:
@@ -61,7 +63,10 @@ def _worker_main(robot: str, manifest: dict, conn) -> None:
         if message is None:
             return
         batch_id, genomes = message
-        conn.send((batch_id, evaluate(genomes)))
+        try:
+            conn.send((batch_id, evaluate(genomes), None))
+        except Exception:  # a bug, not a crash: report it instead of dying and being retried
+            conn.send((batch_id, None, traceback.format_exc()))
 
 
 class ProcessExecutor:
@@ -101,6 +106,7 @@ class ProcessExecutor:
         results: dict[int, list[EvalResult]] = {}
         pending = list(range(len(batches)))[::-1]
         busy: dict[int, int] = {}  # slot -> batch id
+        deaths: dict[int, int] = {}  # batch id -> workers lost while running it
 
         def dispatch(slot: int) -> None:
             if pending:
@@ -116,9 +122,11 @@ class ProcessExecutor:
                 conn, proc = self._conns[slot], self._procs[slot]
                 if conn in ready and conn.poll():
                     try:
-                        batch_id, batch_results = conn.recv()
+                        batch_id, batch_results, error = conn.recv()
                     except (EOFError, OSError):
-                        batch_id, batch_results = None, None
+                        batch_id, batch_results, error = None, None, None
+                    if error is not None:
+                        raise RuntimeError(f"evaluation failed in worker {slot}:\n{error}")
                     if batch_results is not None:
                         results.setdefault(batch_id, batch_results)
                         del busy[slot]
@@ -126,7 +134,12 @@ class ProcessExecutor:
                         continue
                 if not proc.is_alive():
                     # The worker died with this batch: replace it and send the batch again.
-                    pending.append(busy.pop(slot))
+                    batch_id = busy.pop(slot)
+                    deaths[batch_id] = deaths.get(batch_id, 0) + 1
+                    if deaths[batch_id] > MAX_RETRIES:
+                        raise RuntimeError(f"batch {batch_id} killed {MAX_RETRIES + 1} workers "
+                                           f"(exit code {proc.exitcode}); giving up")
+                    pending.append(batch_id)
                     self.restarts += 1
                     self._start(slot)
                     dispatch(slot)

@@ -6,6 +6,7 @@ returns the full per-control-step trajectory as well).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -13,7 +14,7 @@ import numpy as np
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import Plan, decode
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
-from pipeline.sim.scene import World
+from pipeline.sim.scene import TABLE_CENTRE_XY, World
 
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
@@ -112,7 +113,7 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
     arm_idx = [robot.movable_joints.index(j) for j in robot.arm_joints]
     ik_rest = list(cfg.ik_rest_pose)
     max_joint_speed = limits.joint_speed_factor * cfg.arm_max_velocity
-    table_centre = np.array([0.0, 0.2])
+    table_centre = TABLE_CENTRE_XY
     rec = _Recorder() if record else None
 
     def command_hand(targets) -> None:
@@ -167,13 +168,13 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
         return ok, touch
 
     def self_collision() -> bool:
-        # One broadphase query around the gripper, then exact checks only for arm links in it.
+        # One broadphase query around the gripper, then exact checks only for the upper-arm links
+        # it returns (most control steps stop at the query).
         boxes = [pb.getAABB(body, link, physicsClientId=c) for link in robot.gripper_links]
-        low = np.min([b[0] for b in boxes], axis=0)
-        high = np.max([b[1] for b in boxes], axis=0)
-        near = pb.getOverlappingObjects(low.tolist(), high.tolist(), physicsClientId=c) or ()
-        arm_links = {link for b, link in near if b == body and link in robot.upper_arm_links}
-        for a in arm_links:
+        low = [min(b[0][k] for b in boxes) for k in range(3)]
+        high = [max(b[1][k] for b in boxes) for k in range(3)]
+        near = pb.getOverlappingObjects(low, high, physicsClientId=c) or ()
+        for a in {link for b, link in near if b == body and link in robot.upper_arm_links}:
             amin, amax = pb.getAABB(body, a, physicsClientId=c)
             for g, (gmin, gmax) in zip(robot.gripper_links, boxes, strict=True):
                 if not all(amin[k] <= gmax[k] and gmin[k] <= amax[k] for k in range(3)):
@@ -186,20 +187,22 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
     def implausible() -> str | None:
         lin, ang = pb.getBaseVelocity(obj, physicsClientId=c)
         pos = pb.getBasePositionAndOrientation(obj, physicsClientId=c)[0]
-        if not np.all(np.isfinite(pos)) or not np.all(np.isfinite(lin)):
+        if not all(math.isfinite(v) for v in (*pos, *lin)):
             return "non-finite object state"
         if lin[2] > limits.object_up_speed:
             return f"object flung upwards at {lin[2]:.2f} m/s"
-        if np.linalg.norm(ang) > limits.object_spin:
-            return f"object spinning at {np.linalg.norm(ang):.1f} rad/s"
-        if (np.linalg.norm(lin) > limits.object_speed_in_contact
-                and pb.getContactPoints(body, obj, physicsClientId=c)):
-            return f"object pushed at {np.linalg.norm(lin):.2f} m/s"
-        if np.linalg.norm(np.array(pos[:2]) - table_centre) > limits.scene_radius:
+        spin, speed = math.hypot(*ang), math.hypot(*lin)
+        if spin > limits.object_spin:
+            return f"object spinning at {spin:.1f} rad/s"
+        if speed > limits.object_speed_in_contact and pb.getContactPoints(body, obj,
+                                                                          physicsClientId=c):
+            return f"object pushed at {speed:.2f} m/s"
+        if math.hypot(pos[0] - table_centre[0], pos[1] - table_centre[1]) > limits.scene_radius:
             return "object left the scene"
-        speeds = [abs(s[1]) for s in pb.getJointStates(body, robot.arm_joints, physicsClientId=c)]
-        if max(speeds) > max_joint_speed:
-            return f"arm joint at {max(speeds):.2f} rad/s (limit {cfg.arm_max_velocity})"
+        fastest = max(abs(s[1]) for s in pb.getJointStates(body, robot.arm_joints,
+                                                           physicsClientId=c))
+        if fastest > max_joint_speed:
+            return f"arm joint at {fastest:.2f} rad/s (limit {cfg.arm_max_velocity})"
         return None
 
     total_ctrl = n_ctrl + HOLD_CONTROL_STEPS

@@ -56,3 +56,16 @@ def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun():
         assert _dicts(out["results"]) == serial  # all there, none twice, same values
     finally:
         pool.close()
+
+
+def test_an_exception_in_a_worker_is_reported_not_retried_forever():
+    import pytest
+
+    manifest, _ = _setup()
+    pool = ProcessExecutor("kuka_wsg50", manifest, workers=1)
+    try:
+        with pytest.raises(RuntimeError, match="genome must have shape"):
+            pool.map(np.zeros((2, 5)))  # wrong genome size: a bug, reported with its traceback
+        assert pool.restarts == 0
+    finally:
+        pool.close()

@@ -1,6 +1,7 @@
 """Where evaluations run: serially, in persistent local worker processes, or on Dask.
 
-All executors take a batch of genomes and return results in the same order; evaluation is
+All executors take a list of items (genomes) and return the task's results in the same order;
+evaluation is
 deterministic, so the archive does not depend on the executor or the number of workers.
 Each worker holds its own pybullet client and scene for its whole life.
 """
@@ -13,8 +14,6 @@ import os
 import traceback
 from multiprocessing.connection import wait
 
-import numpy as np
-
 from pipeline.errors import UserError
 from pipeline.sim.evaluation import EvalResult
 
@@ -22,23 +21,40 @@ EXECUTORS = ("serial", "processes", "dask")
 MAX_RETRIES = 3  #: times a batch is re-sent after its worker died
 
 
-class _Evaluator:
-    """A scene for one robot and object, built on first use in whichever process runs it."""
+class WorldTask:
+    """Work on one robot and object; the scene is built on first use, in whichever process runs
+    the task, and kept for the life of that process. Subclasses define ``run(world, items)``."""
 
     def __init__(self, robot: str, manifest: dict) -> None:
         self.robot, self.manifest = robot, manifest
         self._world = None
 
-    def __call__(self, genomes: np.ndarray) -> list[EvalResult]:
-        from pipeline.sim.evaluation import evaluate
+    def key(self) -> tuple:
+        return (type(self).__name__, self.robot, self.manifest["urdf"])
 
+    def __getstate__(self) -> dict:
+        return {"robot": self.robot, "manifest": self.manifest, "_world": None}
+
+    def __call__(self, items) -> list:
         if self._world is None:
             from pipeline.objects import asset_from_manifest
             from pipeline.sim.robot_config import load_robot_config
             from pipeline.sim.scene import World
 
             self._world = World(load_robot_config(self.robot), asset_from_manifest(self.manifest))
-        return [evaluate(self._world, g) for g in genomes]
+        return self.run(self._world, items)
+
+    def run(self, world, items) -> list:
+        raise NotImplementedError
+
+
+class EvaluateTask(WorldTask):
+    """Genomes → :class:`EvalResult` (the search's evaluation)."""
+
+    def run(self, world, items) -> list[EvalResult]:
+        from pipeline.sim.evaluation import evaluate
+
+        return [evaluate(world, g) for g in items]
 
 
 class SerialExecutor:
@@ -46,25 +62,24 @@ class SerialExecutor:
 
     workers = 1
 
-    def __init__(self, robot: str, manifest: dict) -> None:
-        self._evaluate = _Evaluator(robot, manifest)
+    def __init__(self, task: WorldTask) -> None:
+        self._task = task
 
-    def map(self, genomes: np.ndarray) -> list[EvalResult]:
-        return self._evaluate(genomes)
+    def map(self, items) -> list:
+        return self._task(items)
 
     def close(self) -> None:
         pass
 
 
-def _worker_main(robot: str, manifest: dict, conn) -> None:
-    evaluate = _Evaluator(robot, manifest)
+def _worker_main(task: WorldTask, conn) -> None:
     while True:
         message = conn.recv()
         if message is None:
             return
         batch_id, genomes = message
         try:
-            conn.send((batch_id, evaluate(genomes), None))
+            conn.send((batch_id, task(genomes), None))
         except Exception:  # a bug, not a crash: report it instead of dying and being retried
             conn.send((batch_id, None, traceback.format_exc()))
 
@@ -76,9 +91,8 @@ class ProcessExecutor:
     counted twice (results are keyed by batch, and only the batch's first answer is kept).
     """
 
-    def __init__(self, robot: str, manifest: dict, workers: int | None = None,
-                 batch_size: int = 10) -> None:
-        self.robot, self.manifest = robot, manifest
+    def __init__(self, task: WorldTask, workers: int | None = None, batch_size: int = 10) -> None:
+        self.task = task
         self.workers = workers or os.cpu_count() or 1
         self.batch_size = batch_size
         self._ctx = mp.get_context("spawn")  # no fork: pybullet clients must not be shared
@@ -90,7 +104,7 @@ class ProcessExecutor:
 
     def _start(self, slot: int) -> None:
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(self.robot, self.manifest, child),
+        proc = self._ctx.Process(target=_worker_main, args=(self.task, child),
                                  daemon=True, name=f"qdgrasp-worker-{slot}")
         proc.start()
         child.close()
@@ -99,11 +113,9 @@ class ProcessExecutor:
     def worker_pids(self) -> list[int]:
         return [p.pid for p in self._procs]
 
-    def map(self, genomes: np.ndarray) -> list[EvalResult]:
-        genomes = np.asarray(genomes)
-        batches = [genomes[i:i + self.batch_size] for i in range(0, len(genomes),
-                                                                   self.batch_size)]
-        results: dict[int, list[EvalResult]] = {}
+    def map(self, items) -> list:
+        batches = [items[i:i + self.batch_size] for i in range(0, len(items), self.batch_size)]
+        results: dict[int, list] = {}
         pending = list(range(len(batches)))[::-1]
         busy: dict[int, int] = {}  # slot -> batch id
         deaths: dict[int, int] = {}  # batch id -> workers lost while running it
@@ -161,7 +173,7 @@ class DaskExecutor:
     Dask re-runs the tasks of a worker that dies.
     """
 
-    def __init__(self, robot: str, manifest: dict, workers: int | None = None,
+    def __init__(self, task: WorldTask, workers: int | None = None,
                  scheduler: str | None = None, batch_size: int = 10) -> None:
         try:
             from dask.distributed import Client, LocalCluster
@@ -181,14 +193,12 @@ class DaskExecutor:
         except (OSError, TimeoutError) as exc:
             raise UserError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
         self.workers = len(self._client.scheduler_info()["workers"])
-        self._evaluator = _Evaluator(robot, manifest)
+        self.task = task
 
-    def map(self, genomes: np.ndarray) -> list[EvalResult]:
-        genomes = np.asarray(genomes)
-        batches = [genomes[i:i + self.batch_size] for i in range(0, len(genomes),
-                                                                   self.batch_size)]
-        futures = self._client.map(_dask_evaluate, [self._evaluator] * len(batches), batches,
-                                   pure=False, retries=3)
+    def map(self, items) -> list:
+        batches = [items[i:i + self.batch_size] for i in range(0, len(items), self.batch_size)]
+        futures = self._client.map(_dask_run, [self.task] * len(batches), batches,
+                                   pure=False, retries=MAX_RETRIES)
         return [r for batch in self._client.gather(futures) for r in batch]
 
     def close(self) -> None:
@@ -197,17 +207,15 @@ class DaskExecutor:
             self._cluster.close()
 
 
-_DASK_EVALUATORS: dict = {}
+_DASK_TASKS: dict = {}
 
 
-def _dask_evaluate(evaluator: _Evaluator, genomes: np.ndarray) -> list[EvalResult]:
-    # Keep one scene per worker process across tasks (the evaluator arrives freshly unpickled).
-    key = (evaluator.robot, evaluator.manifest["urdf"])
-    cached = _DASK_EVALUATORS.setdefault(key, evaluator)
-    return cached(genomes)
+def _dask_run(task: WorldTask, items) -> list:
+    # Keep one scene per worker process across tasks (each task arrives freshly unpickled).
+    return _DASK_TASKS.setdefault(task.key(), task)(items)
 
 
-def make_executor(kind: str, robot: str, manifest: dict, workers: int | None = None,
+def make_executor(kind: str, task: WorldTask, workers: int | None = None,
                   scheduler: str | None = None):
     """Build an executor by name.
 
@@ -219,7 +227,7 @@ def make_executor(kind: str, robot: str, manifest: dict, workers: int | None = N
     if workers is not None and workers <= 0:
         raise UserError(f"--workers must be at least 1, got {workers}")
     if kind == "serial":
-        return SerialExecutor(robot, manifest)
+        return SerialExecutor(task)
     if kind == "processes":
-        return ProcessExecutor(robot, manifest, workers)
-    return DaskExecutor(robot, manifest, workers, scheduler)
+        return ProcessExecutor(task, workers)
+    return DaskExecutor(task, workers, scheduler)

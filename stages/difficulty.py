@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from pipeline.atomic import write_json
 from pipeline.errors import UserError
-from pipeline.executors import make_executor
+from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.results import Batch
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stats import wilson_interval
@@ -49,7 +49,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         saved = json.loads(partial_path.read_text())
         if saved.get("config") == counts["config"]:
             counts = saved  # resume after an interruption
-    executor = make_executor(args.executor, args.robot, manifest, args.workers, args.scheduler)
+    executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
+                             args.scheduler)
     try:
         with tqdm(total=args.n_ed, initial=counts["done"], unit="eval", desc="difficulty",
                   dynamic_ncols=True) as bar:

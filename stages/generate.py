@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from pipeline.atomic import write_json, write_text
 from pipeline.errors import UserError
-from pipeline.executors import make_executor
+from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import load_checkpoint, new_state, run_generation
 from pipeline.qd.methods import METHODS, MethodParams, make_method
@@ -83,7 +83,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         state = new_state(digest, method, cfg, args.seed)
     else:
         log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
-    executor = make_executor(args.executor, args.robot, manifest, args.workers, args.scheduler)
+    executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
+                             args.scheduler)
     bar = tqdm(total=args.budget, initial=state.evaluations, unit="eval", desc=args.method,
                dynamic_ncols=True)
 

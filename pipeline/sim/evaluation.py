@@ -14,7 +14,7 @@ import numpy as np
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import Plan, decode
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
-from pipeline.sim.scene import TABLE_CENTRE_XY, World
+from pipeline.sim.scene import TABLE_CENTRE_XY, Perturbation, World
 
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
@@ -96,10 +96,10 @@ def _world_to_local(point, frame_pos, frame_quat) -> np.ndarray:
 
 
 def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
-             record: bool = False, limits: PlausibilityLimits = PlausibilityLimits()
-             ) -> EvalResult:
+             record: bool = False, limits: PlausibilityLimits = PlausibilityLimits(),
+             perturbation: Perturbation | None = None) -> EvalResult:
     """Reset the world, roll out ``genome`` and return the result (and trajectory if asked)."""
-    world.reset()
+    world.reset(perturbation)
     c, robot, cfg = world.client, world.robot, world.robot_config
     body, obj, table, plane = robot.body, world.object, world.table, world.plane
     waypoints = decode(genome, cfg)

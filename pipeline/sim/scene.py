@@ -72,6 +72,16 @@ def add_object(client: int, asset: ObjectAsset, position, orientation) -> int:
     return body
 
 
+@dataclass(frozen=True)
+class Perturbation:
+    """A changed initial scene, for robustness trials: object pose offsets and friction scale."""
+
+    dx: float = 0.0  #: m
+    dy: float = 0.0  #: m
+    dyaw: float = 0.0  #: rad about the vertical
+    friction_scale: float = 1.0  #: multiplies the object's lateral friction
+
+
 class World:
     """One pybullet client holding the grasping scene for one robot and one object."""
 
@@ -95,20 +105,29 @@ class World:
         x, y = self.robot_config.object_position
         return np.array([x, y, self.robot_config.table_top_z + self.asset.rest_height])
 
-    def _build(self) -> None:
+    def _build(self, perturbation: Perturbation | None = None) -> None:
         cfg, c = self.robot_config, self.client
         configure_physics(c)
         self.plane, self.table = add_floor_and_table(c, cfg.table_top_z)
-        self.object = add_object(c, self.asset, self.object_rest_position,
-                                 self.asset.rest_orientation)
+        position, orientation = self.object_rest_position, self.asset.rest_orientation
+        if perturbation is not None:
+            position = position + [perturbation.dx, perturbation.dy, 0.0]
+            yaw = pb.getQuaternionFromEuler([0.0, 0.0, perturbation.dyaw])
+            orientation = pb.multiplyTransforms([0, 0, 0], yaw, [0, 0, 0], orientation)[1]
+        self.object = add_object(c, self.asset, position, orientation)
+        if perturbation is not None:
+            pb.changeDynamics(self.object, -1, lateralFriction=OBJECT_FRICTION["lateralFriction"]
+                              * perturbation.friction_scale, physicsClientId=c)
         self.robot = load_robot(cfg, c)
 
-    def reset(self) -> None:
-        """Put the scene back in its initial state before an evaluation."""
+    def reset(self, perturbation: Perturbation | None = None) -> None:
+        """Put the scene back in its initial state (optionally perturbed) before an evaluation."""
         if self.reset_mode == "restore":
+            if perturbation is not None:
+                raise ValueError("perturbed resets need reset_mode='rebuild'")
             pb.restoreState(self._saved_state, physicsClientId=self.client)
         else:
-            self._build()
+            self._build(perturbation)
 
     def close(self) -> None:
         if self.client >= 0 and pb.isConnected(self.client):

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from pipeline.executors import DaskExecutor, ProcessExecutor, SerialExecutor
+from pipeline.executors import DaskExecutor, EvaluateTask, ProcessExecutor, SerialExecutor
 from pipeline.objects import ingest_object
 from pipeline.sim.robot_config import load_robot_config
 
@@ -27,13 +27,13 @@ def _dicts(results):
 
 def test_serial_processes_and_dask_agree_bit_for_bit():
     manifest, genomes = _setup()
-    serial = _dicts(SerialExecutor("kuka_wsg50", manifest).map(genomes))
-    pool = ProcessExecutor("kuka_wsg50", manifest, workers=2, batch_size=2)
+    serial = _dicts(SerialExecutor(EvaluateTask("kuka_wsg50", manifest)).map(genomes))
+    pool = ProcessExecutor(EvaluateTask("kuka_wsg50", manifest), workers=2, batch_size=2)
     try:
         assert _dicts(pool.map(genomes)) == serial
     finally:
         pool.close()
-    dask = DaskExecutor("kuka_wsg50", manifest, workers=1, batch_size=3)
+    dask = DaskExecutor(EvaluateTask("kuka_wsg50", manifest), workers=1, batch_size=3)
     try:
         assert _dicts(dask.map(genomes)) == serial
     finally:
@@ -42,8 +42,8 @@ def test_serial_processes_and_dask_agree_bit_for_bit():
 
 def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun():
     manifest, genomes = _setup()
-    serial = _dicts(SerialExecutor("kuka_wsg50", manifest).map(genomes))
-    pool = ProcessExecutor("kuka_wsg50", manifest, workers=1, batch_size=len(genomes))
+    serial = _dicts(SerialExecutor(EvaluateTask("kuka_wsg50", manifest)).map(genomes))
+    pool = ProcessExecutor(EvaluateTask("kuka_wsg50", manifest), workers=1, batch_size=len(genomes))
     out = {}
     try:
         victim = pool.worker_pids()[0]
@@ -62,7 +62,7 @@ def test_an_exception_in_a_worker_is_reported_not_retried_forever():
     import pytest
 
     manifest, _ = _setup()
-    pool = ProcessExecutor("kuka_wsg50", manifest, workers=1)
+    pool = ProcessExecutor(EvaluateTask("kuka_wsg50", manifest), workers=1)
     try:
         with pytest.raises(RuntimeError, match="genome must have shape"):
             pool.map(np.zeros((2, 5)))  # wrong genome size: a bug, reported with its traceback

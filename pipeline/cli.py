@@ -10,8 +10,8 @@ from pathlib import Path
 from pipeline.errors import UserError
 
 # Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
-BUILT_STAGES = ("ingest", "difficulty", "generate")
-PLANNED_STAGES = ("replay", "export")
+BUILT_STAGES = ("ingest", "difficulty", "generate", "replay")
+PLANNED_STAGES = ("export",)
 
 
 def _stage_module(name: str):
@@ -74,7 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_dir(args) -> Path:
-    return args.run_dir or default_run_dir(args.robot, args.object)
+    # Stages read their inputs from the run directory, so they get its resolved path.
+    args.run_dir = args.run_dir or default_run_dir(args.robot, args.object)
+    return args.run_dir
 
 
 def _check_robot(name: str) -> None:

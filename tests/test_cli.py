@@ -17,8 +17,8 @@ def _run(*args: str) -> subprocess.CompletedProcess:
                           env=os.environ.copy(), capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "dataset", "evaluate",
-                                     "objects"])
+@pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "replay", "dataset",
+                                     "evaluate", "objects"])
 def test_every_command_has_help(command):
     with pytest.raises(SystemExit) as info:
         build_parser().parse_args([command, "--help"])
@@ -57,11 +57,11 @@ def test_dataset_runs_built_stages_and_names_missing_ones(tmp_path, capsys):
             "--executor", "serial"]
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     out = capsys.readouterr().out
-    assert "not built yet: replay, export" in out and "no dataset was produced" in out
-    for stage in ("ingest", "difficulty", "generate"):
+    assert "not built yet: export" in out and "no dataset was produced" in out
+    for stage in ("ingest", "difficulty", "generate", "replay"):
         assert (run_dir / stage / "manifest.json").exists()
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
-    assert capsys.readouterr().out.count("skipped") == 3  # finished stages are reused
+    assert capsys.readouterr().out.count("skipped") == 4  # finished stages are reused
 
 
 def test_evaluate_rejects_a_bad_genome(capsys):

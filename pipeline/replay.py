@@ -1,0 +1,85 @@
+"""Replay and validation of success-archive elites: reproduce, record, perturb, label.
+
+Every elite is re-simulated from its genome alone in fresh workers; a grasp that does not
+succeed again is dropped and counted. Each kept grasp is re-run ``trials`` times under small
+perturbations of the scene (object position and yaw, object friction) and scored by the
+fraction that still succeeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.executors import WorldTask
+from pipeline.sim.evaluation import evaluate
+from pipeline.sim.scene import Perturbation
+
+# Thresholds of a "clean" grasp: the object barely moved before the gripper closed (SPEC §10:
+# many drill grasps pick up a drill the arm first knocked over).
+CLEAN_MAX_SHIFT = 0.01  #: m
+CLEAN_MAX_TILT = 10.0  #: degrees
+
+
+@dataclass(frozen=True)
+class RobustnessOptions:
+    """Perturbations of the robustness trials (issue defaults)."""
+
+    trials: int = 10
+    position_sigma: float = 0.005  #: m, Gaussian on x and y
+    yaw_sigma: float = 0.1  #: rad, Gaussian
+    friction_range: float = 0.2  #: lateral friction × U(1 - r, 1 + r)
+    seed: int = 0
+
+
+def perturbations(options: RobustnessOptions, key: int) -> list[Perturbation]:
+    """The trials of the grasp with archive cell ``key``: the same whichever worker runs them."""
+    rng = np.random.default_rng([options.seed, key])
+    return [Perturbation(dx=rng.normal(0, options.position_sigma),
+                         dy=rng.normal(0, options.position_sigma),
+                         dyaw=rng.normal(0, options.yaw_sigma),
+                         friction_scale=rng.uniform(1 - options.friction_range,
+                                                    1 + options.friction_range))
+            for _ in range(options.trials)]
+
+
+@dataclass
+class ReplayRecord:
+    cell: int
+    genome: np.ndarray
+    reproduced: bool
+    result: dict
+    trajectory: dict
+    robustness: float | None  #: fraction of perturbed trials that succeed (None if dropped)
+
+    @property
+    def clean(self) -> bool:
+        shift = self.result["object_shift_at_touch"]
+        tilt = self.result["object_tilt_at_touch"]
+        return (shift is not None and shift <= CLEAN_MAX_SHIFT
+                and tilt is not None and tilt <= CLEAN_MAX_TILT)
+
+
+class ReplayTask(WorldTask):
+    """Items ``(cell, genome)`` → :class:`ReplayRecord`."""
+
+    def __init__(self, robot: str, manifest: dict, options: RobustnessOptions) -> None:
+        super().__init__(robot, manifest)
+        self.options = options
+
+    def __getstate__(self) -> dict:
+        return {**super().__getstate__(), "options": self.options}
+
+    def run(self, world, items) -> list[ReplayRecord]:
+        records = []
+        for cell, genome in items:
+            result = evaluate(world, genome, record=True)
+            robustness = None
+            if result.success:
+                trials = [evaluate(world, genome, perturbation=p).success
+                          for p in perturbations(self.options, int(cell))]
+                robustness = float(np.mean(trials)) if trials else None
+            records.append(ReplayRecord(int(cell), np.asarray(genome), result.success,
+                                        result.to_dict(), result.trajectory, robustness))
+        return records

@@ -19,6 +19,11 @@ from pipeline.sim.scene import TABLE_CENTRE_XY, Perturbation, World
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
 PENETRATION_TOLERANCE = 0.005  #: m (ref)
+#: m. The collision shapes are convex hulls of the link meshes, a little fatter than the links:
+#: at the wrist's joint limits the gripper's hull grazes the forearm's by a fraction of a
+#: millimetre, which flagged 38 % of random kuka_wsg50 rollouts. A real self-collision (the
+#: gripper driven into the arm, which pybullet does not resolve) goes deeper within steps.
+SELF_COLLISION_TOLERANCE = 0.005
 CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold after closing starts
 
 
@@ -179,7 +184,7 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
             for g, (gmin, gmax) in zip(robot.gripper_links, boxes, strict=True):
                 if not all(amin[k] <= gmax[k] and gmin[k] <= amax[k] for k in range(3)):
                     continue
-                if any(p[8] < 0 for p in pb.getClosestPoints(
+                if any(p[8] < -SELF_COLLISION_TOLERANCE for p in pb.getClosestPoints(
                         body, body, 0.0, linkIndexA=g, linkIndexB=a, physicsClientId=c)):
                     return True
         return False

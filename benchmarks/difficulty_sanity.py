@@ -32,8 +32,8 @@ def genomes(robot: str, n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, size))
 
 
-def run_domain(job: tuple[str, str, int, int, str]) -> str:
-    robot, obj, n, seed, out = job
+def run_domain(job: tuple[str, str, int, int, str, str]) -> str:
+    robot, obj, n, seed, out, schedule = job
     from pipeline.objects import asset_from_manifest, ingest_object
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.robot_config import load_robot_config
@@ -48,7 +48,7 @@ def run_domain(job: tuple[str, str, int, int, str]) -> str:
     batch = genomes(robot, n, seed)
     with open(path, "a") as handle:
         for i in (i for i in range(n) if i not in done):
-            result = evaluate(world, batch[i])
+            result = evaluate(world, batch[i], schedule=schedule)
             row = {"i": i, "touched": result.touched and result.valid, "success": result.success,
                    "invalid": result.invalid_reason, "fitness": result.fitness,
                    "touched_any": result.touched, "sim_steps": result.sim_steps}
@@ -97,9 +97,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/difficulty_sanity"))
     parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
     parser.add_argument("--objects", default=",".join(PAPER_OBJECTS))
+    parser.add_argument("--schedule", choices=("interpolate", "piecewise"), default="interpolate",
+                        help="waypoint schedule (use another --out for each)")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    jobs = [(r, o, args.n, args.seed, str(args.out)) for r in args.robots.split(",")
+    meta = {"seed": args.seed, "schedule": args.schedule}
+    meta_path = args.out / "meta.json"
+    if meta_path.exists() and json.loads(meta_path.read_text()) != meta:
+        sys.exit(f"error: {args.out} holds a study with {meta_path.read_text().strip()}; "
+                 f"use another --out")
+    meta_path.write_text(json.dumps(meta))
+    jobs = [(r, o, args.n, args.seed, str(args.out), args.schedule) for r in args.robots.split(",")
             for o in args.objects.split(",")]
     with mp.get_context("spawn").Pool(args.workers) as pool:
         paths = pool.map(run_domain, jobs, chunksize=1)

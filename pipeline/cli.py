@@ -10,8 +10,9 @@ from pathlib import Path
 from pipeline.errors import UserError
 
 # Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
-BUILT_STAGES = ("ingest", "difficulty", "generate", "replay")
-PLANNED_STAGES = ("export",)
+BUILT_STAGES = ("ingest", "difficulty", "generate", "replay", "export")
+# Pieces of the stages not built yet, named so `dataset` can say so.
+PLANNED_STAGES = ("export to LeRobot and MCAP, plots",)
 
 
 def _stage_module(name: str):
@@ -100,10 +101,12 @@ def cmd_dataset(args) -> None:
 
     _check_robot(args.robot)
     run_dir = _run_dir(args)
+    manifest = {}
     for name in BUILT_STAGES:
-        run_stage(_stage_module(name), args, run_dir, force=args.force)
-    print(f"dataset: ran {', '.join(BUILT_STAGES)} into {run_dir}; not built yet: "
-          f"{', '.join(PLANNED_STAGES)} — no dataset was produced.")
+        manifest = run_stage(_stage_module(name), args, run_dir, force=args.force)
+    outputs = manifest.get("outputs", {})
+    print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
+          f"(run directory {run_dir}); not built yet: {', '.join(PLANNED_STAGES)}.")
 
 
 def cmd_evaluate(args) -> None:

@@ -17,8 +17,8 @@ def _run(*args: str) -> subprocess.CompletedProcess:
                           env=os.environ.copy(), capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "replay", "dataset",
-                                     "evaluate", "objects"])
+@pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "replay", "export",
+                                     "dataset", "evaluate", "objects"])
 def test_every_command_has_help(command):
     with pytest.raises(SystemExit) as info:
         build_parser().parse_args([command, "--help"])
@@ -51,17 +51,20 @@ def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
     assert "skipped" in capsys.readouterr().out
 
 
-def test_dataset_runs_built_stages_and_names_missing_ones(tmp_path, capsys):
+def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     run_dir = tmp_path / "r"
     tiny = ["--n-ed", "4", "--budget", "8", "--batch-size", "4", "--initial-population", "4",
-            "--executor", "serial"]
+            "--executor", "serial", "--robustness-trials", "1",
+            "--dataset-dir", str(tmp_path / "dataset")]
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     out = capsys.readouterr().out
-    assert "not built yet: export" in out and "no dataset was produced" in out
-    for stage in ("ingest", "difficulty", "generate", "replay"):
+    assert "validated grasps in" in out and "not built yet" in out
+    for stage in ("ingest", "difficulty", "generate", "replay", "export"):
         assert (run_dir / stage / "manifest.json").exists()
+    assert (tmp_path / "dataset" / "grasps_robomimic.hdf5").exists()
+    assert "# Grasp demonstrations" in (tmp_path / "dataset" / "README.md").read_text()
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
-    assert capsys.readouterr().out.count("skipped") == 4  # finished stages are reused
+    assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused
 
 
 def test_evaluate_rejects_a_bad_genome(capsys):

@@ -1,0 +1,1 @@
+"""Dataset formats: writers (and, later, loaders) for the exported grasp demonstrations."""

@@ -1,0 +1,67 @@
+"""HDF5 export in the robomimic layout, from a real replay artifact."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from pipeline.formats.episodes import read_replay
+from pipeline.formats.hdf5 import split, write_robomimic
+from stages import replay
+from tests.sim.grasps import GRASPS
+from tests.test_replay import _run_dir
+
+
+@pytest.fixture(scope="module")
+def grasps_h5(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("replay")
+    genome = GRASPS[("kuka_wsg50", "power_drill")]
+    run_dir = _run_dir(tmp, [genome, genome])
+    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
+                              robustness_trials=0, executor="serial", workers=None,
+                              scheduler=None)
+    (run_dir / "replay").mkdir()
+    replay.run(args, run_dir / "replay", log=lambda *a: None)
+    return run_dir / "replay" / "grasps.h5"
+
+
+def test_robomimic_layout(grasps_h5, tmp_path):
+    path = tmp_path / "demo.hdf5"
+    n = write_robomimic(path, read_replay(grasps_h5), {"robot": "kuka_wsg50"},
+                        valid_fraction=0.5, seed=0)
+    assert n == 2
+    with h5py.File(path) as h5:
+        data = h5["data"]
+        assert json.loads(data.attrs["env_args"]) == {"robot": "kuka_wsg50"}
+        lengths = [data[d].attrs["num_samples"] for d in data]
+        assert data.attrs["total"] == sum(lengths)
+        demo = data["demo_0"]
+        steps = demo.attrs["num_samples"]
+        assert demo["actions"].shape == (steps, 8) and demo["actions"].dtype == np.float32
+        assert demo["rewards"].shape == (steps,) and demo["dones"][-1] == 1.0
+        assert demo["states"].shape[0] == steps
+        assert demo["obs/ee_pose"].shape == (steps, 7)
+        assert np.allclose(demo.attrs["genome"], GRASPS[("kuka_wsg50", "power_drill")])
+        for key in ("fitness", "descriptor", "robustness", "cell"):
+            assert key in demo.attrs
+        train = [x.decode() for x in h5["mask/train"]]
+        valid = [x.decode() for x in h5["mask/valid"]]
+        assert sorted(train + valid) == ["demo_0", "demo_1"] and len(valid) == 1
+
+
+def test_existing_dataset_is_not_overwritten(grasps_h5, tmp_path):
+    path = tmp_path / "demo.hdf5"
+    path.write_text("keep me")
+    with pytest.raises(FileExistsError):
+        write_robomimic(path, read_replay(grasps_h5), {})
+    assert path.read_text() == "keep me"
+
+
+def test_split_is_deterministic_and_complete():
+    names = [f"demo_{i}" for i in range(20)]
+    a, b = split(names, 0.1, seed=3), split(names, 0.1, seed=3)
+    assert a == b and len(a[1]) == 2 and sorted(a[0] + a[1]) == sorted(names)

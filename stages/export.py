@@ -1,4 +1,4 @@
-"""Stage 5, export: validated grasps → dataset folder (HDF5 robomimic layout so far) + card.
+"""Stage 5, export: validated grasps → dataset folder (HDF5 robomimic, MCAP so far) + card.
 
 The dataset is built in a temporary folder beside its destination and renamed at the end, so an
 interrupted or failed export leaves nothing that looks complete.
@@ -16,15 +16,18 @@ from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.formats.episodes import read_replay
 from pipeline.formats.hdf5 import write_robomimic
+from pipeline.formats.mcap import write_mcap
+from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
 from pipeline.runner import read_manifest
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
+from pipeline.sim.scene import World
 from stages.common import ingested_object
 
 NAME = "export"
 HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
 REQUIRES = ("ingest", "generate", "replay")
-NOT_YET = ("LeRobot v3.0", "MCAP", "plots")  # named in the card until they are built
+NOT_YET = ("LeRobot v3.0", "plots")  # named in the card until they are built
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,10 +82,15 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         demos = write_robomimic(staging / "grasps_robomimic.hdf5",
                                 read_replay(grasps, clean_only=args.clean_only), env_args,
                                 valid_fraction=args.valid_fraction)
+        with World(cfg, asset_from_manifest(manifest)) as world:
+            messages = write_mcap(staging / "grasps.mcap",
+                                  read_replay(grasps, clean_only=args.clean_only), world,
+                                  Path(manifest["urdf"]).with_name("visual.obj"))
         stages = {name: read_manifest(run_dir, name) for name in
                   ("ingest", "difficulty", "generate", "replay")}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
-                "clean_only": args.clean_only, "formats": ["hdf5-robomimic"],
+                "clean_only": args.clean_only, "formats": ["hdf5-robomimic", "mcap"],
+                "mcap_messages": messages,
                 "not_built_yet": list(NOT_YET), "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", _card(info, manifest))
@@ -92,7 +100,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         os.replace(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"export: {demos} grasps → {destination} (HDF5; {', '.join(NOT_YET)} not built yet)")
+    log(f"export: {demos} grasps → {destination} (HDF5, MCAP; {', '.join(NOT_YET)} not built "
+        f"yet)")
     return {"dataset": str(destination), "demos": demos}
 
 
@@ -111,6 +120,10 @@ def _card(info: dict, manifest: dict) -> str:
         f"- `grasps_robomimic.hdf5`: {info['demos']} demos in the robomimic layout "
         "(`data/demo_<i>`, `mask/train`, `mask/valid`); per demo the genome, fitness, "
         "behaviour descriptor, archive cell and robustness are attributes.",
+        f"- `grasps.mcap`: the same episodes one after another ({info['mcap_messages']} "
+        "messages, JSON with Foxglove schemas: `/tf` foxglove.FrameTransforms for every link "
+        "and the object, `/object/pose` foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate "
+        "(table, object mesh), `/joint_states`, `/events`). Open it in Foxglove.",
         f"- Not built yet: {', '.join(info['not_built_yet'])}.",
         f"- Clean grasps only: {info['clean_only']}.",
         "",

@@ -1,0 +1,147 @@
+"""MCAP logs with JSON schemas named as Foxglove expects, one file per dataset.
+
+Episodes follow each other in time (one second apart). Topics: ``/tf``
+(``foxglove.FrameTransforms``: every robot link and the object, parent ``world``),
+``/object/pose`` (``foxglove.PoseInFrame``), ``/scene`` (``foxglove.SceneUpdate``: table and the
+object mesh, frame-locked to the object), ``/joint_states`` (``qdgrasp.JointState``) and
+``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift, success).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from mcap.writer import Writer
+
+from pipeline.formats.episodes import Episode
+from pipeline.sim.bullet import pb
+from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
+from pipeline.sim.scene import TABLE_CENTRE_XY, TABLE_HALF_EXTENTS, World
+
+SCHEMA_DIR = Path(__file__).with_name("schemas")
+TOPICS = {"/tf": "foxglove.FrameTransforms", "/object/pose": "foxglove.PoseInFrame",
+          "/scene": "foxglove.SceneUpdate", "/joint_states": "qdgrasp.JointState",
+          "/events": "qdgrasp.GraspEvent"}
+GAP_NS = 1_000_000_000
+LIFT_HEIGHT = 0.02  #: m above the resting height that counts as "lift"
+
+
+def _time(ns: int) -> dict:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _pose(position, quaternion) -> dict:
+    return {"position": dict(zip("xyz", map(float, position), strict=True)),
+            "orientation": dict(zip("xyzw", map(float, quaternion), strict=True))}
+
+
+def _transform(ns: int, child: str, position, quaternion) -> dict:
+    return {"timestamp": _time(ns), "parent_frame_id": "world", "child_frame_id": child,
+            "translation": dict(zip("xyz", map(float, position), strict=True)),
+            "rotation": dict(zip("xyzw", map(float, quaternion), strict=True))}
+
+
+class _Log:
+    def __init__(self, handle) -> None:
+        self.writer = Writer(handle)
+        self.writer.start(profile="", library="qd-grasp")
+        self.channels = {}
+        for topic, schema in TOPICS.items():
+            schema_id = self.writer.register_schema(
+                name=schema, encoding="jsonschema",
+                data=(SCHEMA_DIR / f"{schema}.json").read_bytes())
+            self.channels[topic] = self.writer.register_channel(topic=topic,
+                                                                message_encoding="json",
+                                                                schema_id=schema_id)
+        self.count = 0
+
+    def add(self, topic: str, ns: int, message: dict) -> None:
+        self.writer.add_message(self.channels[topic], log_time=ns, publish_time=ns,
+                                data=json.dumps(message).encode(), sequence=self.count)
+        self.count += 1
+
+
+def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path) -> int:
+    """Write the episodes to ``path`` atomically; returns the number of messages."""
+    path = Path(path)
+    if path.exists():
+        raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
+    robot, c = world.robot, world.client
+    links = list(range(pb.getNumJoints(robot.body, physicsClientId=c)))
+    names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[12].decode() for j in links]
+    joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
+                   for j in robot.movable_joints]
+    base = pb.getBasePositionAndOrientation(robot.body, physicsClientId=c)
+    mesh = base64.b64encode(Path(mesh_path).read_bytes()).decode()
+    rest_z = world.object_rest_position[2]
+    step_ns = int(1e9 * SIM_STEPS_PER_CONTROL / SIM_HZ)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    start = 0
+    try:
+        with open(tmp, "wb") as handle:
+            log = _Log(handle)
+            for index, episode in enumerate(episodes):
+                log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
+                log.add("/events", start, {"timestamp": _time(start), "episode": index,
+                                           "event": "start", "cell": episode.attrs["cell"],
+                                           "fitness": episode.attrs["fitness"]})
+                closed_before, lifted = False, False
+                for t in range(len(episode)):
+                    ns = start + t * step_ns
+                    q = episode.obs["joint_positions"][t]
+                    for j, value in zip(robot.movable_joints, q, strict=True):
+                        pb.resetJointState(robot.body, j, float(value), physicsClientId=c)
+                    states = pb.getLinkStates(robot.body, links, computeForwardKinematics=True,
+                                              physicsClientId=c)
+                    obj = episode.obs["object_pose"][t]
+                    transforms = [_transform(ns, "robot/base", *base)]
+                    transforms += [_transform(ns, f"robot/{n}", s[4], s[5])
+                                   for n, s in zip(names, states, strict=True)]
+                    transforms.append(_transform(ns, "object", obj[:3], obj[3:]))
+                    log.add("/tf", ns, {"transforms": transforms})
+                    log.add("/object/pose", ns, {"timestamp": _time(ns), "frame_id": "world",
+                                                 "pose": _pose(obj[:3], obj[3:])})
+                    closed = bool(episode.obs["gripper_closed"][t] > 0.5)
+                    log.add("/joint_states", ns, {
+                        "timestamp": _time(ns), "episode": index, "name": joint_names,
+                        "position": [float(x) for x in q],
+                        "velocity": [float(x) for x in episode.obs["joint_velocities"][t]],
+                        "gripper_closed": closed})
+                    events = []
+                    if closed and not closed_before:
+                        events += ["touch", "close"]  # the palmar reflex: closes at first touch
+                    if closed and not lifted and obj[2] > rest_z + LIFT_HEIGHT:
+                        lifted = True
+                        events.append("lift")
+                    if t == len(episode) - 1 and episode.rewards[t] > 0:
+                        events.append("success")
+                    for event in events:
+                        log.add("/events", ns, {"timestamp": _time(ns), "episode": index,
+                                                "event": event, "cell": episode.attrs["cell"],
+                                                "fitness": episode.attrs["fitness"]})
+                    closed_before = closed
+                start += len(episode) * step_ns + GAP_NS
+            log.writer.finish()
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return log.count
+
+
+def _scene(ns: int, mesh_b64: str, table_top_z: float) -> dict:
+    half = TABLE_HALF_EXTENTS
+    table = {"pose": _pose([*TABLE_CENTRE_XY, table_top_z - half[2]], [0, 0, 0, 1]),
+             "size": {"x": 2 * half[0], "y": 2 * half[1], "z": 2 * half[2]},
+             "color": {"r": 0.6, "g": 0.45, "b": 0.3, "a": 1.0}}
+    model = {"pose": _pose([0, 0, 0], [0, 0, 0, 1]), "scale": {"x": 1, "y": 1, "z": 1},
+             "color": {"r": 0.8, "g": 0.5, "b": 0.2, "a": 1.0}, "override_color": True,
+             "url": "", "media_type": "model/obj", "data": mesh_b64}
+    return {"deletions": [], "entities": [
+        {"timestamp": _time(ns), "frame_id": "world", "id": "table", "lifetime": _time(0),
+         "frame_locked": False, "metadata": [], "cubes": [table], "models": []},
+        {"timestamp": _time(ns), "frame_id": "object", "id": "object", "lifetime": _time(0),
+         "frame_locked": True, "metadata": [], "cubes": [], "models": [model]}]}

@@ -27,7 +27,8 @@ from stages.common import ingested_object
 NAME = "export"
 HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
 REQUIRES = ("ingest", "generate", "replay")
-NOT_YET = ("LeRobot v3.0", "plots")  # named in the card until they are built
+NOT_YET = ("LeRobot v3.0",)  # named in the card until they are built
+PLOTS = ("coverage.png", "success_heatmap.png", "touch_points.png", "trajectories.png")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,6 +87,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
             messages = write_mcap(staging / "grasps.mcap",
                                   read_replay(grasps, clean_only=args.clean_only), world,
                                   Path(manifest["urdf"]).with_name("visual.obj"))
+        _plots(run_dir, staging)
         stages = {name: read_manifest(run_dir, name) for name in
                   ("ingest", "difficulty", "generate", "replay")}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
@@ -100,9 +102,23 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         os.replace(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"export: {demos} grasps → {destination} (HDF5, MCAP; {', '.join(NOT_YET)} not built "
-        f"yet)")
+    log(f"export: {demos} grasps → {destination} (HDF5, MCAP, card, plots; "
+        f"{', '.join(NOT_YET)} not built yet)")
     return {"dataset": str(destination), "demos": demos}
+
+
+def _plots(run_dir: Path, staging: Path) -> None:
+    import pandas as pd
+
+    from pipeline import plots
+    from pipeline.qd.archives import GRID_DIMS
+
+    generate = run_dir / "generate"
+    plots.coverage_curves(pd.read_csv(generate / "metrics.csv"), staging / PLOTS[0])
+    plots.success_heatmap(pd.read_csv(generate / "success_archive.csv"), GRID_DIMS,
+                          staging / PLOTS[1])
+    plots.touch_points(pd.read_csv(generate / "outcome_archive.csv"), staging / PLOTS[2])
+    plots.trajectories(run_dir / "replay" / "grasps.h5", staging / PLOTS[3])
 
 
 def _card(info: dict, manifest: dict) -> str:
@@ -126,6 +142,9 @@ def _card(info: dict, manifest: dict) -> str:
         "(table, object mesh), `/joint_states`, `/events`). Open it in Foxglove.",
         f"- Not built yet: {', '.join(info['not_built_yet'])}.",
         f"- Clean grasps only: {info['clean_only']}.",
+        "",
+        "## Plots",
+        *[f"![{name[:-4]}]({name})" for name in PLOTS],
         "",
         "## How it was made",
         f"- Method {gen.get('method', '?')}, {gen.get('evaluations', '?')} evaluations, seed "

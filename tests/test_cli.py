@@ -61,7 +61,9 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert "validated grasps in" in out and "not built yet" in out
     for stage in ("ingest", "difficulty", "generate", "replay", "export"):
         assert (run_dir / stage / "manifest.json").exists()
-    assert (tmp_path / "dataset" / "grasps_robomimic.hdf5").exists()
+    for name in ("grasps_robomimic.hdf5", "grasps.mcap", "coverage.png", "trajectories.png",
+                 "dataset_info.json"):
+        assert (tmp_path / "dataset" / name).exists()
     assert "# Grasp demonstrations" in (tmp_path / "dataset" / "README.md").read_text()
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused

@@ -12,7 +12,7 @@ from pipeline.errors import UserError
 # Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
 BUILT_STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 # Pieces of the stages not built yet, named so `dataset` can say so.
-PLANNED_STAGES = ("export to LeRobot",)
+PLANNED_STAGES = ("camera images in replay and export",)
 
 
 def _stage_module(name: str):

@@ -83,3 +83,34 @@ class ReplayTask(WorldTask):
             records.append(ReplayRecord(int(cell), np.asarray(genome), result.success,
                                         result.to_dict(), result.trajectory, robustness))
         return records
+
+
+def play_actions(world, actions: np.ndarray, primitive: int) -> dict:
+    """Open-loop playback of exported actions (arm targets + gripper command) in ``world``.
+
+    Returns the object's final pose and whether the robot still holds it off the table: the
+    check a downstream user runs to see that a demonstration's actions reproduce its grasp.
+    """
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL
+
+    world.reset()
+    robot, cfg, c = world.robot, world.robot_config, world.client
+    for arm, closed in zip(actions[:, :7], actions[:, 7], strict=True):
+        for j, q, force in zip(robot.arm_joints, arm, cfg.arm_forces, strict=True):
+            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
+                                     force=force, maxVelocity=cfg.arm_max_velocity,
+                                     physicsClientId=c)
+        hand = robot.close_targets[primitive] if closed > 0.5 else robot.open_targets
+        for j, q in zip(robot.hand_joints, hand, strict=True):
+            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
+                                     force=cfg.finger_force, maxVelocity=cfg.finger_max_velocity,
+                                     physicsClientId=c)
+        for _ in range(SIM_STEPS_PER_CONTROL):
+            pb.stepSimulation(physicsClientId=c)
+    position, orientation = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
+    held = (bool(pb.getContactPoints(robot.body, world.object, physicsClientId=c))
+            and not pb.getContactPoints(world.object, world.table, physicsClientId=c)
+            and not pb.getContactPoints(world.object, world.plane, physicsClientId=c))
+    return {"held": held, "object_position": position, "object_orientation": orientation,
+            "lifted_by": float(position[2] - world.object_rest_position[2])}

@@ -1,4 +1,4 @@
-"""Stage 5, export: validated grasps → dataset folder (HDF5 robomimic, MCAP so far) + card.
+"""Stage 5, export: validated grasps → LeRobot v3.0, HDF5 (robomimic) and MCAP, card, plots.
 
 The dataset is built in a temporary folder beside its destination and renamed at the end, so an
 interrupted or failed export leaves nothing that looks complete.
@@ -16,10 +16,12 @@ from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.formats.episodes import read_replay
 from pipeline.formats.hdf5 import write_robomimic
+from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
 from pipeline.runner import read_manifest
+from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
 from stages.common import ingested_object
@@ -27,7 +29,7 @@ from stages.common import ingested_object
 NAME = "export"
 HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
 REQUIRES = ("ingest", "generate", "replay")
-NOT_YET = ("LeRobot v3.0",)  # named in the card until they are built
+NOT_YET = ("camera images",)  # named in the card until they are built
 PLOTS = ("coverage.png", "success_heatmap.png", "touch_points.png", "trajectories.png")
 
 
@@ -83,15 +85,24 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         demos = write_robomimic(staging / "grasps_robomimic.hdf5",
                                 read_replay(grasps, clean_only=args.clean_only), env_args,
                                 valid_fraction=args.valid_fraction)
+        fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
         with World(cfg, asset_from_manifest(manifest)) as world:
+            joint_names = [pb.getJointInfo(world.robot.body, j, physicsClientId=world.client)[1]
+                           .decode() for j in world.robot.movable_joints]
             messages = write_mcap(staging / "grasps.mcap",
                                   read_replay(grasps, clean_only=args.clean_only), world,
                                   Path(manifest["urdf"]).with_name("visual.obj"))
+        repo_id = f"qd-grasp/{args.robot}_{manifest['name']}"
+        write_lerobot(staging / "lerobot", read_replay(grasps, clean_only=args.clean_only),
+                      repo_id=repo_id, fps=fps, robot_type=args.robot,
+                      task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
+                      joint_names=joint_names, valid_fraction=args.valid_fraction)
         _plots(run_dir, staging)
         stages = {name: read_manifest(run_dir, name) for name in
                   ("ingest", "difficulty", "generate", "replay")}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
-                "clean_only": args.clean_only, "formats": ["hdf5-robomimic", "mcap"],
+                "clean_only": args.clean_only,
+                "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
                 "mcap_messages": messages,
                 "not_built_yet": list(NOT_YET), "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
@@ -102,8 +113,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         os.replace(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"export: {demos} grasps → {destination} (HDF5, MCAP, card, plots; "
-        f"{', '.join(NOT_YET)} not built yet)")
+    log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots)")
     return {"dataset": str(destination), "demos": demos}
 
 
@@ -133,6 +143,11 @@ def _card(info: dict, manifest: dict) -> str:
         "each re-simulated from its genome and kept only if it grasps again.",
         "",
         "## Contents",
+        f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`, one episode per grasp "
+        "at 24 fps: `observation.state` (joint positions), `observation.ee_pose`, "
+        "`observation.object_pose`, `action` (7 arm joint targets + gripper command). "
+        "Per-episode genome, fitness, cell, robustness and descriptor in "
+        "`lerobot/episodes_qd.parquet`; the train/valid split in `lerobot/splits.json`.",
         f"- `grasps_robomimic.hdf5`: {info['demos']} demos in the robomimic layout "
         "(`data/demo_<i>`, `mask/train`, `mask/valid`); per demo the genome, fitness, "
         "behaviour descriptor, archive cell and robustness are attributes.",
@@ -159,6 +174,12 @@ def _card(info: dict, manifest: dict) -> str:
         "",
         "## Loading",
         "```python",
+        "from lerobot.datasets.lerobot_dataset import LeRobotDataset",
+        f"ds = LeRobotDataset('{info['lerobot_repo_id']}', root='lerobot')",
+        "# or, as PyTorch (observation, action) frames with the split:",
+        "from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames",
+        f"train = LeRobotFrames('lerobot', '{info['lerobot_repo_id']}', split='train')",
+        "valid = RobomimicFrames('grasps_robomimic.hdf5', split='valid', seq_len=10)",
         "import h5py",
         "with h5py.File('grasps_robomimic.hdf5') as f:",
         "    train = [n.decode() for n in f['mask/train']]",

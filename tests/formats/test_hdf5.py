@@ -65,3 +65,21 @@ def test_split_is_deterministic_and_complete():
     names = [f"demo_{i}" for i in range(20)]
     a, b = split(names, 0.1, seed=3), split(names, 0.1, seed=3)
     assert a == b and len(a[1]) == 2 and sorted(a[0] + a[1]) == sorted(names)
+
+
+def test_exported_actions_replay_the_grasp_in_a_fresh_simulator(grasps_h5, tmp_path):
+    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.replay import play_actions
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    path = tmp_path / "demo.hdf5"
+    write_robomimic(path, read_replay(grasps_h5), {})
+    with h5py.File(path) as h5:
+        actions = h5["data/demo_0/actions"][:]
+        primitive = int(h5["data/demo_0"].attrs["primitive"])
+    cfg = load_robot_config("kuka_wsg50")
+    manifest = ingest_object("power_drill", robot=cfg, log=lambda *a: None)
+    with World(cfg, asset_from_manifest(manifest)) as world:
+        outcome = play_actions(world, actions, primitive)
+    assert outcome["held"] and outcome["lifted_by"] > 0.02, outcome

@@ -12,7 +12,7 @@ WORKERS ?= 2
 SEED ?= 0
 RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
 
-.PHONY: setup test lint dataset bench difficulty-sanity clean
+.PHONY: setup test lint dataset nightly nightly-tiny bench difficulty-sanity clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,16 @@ lint: $(STAMP)
 dataset: $(STAMP)
 	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
 		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR)
+
+# Small-budget regeneration of every domain; fails on a regression (configs/nightly.yaml).
+nightly: $(STAMP)
+	$(PY) scripts/nightly.py --workers $(WORKERS)
+
+# The whole path on one domain in a few minutes (CI): proves every stage and format runs.
+nightly-tiny: $(STAMP)
+	$(PY) scripts/nightly.py --only kuka_wsg50:power_drill --budget 40 --n-ed 20 \
+		--min-validated-grasps 0 --workers $(WORKERS) --out runs/nightly-tiny \
+		--datasets datasets/nightly-tiny
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_eval.py

@@ -1,0 +1,21 @@
+# Nightly regeneration: a small-budget `make dataset` for every domain, failing loudly when a
+# domain falls below its thresholds. Raise the thresholds as measurements come in.
+defaults:
+  method: me_scs
+  budget: 2000            # evaluations per domain
+  n_ed: 200               # difficulty-stage random genomes
+  robustness_trials: 3
+  seed: 0
+  min_validated_grasps: 1
+  min_reproduction_rate: 0.99
+domains:
+  - {robot: kuka_wsg50, object: power_drill}
+  - {robot: kuka_wsg50, object: chips_can}
+  - {robot: kuka_wsg50, object: cracker_box, min_validated_grasps: 0}   # η_s ≈ 1e-5 (paper)
+  - {robot: kuka_wsg50, object: mug}
+  - {robot: kuka_wsg50, object: bowl, min_validated_grasps: 0}
+  - {robot: kuka_allegro, object: power_drill}
+  - {robot: kuka_allegro, object: chips_can}
+  - {robot: kuka_allegro, object: cracker_box, min_validated_grasps: 0}
+  - {robot: kuka_allegro, object: mug}
+  - {robot: kuka_allegro, object: bowl}

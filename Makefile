@@ -11,6 +11,11 @@ BUDGET ?= 5000
 WORKERS ?= 2
 SEED ?= 0
 RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
+# Offline asset mirror: the developers' and CI's ../shared/assets when present; otherwise the
+# official YCB archives are downloaded (checksum-pinned) into the cache.
+ifneq ($(wildcard ../shared/assets),)
+export QDGRASP_ASSETS ?= $(abspath ../shared/assets)
+endif
 
 .PHONY: setup test lint dataset nightly nightly-tiny bench difficulty-sanity clean
 

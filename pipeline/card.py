@@ -47,7 +47,7 @@ def card_text(info: dict, manifest: dict) -> str:
         "messages, JSON with Foxglove schemas: `/tf` foxglove.FrameTransforms for every link "
         "and the object, `/object/pose` foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate "
         "(table, object mesh), `/joint_states`, `/events`). Open it in Foxglove.",
-        f"- Not built yet: {', '.join(info['not_built_yet'])}.",
+        f"- Camera images: {', '.join(info['cameras']) or 'none (replay --cameras front,wrist)'}.",
         f"- Clean grasps only: {info['clean_only']}.",
         "",
         "## Plots",

@@ -9,10 +9,9 @@ from pathlib import Path
 
 from pipeline.errors import UserError
 
-# Stages in pipeline order; the ones not built yet are named so `dataset` can say so.
+# Stages in pipeline order.
 BUILT_STAGES = ("ingest", "difficulty", "generate", "replay", "export")
-# Pieces of the stages not built yet, named so `dataset` can say so.
-PLANNED_STAGES = ("camera images in replay and export",)
+
 
 
 def _stage_module(name: str):
@@ -106,7 +105,7 @@ def cmd_dataset(args) -> None:
         manifest = run_stage(_stage_module(name), args, run_dir, force=args.force)
     outputs = manifest.get("outputs", {})
     print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
-          f"(run directory {run_dir}); not built yet: {', '.join(PLANNED_STAGES)}.")
+          f"(run directory {run_dir})")
 
 
 def cmd_evaluate(args) -> None:

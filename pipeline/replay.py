@@ -31,6 +31,8 @@ class RobustnessOptions:
     yaw_sigma: float = 0.1  #: rad, Gaussian
     friction_range: float = 0.2  #: lateral friction × U(1 - r, 1 + r)
     seed: int = 0
+    cameras: tuple[str, ...] = ()  #: images recorded with each kept trajectory
+    image_size: int = 128
 
 
 def perturbations(options: RobustnessOptions, key: int) -> list[Perturbation]:
@@ -74,7 +76,8 @@ class ReplayTask(WorldTask):
     def run(self, world, items) -> list[ReplayRecord]:
         records = []
         for cell, genome in items:
-            result = evaluate(world, genome, record=True)
+            result = evaluate(world, genome, record=True, cameras=self.options.cameras,
+                              image_size=self.options.image_size)
             robustness = None
             if result.success:
                 trials = [evaluate(world, genome, perturbation=p).success

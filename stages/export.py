@@ -15,7 +15,7 @@ from pipeline.atomic import write_json, write_text
 from pipeline.card import card_text, write_plots
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
-from pipeline.formats.episodes import read_replay
+from pipeline.formats.episodes import read_replay, replay_cameras
 from pipeline.formats.hdf5 import write_robomimic
 from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
@@ -30,7 +30,6 @@ from stages.common import ingested_object
 NAME = "export"
 HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
 REQUIRES = ("ingest", "generate", "replay")
-NOT_YET = ("camera images",)  # named in the card until they are built
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -93,18 +92,20 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                                   read_replay(grasps, clean_only=args.clean_only), world,
                                   Path(manifest["urdf"]).with_name("visual.obj"))
         repo_id = f"qd-grasp/{args.robot}_{manifest['name']}"
+        cameras, image_size = replay_cameras(grasps)
         write_lerobot(staging / "lerobot", read_replay(grasps, clean_only=args.clean_only),
                       repo_id=repo_id, fps=fps, robot_type=args.robot,
                       task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
-                      joint_names=joint_names, valid_fraction=args.valid_fraction)
+                      joint_names=joint_names, cameras=cameras, image_size=image_size,
+                      valid_fraction=args.valid_fraction)
         write_plots(run_dir, staging)
         stages = {name: read_manifest(run_dir, name) for name in
                   ("ingest", "difficulty", "generate", "replay")}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
-                "clean_only": args.clean_only,
+                "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
                 "mcap_messages": messages,
-                "not_built_yet": list(NOT_YET), "stages": stages, **provenance()}
+                "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))
         if destination.exists():
@@ -113,5 +114,6 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         os.replace(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots)")
+    log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"
+        + (f", images from {', '.join(cameras)})" if cameras else ")"))
     return {"dataset": str(destination), "demos": demos}

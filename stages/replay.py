@@ -18,6 +18,7 @@ from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import make_executor
 from pipeline.replay import ReplayTask, RobustnessOptions
+from pipeline.sim.cameras import check_cameras
 from stages.common import add_executor_arguments, ingested_object
 
 NAME = "replay"
@@ -31,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("replay")
     group.add_argument("--robustness-trials", type=int, default=RobustnessOptions.trials,
                        help="perturbed re-runs per grasp (default %(default)s; 0 disables)")
+    group.add_argument("--cameras", default="",
+                       help="record RGB images from these cameras, e.g. front,wrist "
+                            "(TinyRenderer; default none)")
+    group.add_argument("--image-size", type=int, default=128,
+                       help="image width and height in pixels (default %(default)s)")
     add_executor_arguments(parser)
 
 
@@ -43,7 +49,15 @@ def config(args: argparse.Namespace) -> dict:
 def _options(args: argparse.Namespace) -> RobustnessOptions:
     if args.robustness_trials < 0:
         raise UserError(f"--robustness-trials must be ≥ 0, got {args.robustness_trials}")
-    return RobustnessOptions(trials=args.robustness_trials)
+    names = tuple(n for n in getattr(args, "cameras", "").split(",") if n)
+    try:
+        cameras = check_cameras(names)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    size = getattr(args, "image_size", 128)
+    if not 16 <= size <= 1024:
+        raise UserError(f"--image-size must be between 16 and 1024, got {size}")
+    return RobustnessOptions(trials=args.robustness_trials, cameras=cameras, image_size=size)
 
 
 def _elites(folder: Path) -> pd.DataFrame:
@@ -84,6 +98,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
             group.attrs["result"] = json.dumps(record.result)
             for key, values in record.trajectory.items():
                 group.create_dataset(key, data=values, compression="gzip")
+        h5.attrs["cameras"] = ",".join(options.cameras)
     os.replace(tmp, folder / OUTPUT)
     robust = [r.robustness for r in kept if r.robustness is not None]
     summary = {"elites": len(records), "reproduced": len(kept),

@@ -58,7 +58,7 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
             "--dataset-dir", str(tmp_path / "dataset")]
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     out = capsys.readouterr().out
-    assert "validated grasps in" in out and "not built yet" in out
+    assert "0 validated grasps in" in out
     for stage in ("ingest", "difficulty", "generate", "replay", "export"):
         assert (run_dir / stage / "manifest.json").exists()
     for name in ("grasps_robomimic.hdf5", "grasps.mcap", "coverage.png", "trajectories.png",

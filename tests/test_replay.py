@@ -59,3 +59,40 @@ def test_perturbations_depend_only_on_the_cell():
     assert perturbations(options, 7) != perturbations(options, 8)
     dx = [p.dx for p in perturbations(RobustnessOptions(trials=400), 1)]
     assert abs(np.std(dx) - 0.005) < 0.001
+
+
+def test_replay_records_camera_images_and_export_keeps_them(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from pipeline.formats.episodes import read_replay, replay_cameras
+    from pipeline.formats.lerobot import write_lerobot
+
+    run_dir = _run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
+    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
+                              robustness_trials=0, cameras="front,wrist", image_size=32,
+                              executor="serial", workers=None, scheduler=None)
+    folder = run_dir / "replay"
+    folder.mkdir()
+    replay.run(args, folder, log=lambda *a: None)
+    grasps = folder / "grasps.h5"
+    assert replay_cameras(grasps) == (["front", "wrist"], 32)
+    episode = next(read_replay(grasps))
+    images = episode.obs["image_front"]
+    assert images.shape == (len(episode), 32, 32, 3) and images.dtype == np.uint8
+    assert images.std() > 0  # a real picture, not a blank frame
+    root = tmp_path / "lerobot"
+    write_lerobot(root, read_replay(grasps), repo_id="t/cam", fps=24, robot_type="kuka_wsg50",
+                  task="grasp", joint_names=[f"j{i}" for i in range(11)],
+                  cameras=["front", "wrist"], image_size=32)
+    frame = LeRobotDataset("t/cam", root=root)[0]
+    assert frame["observation.images.wrist"].shape == (3, 32, 32)  # LeRobot returns CHW
+
+
+def test_unknown_camera_is_a_user_error(tmp_path):
+    import pytest
+
+    from pipeline.errors import UserError
+
+    args = argparse.Namespace(robustness_trials=1, cameras="top", image_size=64)
+    with pytest.raises(UserError, match="unknown camera"):
+        replay._options(args)

@@ -28,6 +28,18 @@ class Episode:
         return len(self.actions)
 
 
+def replay_cameras(path: Path) -> tuple[list[str], int | None]:
+    """Cameras recorded in ``replay/grasps.h5`` and their image size."""
+    with h5py.File(path, "r") as h5:
+        names = [n for n in str(h5.attrs.get("cameras", "")).split(",") if n]
+        size = None
+        for group in h5.values():
+            if names:
+                size = int(group[f"image_{names[0]}"].shape[1])
+            break
+    return names, size
+
+
 def read_replay(path: Path, clean_only: bool = False) -> Iterator[Episode]:
     """Episodes of ``replay/grasps.h5`` in archive order (optionally only clean grasps)."""
     with h5py.File(path, "r") as h5:
@@ -46,7 +58,8 @@ def read_replay(path: Path, clean_only: bool = False) -> Iterator[Episode]:
                 actions=np.hstack([data["arm_targets"], closed]).astype(np.float32),
                 rewards=data["grasp_ok"].astype(np.float32), dones=dones.astype(np.float32),
                 states=np.hstack([data["joint_positions"], data["object_pose"]]),
-                obs={key: data[key] for key in OBS_KEYS},
+                obs={key: data[key] for key in data
+                     if key in OBS_KEYS or key.startswith("image_")},
                 attrs={"cell": int(group.attrs["cell"]),
                        "genome": np.asarray(group.attrs["genome"]),
                        "fitness": float(group.attrs["fitness"]),

@@ -25,8 +25,13 @@ EPISODES_META = "episodes_qd.parquet"
 SPLITS = "splits.json"
 
 
-def features(joint_names: list[str]) -> dict:
-    return {
+def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None
+             ) -> dict:
+    images = {f"observation.images.{name}": {"dtype": "image",
+                                              "shape": (image_size, image_size, 3),
+                                              "names": ["height", "width", "channels"]}
+              for name in cameras}
+    return {**images,
         "observation.state": {"dtype": "float32", "shape": (len(joint_names),),
                               "names": joint_names},
         "observation.ee_pose": {"dtype": "float32", "shape": (7,),
@@ -40,11 +45,13 @@ def features(joint_names: list[str]) -> dict:
 
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
                   robot_type: str, task: str, joint_names: list[str],
+                  cameras: list[str] = (), image_size: int | None = None,
                   valid_fraction: float = 0.1, seed: int = 0) -> int:
     """Write the episodes as a LeRobot dataset at ``root`` (which must not exist)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features(joint_names),
+    dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
+                                    features=features(joint_names, cameras, image_size),
                                     root=root, robot_type=robot_type, use_videos=False)
     rows = []
     try:
@@ -56,6 +63,8 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
                     "observation.object_pose": episode.obs["object_pose"][t].astype(np.float32),
                     "action": episode.actions[t].astype(np.float32),
                     "task": task,
+                    **{f"observation.images.{name}": episode.obs[f"image_{name}"][t]
+                       for name in cameras},
                 })
             dataset.save_episode()
             attrs = episode.attrs

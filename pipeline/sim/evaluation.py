@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from pipeline.sim.bullet import pb
+from pipeline.sim.cameras import render
 from pipeline.sim.controller import Plan, decode
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import TABLE_CENTRE_XY, Perturbation, World
@@ -89,6 +90,7 @@ class _Recorder:
         return {key: np.stack(value) for key, value in self.rows.items()}
 
 
+
 def _tilt_degrees(q0, q1) -> float:
     z0 = np.array(pb.getMatrixFromQuaternion(q0)).reshape(3, 3)[:, 2]
     z1 = np.array(pb.getMatrixFromQuaternion(q1)).reshape(3, 3)[:, 2]
@@ -102,8 +104,13 @@ def _world_to_local(point, frame_pos, frame_quat) -> np.ndarray:
 
 def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
              record: bool = False, limits: PlausibilityLimits = PlausibilityLimits(),
-             perturbation: Perturbation | None = None) -> EvalResult:
-    """Reset the world, roll out ``genome`` and return the result (and trajectory if asked)."""
+             perturbation: Perturbation | None = None, cameras: tuple[str, ...] = (),
+             image_size: int = 128) -> EvalResult:
+    """Reset the world, roll out ``genome`` and return the result.
+
+    With ``record``, the result carries the trajectory at the control rate, plus one RGB image
+    per step for each of ``cameras`` (rendering does not touch the physics).
+    """
     world.reset(perturbation)
     c, robot, cfg = world.client, world.robot, world.robot_config
     body, obj, table, plane = robot.body, world.object, world.table, world.plane
@@ -292,6 +299,8 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
             window_ok.append(ok)
         if rec is not None:
             _record_step(rec, world, arm_targets, closed, ok, touch, step)
+            for name in cameras:
+                rec.rows.setdefault(f"image_{name}", []).append(render(world, name, image_size))
         if pb.getContactPoints(obj, plane, physicsClientId=c) and touch_step is not None:
             break  # the object is on the floor: the grasp is lost, stop simulating
         if step == n_ctrl - 1 and not (len(window_ok) == SUCCESS_WINDOW and all(window_ok)):

@@ -38,16 +38,17 @@ def bare_replay(world: World, trajectory: dict, primitive: int) -> tuple[float, 
     t0 = time.perf_counter()
     world.reset()
     t1 = time.perf_counter()
-    arm_forces = list(cfg.arm_forces)
-    hand_forces = [cfg.finger_force] * len(robot.hand_joints)
     steps = 0
     for arm, closed in zip(trajectory["arm_targets"], trajectory["gripper_closed"], strict=True):
+        # The same motor commands as the evaluation (velocity limits included), nothing else.
         hand = robot.close_targets[primitive] if closed else robot.open_targets
-        pb.setJointMotorControlArray(robot.body, robot.arm_joints, pb.POSITION_CONTROL,
-                                     targetPositions=list(arm), forces=arm_forces,
+        for j, q, force in zip(robot.arm_joints, arm, cfg.arm_forces, strict=True):
+            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
+                                     force=force, maxVelocity=cfg.arm_max_velocity,
                                      physicsClientId=c)
-        pb.setJointMotorControlArray(robot.body, robot.hand_joints, pb.POSITION_CONTROL,
-                                     targetPositions=list(hand), forces=hand_forces,
+        for j, q in zip(robot.hand_joints, hand, strict=True):
+            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
+                                     force=cfg.finger_force, maxVelocity=cfg.finger_max_velocity,
                                      physicsClientId=c)
         for _ in range(SIM_STEPS_PER_CONTROL):
             pb.stepSimulation(physicsClientId=c)

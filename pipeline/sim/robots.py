@@ -40,9 +40,6 @@ class Robot:
     ik_ranges: list[float]
     ik_link: int
 
-    def link_count(self, client: int) -> int:
-        return pb.getNumJoints(self.body, physicsClientId=client)
-
 
 def _digest(*parts: str) -> str:
     return hashlib.sha256("\0".join((_FORMAT, *parts)).encode()).hexdigest()[:12]

@@ -50,9 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
         for required in (*getattr(module, "REQUIRES", ()), name):
             _stage_module(required).add_arguments(stage_parser)
 
-    dataset = sub.add_parser("dataset", help="run every stage that exists, in order",
+    dataset = sub.add_parser("dataset", help="run the whole pipeline, object to dataset",
                              description="Run ingest → difficulty → generate → replay → export "
-                                         "(the stages built so far) with sensible defaults.",
+                                         "with sensible defaults; finished stages are reused. "
+                                         "The dataset lands in datasets/<robot>/<object>/.",
                              conflict_handler="resolve")
     _common(dataset)
     for name in BUILT_STAGES:

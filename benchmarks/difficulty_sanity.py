@@ -5,7 +5,7 @@ the outcome ratio η_o = touched/N and success ratio η_s = successes/N. The pap
 31-54 % for kuka_allegro, 9-19 % for kuka_wsg50, and η_s at most ≈ 0.06 %.
 
 Usage: python benchmarks/difficulty_sanity.py [--n 2000] [--workers 2]
-       [--out runs/difficulty_sanity] [--robots R1,R2] [--objects O1,O2,...]
+       [--out benchmarks/results/difficulty_sanity] [--robots R1,R2] [--objects O1,...]
 Resumable: every evaluation is appended to <out>/<robot>__<object>.jsonl; a rerun skips what is
 there. Prints one JSON object per domain, then a Markdown table.
 """
@@ -94,7 +94,7 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2000)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("runs/difficulty_sanity"))
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/difficulty_sanity"))
     parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
     parser.add_argument("--objects", default=",".join(PAPER_OBJECTS))
     parser.add_argument("--schedule", choices=("interpolate", "piecewise"), default="interpolate",

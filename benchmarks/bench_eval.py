@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.sim.bullet import pb
+from pipeline.replay import play_actions
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
@@ -34,26 +34,12 @@ def bare_replay(world: World, trajectory: dict, primitive: int) -> tuple[float, 
 
     Returns (reset seconds, stepping seconds, sim steps).
     """
-    robot, cfg, c = world.robot, world.robot_config, world.client
+    actions = np.hstack([trajectory["arm_targets"], trajectory["gripper_closed"][:, None]])
     t0 = time.perf_counter()
     world.reset()
     t1 = time.perf_counter()
-    steps = 0
-    for arm, closed in zip(trajectory["arm_targets"], trajectory["gripper_closed"], strict=True):
-        # The same motor commands as the evaluation (velocity limits included), nothing else.
-        hand = robot.close_targets[primitive] if closed else robot.open_targets
-        for j, q, force in zip(robot.arm_joints, arm, cfg.arm_forces, strict=True):
-            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=force, maxVelocity=cfg.arm_max_velocity,
-                                     physicsClientId=c)
-        for j, q in zip(robot.hand_joints, hand, strict=True):
-            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=cfg.finger_force, maxVelocity=cfg.finger_max_velocity,
-                                     physicsClientId=c)
-        for _ in range(SIM_STEPS_PER_CONTROL):
-            pb.stepSimulation(physicsClientId=c)
-        steps += SIM_STEPS_PER_CONTROL
-    return t1 - t0, time.perf_counter() - t1, steps
+    play_actions(world, actions, primitive, reset=False)
+    return t1 - t0, time.perf_counter() - t1, len(actions) * SIM_STEPS_PER_CONTROL
 
 
 def key(result) -> tuple:

@@ -88,16 +88,18 @@ class ReplayTask(WorldTask):
         return records
 
 
-def play_actions(world, actions: np.ndarray, primitive: int) -> dict:
+def play_actions(world, actions: np.ndarray, primitive: int, *, reset: bool = True) -> dict:
     """Open-loop playback of exported actions (arm targets + gripper command) in ``world``.
 
     Returns the object's final pose and whether the robot still holds it off the table: the
     check a downstream user runs to see that a demonstration's actions reproduce its grasp.
+    Only motor commands and stepping happen per step (the speed benchmark's "bare physics").
     """
     from pipeline.sim.bullet import pb
     from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL
 
-    world.reset()
+    if reset:
+        world.reset()
     robot, cfg, c = world.robot, world.robot_config, world.client
     for arm, closed in zip(actions[:, :7], actions[:, 7], strict=True):
         for j, q, force in zip(robot.arm_joints, arm, cfg.arm_forces, strict=True):

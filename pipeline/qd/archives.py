@@ -16,11 +16,15 @@ GRID_DIMS = (24, 25, 25)  #: 1 cm³-ish cells over the workspace box (paper §4.
 EXTRA_FIELDS = {"success": ((), np.bool_), "fitness": ((), np.float64)}
 
 
-def grid_archive(cfg: RobotConfig, seed: int | None = None) -> GridArchive:
-    """An empty 24 × 25 × 25 grid over the robot's workspace box."""
+def grid_archive(cfg: RobotConfig, seed: int | None = None, **options) -> GridArchive:
+    """An empty 24 × 25 × 25 grid over the robot's workspace box.
+
+    ``options`` go to ``GridArchive``, e.g. ``learning_rate`` and ``threshold_min`` for the
+    CMA-MAE family's soft thresholds.
+    """
     ranges = list(zip(cfg.workspace.low.tolist(), cfg.workspace.high.tolist(), strict=True))
     return GridArchive(solution_dim=cfg.genome_size, dims=list(GRID_DIMS), ranges=ranges,
-                       seed=seed, extra_fields=EXTRA_FIELDS)
+                       seed=seed, extra_fields=EXTRA_FIELDS, **options)
 
 
 def archive_objective(success: np.ndarray, fitness: np.ndarray) -> np.ndarray:

@@ -1,8 +1,8 @@
 """The paper's MAP-Elites variation operator as a pyribs emitter: pick parents, mutate genes.
 
 pyribs' ``GaussianEmitter`` perturbs every gene and samples parents uniformly; the paper mutates
-each gene with probability 0.3 (σ = 0.5, no crossover) and ME-scs picks its parents among the
-successful elites first. This is the smallest piece pyribs lacks.
+each gene with probability 0.3 (σ = 0.5, no crossover) and its ME variants differ only in how
+they pick parents among the elites (§4.2). This is the smallest piece pyribs lacks.
 """
 
 from __future__ import annotations
@@ -10,7 +10,12 @@ from __future__ import annotations
 import numpy as np
 from ribs.emitters import EmitterBase
 
-SELECTIONS = ("uniform", "success")
+from pipeline.qd.novelty import K_NEIGHBOURS, novelty_among
+from pipeline.qd.variation import mutate, uniform_genomes
+
+#: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
+#: novelty_fitness: ME-nov-fit · novelty_success: ME-nov-scs
+SELECTIONS = ("uniform", "success", "fitness", "novelty", "novelty_fitness", "novelty_success")
 
 
 class ParentSelectionEmitter(EmitterBase):
@@ -18,9 +23,13 @@ class ParentSelectionEmitter(EmitterBase):
 
     Args:
         archive: the method's archive (a ``GridArchive`` with a ``success`` field).
-        selection: ``"uniform"`` (ME-rand: parents uniform among elites) or ``"success"``
+        selection: ``"uniform"`` (ME-rand: parents uniform among elites); ``"success"``
             (ME-scs: parents uniform among successful elites, filled up with uniformly drawn
-            elites when there are fewer successes than ``batch_size``).
+            elites when there are fewer successes than ``batch_size``); ``"fitness"``
+            (ME-fit: the fittest elites); ``"novelty"`` (ME-nov: the most novel elites);
+            ``"novelty_fitness"`` (ME-nov-fit: Pareto fronts over novelty and fitness);
+            ``"novelty_success"`` (ME-nov-scs: successes first, each group most novel first).
+            The ranked rules take the top ``batch_size`` elites, cycling when there are fewer.
         sigma: standard deviation of the Gaussian mutation, e.g. ``0.5``.
         gene_probability: probability that a gene is mutated, e.g. ``0.3``.
         batch_size: λ, offspring per ``ask()``.
@@ -45,31 +54,75 @@ class ParentSelectionEmitter(EmitterBase):
         self.asked = 0
         self.last_parents: np.ndarray | None = None  #: archive indices of the last parents
 
-    def _uniform(self, n: int) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, size=(n, self.solution_dim))
-
     def select_parents(self) -> np.ndarray:
         """Archive rows (positions in ``archive.data()``) of the next λ parents."""
-        data = self.archive.data(["index", "success"])
+        data = self.archive.data(["index", "success", "fitness", "measures"])
         n = len(data["index"])
         if self.selection == "uniform":
             return self.rng.integers(0, n, size=self.batch_size)
-        successes = np.flatnonzero(data["success"])
-        if len(successes) >= self.batch_size:
-            return successes[self.rng.integers(0, len(successes), size=self.batch_size)]
-        fill = self.rng.integers(0, n, size=self.batch_size - len(successes))
-        return np.concatenate([successes, fill])
+        if self.selection == "success":
+            successes = np.flatnonzero(data["success"])
+            if len(successes) >= self.batch_size:
+                return successes[self.rng.integers(0, len(successes), size=self.batch_size)]
+            fill = self.rng.integers(0, n, size=self.batch_size - len(successes))
+            return np.concatenate([successes, fill])
+        return np.resize(self.ranked_elites(data), self.batch_size)
+
+    def ranked_elites(self, data: dict) -> np.ndarray:
+        """All archive rows, best first under the ranked selection rules."""
+        # A random permutation first, then a stable sort: ties (e.g. the many zero fitnesses
+        # of failed grasps) are broken at random rather than by archive position.
+        order = self.rng.permutation(len(data["index"]))
+        fitness = np.asarray(data["fitness"])[order]
+        if self.selection == "fitness":
+            return order[np.argsort(-fitness, kind="stable")]
+        novelty = novelty_among(np.asarray(data["measures"])[order], K_NEIGHBOURS)
+        if self.selection == "novelty":
+            return order[np.argsort(-novelty, kind="stable")]
+        if self.selection == "novelty_success":
+            success = np.asarray(data["success"])[order]
+            return order[np.lexsort((-novelty, ~success))]
+        return order[pareto_order(novelty, fitness, self.batch_size)]
+
 
     def ask(self) -> np.ndarray:
         if self.asked < self.initial_population or self.archive.empty:
             n = self.initial_population if self.asked == 0 else self.batch_size
             self.asked += n
             self.last_parents = None
-            return self._uniform(n)
+            return uniform_genomes(self.rng, n, self.solution_dim)
         rows = self.select_parents()
         parents = self.archive.data("solution")[rows]
         self.last_parents = rows
-        mask = self.rng.random(parents.shape) < self.gene_probability
-        children = parents + mask * self.rng.normal(0.0, self.sigma, size=parents.shape)
+        children = mutate(parents, self.rng, self.sigma, self.gene_probability)
         self.asked += len(children)
-        return np.clip(children, -1.0, 1.0)
+        return children
+
+
+def pareto_order(a: np.ndarray, b: np.ndarray, needed: int) -> np.ndarray:
+    """Rows by non-dominated front over two higher-is-better scores, first fronts first.
+
+    Only as many fronts as hold ``needed`` rows are peeled; the rest follow in input order.
+    (pyribs' NSLC ranker does the same with a quadratic pure-Python sort, far too slow for
+    an archive of thousands of elites; in two dimensions a front is one sorted sweep.)
+    """
+    remaining = np.arange(len(a))
+    ranked: list[np.ndarray] = []
+    count = 0
+    while count < needed and len(remaining):
+        sweep = remaining[np.lexsort((-b[remaining], -a[remaining]))]
+        # Sweep by a descending (ties: b descending). Everything before a row has at least
+        # its a, so the row is dominated when an earlier b is larger, or equal with a larger
+        # a: compare with the first row that reached the running best b (equal pairs never
+        # dominate each other).
+        sa, sb = a[sweep], b[sweep]
+        best_before = np.concatenate([[-np.inf], np.maximum.accumulate(sb)[:-1]])
+        new_best = sb > best_before
+        first_at_best = np.maximum.accumulate(np.where(new_best, np.arange(len(sweep)), 0))
+        on_front = new_best | ((sb == best_before) & (sa[first_at_best] == sa))
+        front = sweep[on_front]
+        ranked.append(front)
+        count += len(front)
+        remaining = np.setdiff1d(remaining, front, assume_unique=True)
+    ranked.append(remaining)
+    return np.concatenate(ranked)

@@ -1,8 +1,8 @@
-"""QD methods behind one ask/tell interface, selectable by name.
+"""The paper's 15 QD methods behind one ask/tell interface, selectable by name.
 
 Every method asks for genomes and is told the evaluated batch; the generate loop also offers
-every batch to the outcome archive (``pipeline.qd.metrics``). Add a method by registering a
-factory in ``METHODS``.
+every batch to the outcome archive (``pipeline.qd.metrics``), so the metrics never depend on
+a method's own archive. Add a method by registering a factory in ``METHODS``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,11 @@ import numpy as np
 
 from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.cma import LEARNING_RATES, CmaSearch
 from pipeline.qd.emitters import ParentSelectionEmitter
+from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
+from pipeline.qd.serene import Serene
 from pipeline.sim.robot_config import RobotConfig
 
 
@@ -70,10 +73,41 @@ class MapElites:
             self.emitter.tell(batch.genomes[mask], objective, batch.descriptors[mask], info)
 
 
+def _map_elites(name: str, selection: str):
+    return lambda cfg, seed, p: MapElites(name, selection, cfg, seed, p)
+
+
+def _population(name: str, survival: str):
+    return lambda cfg, seed, p: PopulationSearch(
+        name, survival, cfg.genome_size, seed, population_size=p.batch_size, sigma=p.sigma,
+        gene_probability=p.gene_probability)
+
+
+def _cma(name: str):
+    return lambda cfg, seed, p: CmaSearch(name, cfg, seed, learning_rate=LEARNING_RATES[name])
+
+
+def _serene(cfg: RobotConfig, seed: int, p: MethodParams) -> Serene:
+    return Serene("serene", cfg.genome_size, seed, population_size=p.batch_size, sigma=p.sigma,
+                  gene_probability=p.gene_probability)
+
+
 METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], object]] = {
     "random": RandomSearch,
-    "me_rand": lambda cfg, seed, p: MapElites("me_rand", "uniform", cfg, seed, p),
-    "me_scs": lambda cfg, seed, p: MapElites("me_scs", "success", cfg, seed, p),
+    "fit": _population("fit", "fitness"),
+    "ns": _population("ns", "novelty"),
+    "nslc": _population("nslc", "nslc"),
+    "nsmbs": _population("nsmbs", "tournament"),
+    "serene": _serene,
+    "cma_es": _cma("cma_es"),
+    "cma_me": _cma("cma_me"),
+    "cma_mae": _cma("cma_mae"),
+    "me_rand": _map_elites("me_rand", "uniform"),
+    "me_scs": _map_elites("me_scs", "success"),
+    "me_fit": _map_elites("me_fit", "fitness"),
+    "me_nov": _map_elites("me_nov", "novelty"),
+    "me_nov_fit": _map_elites("me_nov_fit", "novelty_fitness"),
+    "me_nov_scs": _map_elites("me_nov_scs", "novelty_success"),
 }
 
 

@@ -1,8 +1,4 @@
-"""Method behaviour on a cheap synthetic sparse-interaction problem (pure numpy, no physics).
-
-The toy domain: genome → "touch point" = the first three genes, touched only when gene 3 > 0.3
-(most genomes touch nothing); success when the touch point lies in a small corner region.
-"""
+"""ME-rand, ME-scs and Random, and the outcome archive, on the toy sparse-interaction problem."""
 
 from __future__ import annotations
 
@@ -15,33 +11,7 @@ from pipeline.qd.emitters import ParentSelectionEmitter
 from pipeline.qd.methods import MethodParams, make_method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
-from pipeline.sim.robot_config import load_robot_config
-
-CFG = load_robot_config("kuka_wsg50")
-
-
-def toy_batch(genomes: np.ndarray) -> Batch:
-    genomes = np.asarray(genomes, float)
-    touched = genomes[:, 3] > 0.3
-    points = CFG.workspace.denormalise(genomes[:, :3])
-    success = touched & (genomes[:, 0] > 0.5) & (genomes[:, 1] > 0.5)
-    descriptors = np.where(touched[:, None], points, np.nan)
-    fitness = np.where(success, (genomes[:, 4] + 1) / 2, 0.0)
-    n = len(genomes)
-    return Batch(genomes, touched, descriptors, success, fitness, np.zeros(n, bool),
-                 np.full(n, 10))
-
-
-def run(method, generations: int, tracker: Tracker | None = None) -> list[np.ndarray]:
-    asked = []
-    for _ in range(generations):
-        genomes = method.ask()
-        asked.append(genomes)
-        batch = toy_batch(genomes)
-        method.tell(batch)
-        if tracker is not None:
-            tracker.add(batch)
-    return asked
+from tests.qd.toy import CFG, run, toy_batch
 
 
 def test_initial_population_is_uniform_then_offspring_are_mutants():
@@ -140,7 +110,7 @@ def test_same_seed_same_archive():
 
 
 def test_unknown_method_names_the_options():
-    with pytest.raises(UserError, match="available: me_rand, me_scs, random"):
+    with pytest.raises(UserError, match="available: .*me_scs.*random"):
         make_method("map_elites", CFG, seed=0)
 
 

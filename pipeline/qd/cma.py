@@ -1,0 +1,68 @@
+"""CMA-ES, CMA-ME and CMA-MAE: pyribs' ``EvolutionStrategyEmitter``s on a soft-threshold grid.
+
+All three are CMA-MAE with a different archive learning rate α (Fontaine & Nikolaidis 2023):
+α = 1 is CMA-ME (a cell's threshold jumps to its elite), α = 0 is CMA-ES (thresholds stay at
+f_min, so the improvement ranking is the objective alone and diversity plays no part), and
+α = 0.01 with f_min = −1 is CMA-MAE. Paper defaults: 15 emitters × 36 solutions, σ0 = 0.5.
+Every solution, eligible or not, goes back to its emitter; non-eligible ones get the paper's
+sentinel descriptor and objective 0.
+
+Genomes are clipped to the box [-1, 1] before evaluation rather than passing bounds to pyribs:
+its ES resamples out-of-box genes until they fit, and once a step size has grown on the
+flat grasping landscape that loop took ~60 ms per genome (minutes per run on the toy problem).
+The ES keeps its unclipped samples; only the evaluated genome is repaired.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ribs.emitters import EvolutionStrategyEmitter
+from ribs.schedulers import Scheduler
+
+from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.novelty import with_sentinel
+from pipeline.qd.results import Batch
+from pipeline.qd.variation import uniform_genomes
+from pipeline.sim.robot_config import RobotConfig
+
+N_EMITTERS = 15
+EMITTER_BATCH = 36
+THRESHOLD_MIN = -1.0  #: f_min; objectives (success + fitness) lie in [0, 2]
+LEARNING_RATES = {"cma_es": 0.0, "cma_me": 1.0, "cma_mae": 0.01}
+
+
+class CmaSearch:
+    """A pyribs scheduler of CMA-ES emitters, with starting means drawn uniformly."""
+
+    def __init__(self, name: str, cfg: RobotConfig, seed: int, *, learning_rate: float,
+                 n_emitters: int = N_EMITTERS, emitter_batch: int = EMITTER_BATCH,
+                 sigma0: float = 0.5) -> None:
+        self.name = name
+        self.learning_rate = learning_rate
+        threshold_min = -np.inf if learning_rate == 1.0 else THRESHOLD_MIN
+        self.archive = grid_archive(cfg, seed=seed, learning_rate=learning_rate,
+                                    threshold_min=threshold_min)
+        seeds = np.random.SeedSequence(seed).spawn(n_emitters + 1)
+        starts = uniform_genomes(np.random.default_rng(seeds[0]), n_emitters, cfg.genome_size)
+        # CMA-ME ranks by two-stage improvement (new cell first); CMA-MAE and CMA-ES by
+        # improvement over the cell threshold, as in their papers.
+        ranker = "2imp" if learning_rate == 1.0 else "imp"
+        emitters = [EvolutionStrategyEmitter(self.archive, x0=x0, sigma0=sigma0, ranker=ranker,
+                                             batch_size=emitter_batch, seed=emitter_seed)
+                    for x0, emitter_seed in zip(starts, seeds[1:], strict=True)]
+        self.scheduler = Scheduler(self.archive, emitters)
+        self.asked = 0
+
+    def ask(self) -> np.ndarray:
+        genomes = self.scheduler.ask()
+        self.asked = len(genomes)
+        return np.clip(genomes, -1.0, 1.0)
+
+    def tell(self, batch: Batch) -> None:
+        if len(batch) < self.asked:
+            # The budget cut the last generation short; an ES cannot take a partial
+            # generation, and nothing is asked after it.
+            return
+        self.scheduler.tell(archive_objective(batch.success, batch.fitness),
+                            with_sentinel(batch.descriptors, batch.eligible),
+                            success=batch.success, fitness=batch.fitness)

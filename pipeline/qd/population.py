@@ -1,0 +1,125 @@
+"""Population-based searches with an unbounded novelty archive: NS, Fit, NSLC, NSMBS (§4.2).
+
+One (μ + λ) loop: each of the μ = 100 individuals of the population gets one mutated child,
+then μ survivors are chosen from parents and children by the method's rule:
+
+- ``novelty`` (NS): most novel first;
+- ``fitness`` (Fit): fittest first (success + fitness, ties broken at random);
+- ``nslc`` (NSLC): NSGA-II fronts over novelty and local competition (pyribs' ``NSLCRanker``);
+  local competition counts how many of the 50 nearest archived behaviours are less fit;
+- ``tournament`` (NSMBS): μ tournaments of 15, candidates drawn from *eligible* individuals
+  only, the most novel wins.
+
+Methods that need a descriptor for every individual (NS, NSLC) give non-eligible ones the
+paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Fit uses
+no novelty at all. Novelty is measured against the archive as it stood before this
+generation; then 40 random children join the archive.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+from ribs.emitters.rankers import NSLCRanker
+
+from pipeline.qd.archives import archive_objective
+from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, with_sentinel
+from pipeline.qd.results import Batch
+from pipeline.qd.variation import mutate, uniform_genomes
+
+SURVIVAL_RULES = ("novelty", "fitness", "nslc", "tournament")
+ARCHIVE_ADDITIONS = 40  #: n_A, children added to the novelty archive per generation
+NSLC_NEIGHBOURS = 50  #: neighbours for NSLC's local quality (paper: sparse task)
+TOURNAMENT_SIZE = 15  #: NSMBS
+
+
+class PopulationSearch:
+    """(μ + λ) evolution whose survivors are chosen by ``survival`` (see the module doc)."""
+
+    def __init__(self, name: str, survival: str, genome_size: int, seed: int, *,
+                 population_size: int = 100, sigma: float = 0.5, gene_probability: float = 0.3,
+                 k_neighbors: int = K_NEIGHBOURS, archive_additions: int = ARCHIVE_ADDITIONS,
+                 nslc_neighbors: int = NSLC_NEIGHBOURS,
+                 tournament_size: int = TOURNAMENT_SIZE) -> None:
+        if survival not in SURVIVAL_RULES:
+            raise ValueError(f"survival must be one of {SURVIVAL_RULES}, got {survival!r}")
+        self.name = name
+        self.survival = survival
+        self.genome_size = genome_size
+        self.population_size = population_size
+        self.sigma = sigma
+        self.gene_probability = gene_probability
+        self.archive_additions = archive_additions
+        self.tournament_size = tournament_size
+        self.rng = np.random.default_rng(seed)
+        self.archive = novelty_archive(genome_size, k_neighbors, seed=seed)
+        # NSLC's local quality uses more neighbours than its novelty: a second view of the
+        # same archived behaviours, with their objectives.
+        self.quality_archive = (novelty_archive(genome_size, nslc_neighbors,
+                                                local_competition=True, seed=seed)
+                                if survival == "nslc" else None)
+        self.population: Batch | None = None
+        self.generations = 0
+
+    def ask(self) -> np.ndarray:
+        if self.population is None:
+            return uniform_genomes(self.rng, self.population_size, self.genome_size)
+        return mutate(self.population.genomes, self.rng, self.sigma, self.gene_probability)
+
+    def tell(self, batch: Batch) -> None:
+        pool = batch if self.population is None else _concat(self.population, batch)
+        keep = self._survivors(pool)
+        if self.survival != "fitness":  # Fit ranks by fitness alone and keeps no archive
+            self._archive(batch)
+        self.population = _take(pool, keep)
+        self.generations += 1
+
+    def _survivors(self, pool: Batch) -> np.ndarray:
+        mu = self.population_size
+        objective = archive_objective(pool.success, pool.fitness)
+        if self.survival == "fitness":
+            order = self.rng.permutation(len(pool))
+            return order[np.argsort(-objective[order], kind="stable")][:mu]
+        if self.survival == "tournament":
+            return self._tournaments(pool)
+        descriptors = with_sentinel(pool.descriptors, pool.eligible)
+        novelty = self.archive.compute_novelty(descriptors)
+        if self.survival == "novelty":
+            return np.argsort(-novelty, kind="stable")[:mu]
+        _, local = self.quality_archive.compute_novelty(descriptors, local_competition=objective)
+        order, _ = NSLCRanker().rank(None, None, {},
+                                     {"novelty": novelty, "local_competition": local})
+        return order[:mu]
+
+    def _tournaments(self, pool: Batch) -> np.ndarray:
+        eligible = np.flatnonzero(pool.eligible)
+        if len(eligible) == 0:  # nothing touched yet: keep the children, they are random
+            return np.arange(len(pool) - self.population_size, len(pool))
+        novelty = self.archive.compute_novelty(pool.descriptors[eligible])
+        picks = self.rng.integers(0, len(eligible), size=(self.population_size,
+                                                          self.tournament_size))
+        return eligible[picks[np.arange(len(picks)), np.argmax(novelty[picks], axis=1)]]
+
+    def _archive(self, batch: Batch) -> None:
+        """Add ``archive_additions`` random children (eligible ones only for NSMBS)."""
+        candidates = (np.flatnonzero(batch.eligible) if self.survival == "tournament"
+                      else np.arange(len(batch)))
+        if len(candidates) == 0:
+            return
+        n = min(self.archive_additions, len(candidates))
+        chosen = np.sort(self.rng.choice(candidates, size=n, replace=False))
+        descriptors = with_sentinel(batch.descriptors[chosen], batch.eligible[chosen])
+        objective = archive_objective(batch.success[chosen], batch.fitness[chosen])
+        self.archive.add(batch.genomes[chosen], objective, descriptors)
+        if self.quality_archive is not None:
+            self.quality_archive.add(batch.genomes[chosen], objective, descriptors)
+
+
+def _concat(a: Batch, b: Batch) -> Batch:
+    return Batch(*(np.concatenate([getattr(a, f.name), getattr(b, f.name)])
+                   for f in fields(Batch)))
+
+
+def _take(batch: Batch, rows: np.ndarray) -> Batch:
+    return Batch(*(getattr(batch, f.name)[rows] for f in fields(Batch)))

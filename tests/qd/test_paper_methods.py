@@ -1,0 +1,215 @@
+"""The twelve other methods of the paper on the toy sparse-interaction problem (no physics).
+
+Each test checks a method's defining behaviour; the last ones check what every method must do
+(genomes in the box, determinism, surviving a checkpoint round trip).
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.emitters import ParentSelectionEmitter, pareto_order
+from pipeline.qd.methods import METHODS, make_method
+from pipeline.qd.metrics import Tracker
+from pipeline.qd.novelty import SENTINEL, novelty_among, with_sentinel
+from pipeline.qd.population import PopulationSearch, _concat
+from pipeline.qd.serene import Serene
+from tests.qd.toy import CFG, run, toy_batch
+
+PAPER_METHODS = {"random", "fit", "ns", "nslc", "nsmbs", "serene", "cma_es", "cma_me",
+                 "cma_mae", "me_rand", "me_scs", "me_fit", "me_nov", "me_nov_fit",
+                 "me_nov_scs"}
+
+
+def test_all_fifteen_methods_are_registered():
+    assert set(METHODS) == PAPER_METHODS
+    assert make_method("CMA-MAE", CFG, seed=0).name == "cma_mae"  # the paper's spelling
+
+
+def _filled_emitter(selection: str, seed: int = 0) -> ParentSelectionEmitter:
+    archive = grid_archive(CFG, seed=seed)
+    genomes = np.random.default_rng(seed).uniform(-1, 1, (3000, 18))
+    batch = toy_batch(genomes)
+    m = batch.eligible
+    archive.add(genomes[m], archive_objective(batch.success[m], batch.fitness[m]),
+                batch.descriptors[m], success=batch.success[m], fitness=batch.fitness[m])
+    return ParentSelectionEmitter(archive, selection=selection, batch_size=100, seed=seed)
+
+
+def test_me_fit_parents_are_the_fittest_elites():
+    emitter = _filled_emitter("fitness")
+    fitness = emitter.archive.data("fitness")
+    parents = emitter.select_parents()
+    assert len(set(parents)) == 100
+    assert fitness[parents].min() >= np.sort(fitness)[-100]
+
+
+def test_me_nov_parents_are_the_most_novel_elites():
+    emitter = _filled_emitter("novelty")
+    novelty = novelty_among(emitter.archive.data("measures"))
+    parents = emitter.select_parents()
+    assert novelty[parents].min() >= np.sort(novelty)[-100]
+
+
+def test_me_nov_scs_takes_successes_first_most_novel_first():
+    emitter = _filled_emitter("novelty_success")
+    data = emitter.archive.data()
+    n_success = int(data["success"].sum())
+    assert 0 < n_success < 100
+    parents = emitter.select_parents()
+    assert data["success"][parents[:n_success]].all()
+    assert not data["success"][parents[n_success:]].any()
+    novelty = novelty_among(data["measures"])
+    rest = parents[n_success:]
+    assert np.all(np.diff(novelty[rest]) <= 0)  # failures follow, most novel first
+
+
+def test_me_nov_fit_parents_start_with_the_pareto_front():
+    emitter = _filled_emitter("novelty_fitness")
+    data = emitter.archive.data()
+    novelty, fitness = novelty_among(data["measures"]), data["fitness"]
+    dominated = [(novelty > novelty[i]) & (fitness >= fitness[i])
+                 | (novelty >= novelty[i]) & (fitness > fitness[i]) for i in range(len(novelty))]
+    front = {i for i, d in enumerate(dominated) if not d.any()}
+    parents = emitter.select_parents()
+    assert set(parents[: len(front)].tolist()) == front
+
+
+def test_pareto_order_peels_fronts_in_order():
+    a = np.array([3.0, 1.0, 2.0, 2.0, 0.0, 2.0])
+    b = np.array([0.0, 3.0, 1.0, 1.0, 0.0, 0.5])
+    order = pareto_order(a, b, needed=6)
+    assert set(order[:4]) == {0, 1, 2, 3}  # equal pairs (rows 2, 3) do not dominate each other
+    assert list(order[4:]) == [5, 4]
+
+
+def test_ns_archive_grows_by_40_per_generation_with_the_sentinel_for_non_touches():
+    method = make_method("ns", CFG, seed=0)
+    sizes = []
+    for _ in range(4):
+        run(method, 1)
+        sizes.append(len(method.archive))
+    assert sizes == [40, 80, 120, 160]
+    measures = method.archive.data("measures")
+    assert np.all(measures == SENTINEL, axis=1).any()  # non-eligible children are archived
+
+
+def test_ns_survivors_are_the_most_novel_of_parents_and_children():
+    method = make_method("ns", CFG, seed=1)
+    run(method, 3)
+    children = toy_batch(method.ask())
+    pool = _concat(method.population, children)
+    novelty = method.archive.compute_novelty(with_sentinel(pool.descriptors, pool.eligible))
+    method.tell(children)
+    expected = np.argsort(-novelty, kind="stable")[:100]
+    assert np.array_equal(method.population.genomes, pool.genomes[expected])
+
+
+def test_nslc_local_quality_uses_50_neighbours():
+    method = make_method("nslc", CFG, seed=0)
+    assert method.archive.k_neighbors == 15 and method.quality_archive.k_neighbors == 50
+    run(method, 5)  # 200 archived behaviours
+    points = method.quality_archive.data("measures")[:5]
+    _, local = method.quality_archive.compute_novelty(points, local_competition=np.full(5, 3.0))
+    assert np.all(local == 50)  # an objective above every neighbour's beats all 50
+
+
+def test_nsmbs_selects_and_archives_eligible_individuals_only():
+    method = make_method("nsmbs", CFG, seed=0)
+    run(method, 5)
+    assert method.population.eligible.all()
+    assert len(method.archive) > 0
+    assert not np.all(method.archive.data("measures") == SENTINEL, axis=1).any()
+
+
+def test_fit_keeps_the_fittest():
+    method = make_method("fit", CFG, seed=0)
+    run(method, 10)
+    objective = archive_objective(method.population.success, method.population.fitness)
+    assert objective.min() > 1.0  # the whole population has become successes
+
+
+def test_cma_mae_threshold_moves_with_alpha():
+    g = np.zeros((1, 18))
+    g[0, :4] = [0.8, 0.8, 0.0, 0.9]  # a success with fitness 0.5 in one known cell
+    batch = toy_batch(g)
+    objective = float(archive_objective(batch.success, batch.fitness)[0])
+    for alpha, expected in [(0.0, -1.0), (0.01, 0.99 * -1.0 + 0.01 * objective),
+                            (1.0, objective)]:
+        archive = grid_archive(CFG, seed=0, learning_rate=alpha,
+                               threshold_min=-np.inf if alpha == 1.0 else -1.0)
+        archive.add(g, [objective], batch.descriptors, success=batch.success,
+                    fitness=batch.fitness)
+        assert archive.data("threshold")[0] == pytest.approx(expected)
+    assert make_method("cma_mae", CFG, seed=0).archive.learning_rate == pytest.approx(0.01)
+    assert make_method("cma_me", CFG, seed=0).archive.learning_rate == 1.0
+
+
+@pytest.mark.parametrize("name, ignores_diversity", [("cma_es", True), ("cma_me", False),
+                                                     ("cma_mae", False)])
+def test_cma_es_with_alpha_0_ignores_diversity(name, ignores_diversity):
+    """The emitters rank by improvement over the cell threshold: with α = 0 the thresholds
+    never leave f_min, so the ranking is the objective's whatever the behaviours."""
+    genomes = np.random.default_rng(0).uniform(-1, 1, (200, 18))
+    batch = toy_batch(genomes)
+    objective = archive_objective(batch.success, batch.fitness)
+    descriptors = np.where(batch.eligible[:, None], batch.descriptors, SENTINEL)
+    shuffled = descriptors[np.random.default_rng(1).permutation(len(descriptors))]
+    values = []
+    for d in (descriptors, shuffled):
+        archive = make_method(name, CFG, seed=0).archive
+        for _ in range(2):  # the second add meets the thresholds the first one left
+            info = archive.add(genomes, objective, d, success=batch.success,
+                               fitness=batch.fitness)
+        values.append(info["value"])
+    assert np.array_equal(values[0], values[1]) == ignores_diversity
+    if ignores_diversity:
+        assert np.allclose(values[0], objective + 1.0)  # improvement over f_min = -1
+
+
+def test_cma_methods_ask_15_emitters_of_36_and_accept_a_cut_last_generation():
+    method = make_method("cma_mae", CFG, seed=0)
+    genomes = method.ask()
+    assert genomes.shape == (540, 18) and np.all(np.abs(genomes) <= 1)
+    method.tell(toy_batch(genomes[:100]))  # the budget ended mid-generation: ignored
+
+
+def test_serene_alternates_exploration_and_exploitation_chunks():
+    method = Serene("serene", 18, seed=0, chunk=300)
+    sizes = []
+    tracker = Tracker(grid_archive(CFG, seed=0))
+    for _ in range(40):
+        genomes = method.ask()
+        sizes.append(len(genomes))
+        batch = toy_batch(genomes)
+        method.tell(batch)
+        tracker.add(batch)
+    phases = method.phases
+    assert phases[:3] == ["explore"] * 3  # 300 evaluations of NS first
+    assert "exploit" in phases
+    switches = [i for i in range(1, len(phases)) if phases[i] != phases[i - 1]]
+    assert len(switches) >= 2  # back to exploration after an exploitation chunk
+    exploit_sizes = [s for s, p in zip(sizes, phases, strict=True) if p == "exploit"]
+    assert all(s % 6 == 0 and s <= 96 for s in exploit_sizes)  # emitters of population 6
+    assert tracker.successes > 0
+
+
+def test_population_search_rejects_an_unknown_rule():
+    with pytest.raises(ValueError, match="survival"):
+        PopulationSearch("x", "crowding", 18, seed=0)
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_METHODS))
+def test_every_method_is_deterministic_and_survives_a_checkpoint(name):
+    a, b = make_method(name, CFG, seed=7), make_method(name, CFG, seed=7)
+    first_a, first_b = run(a, 3), run(b, 3)
+    for x, y in zip(first_a, first_b, strict=True):
+        assert np.array_equal(x, y)
+        assert x.ndim == 2 and x.shape[1] == 18 and np.all(np.abs(x) <= 1)
+    restored = pickle.loads(pickle.dumps(a))  # what generate's checkpoint does
+    for x, y in zip(run(restored, 3), run(b, 3), strict=True):
+        assert np.array_equal(x, y)

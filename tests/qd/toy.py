@@ -1,0 +1,40 @@
+"""A cheap synthetic sparse-interaction problem for method tests (pure numpy, no physics).
+
+Genome → "touch point" = the first three genes mapped into the workspace box, touched only when
+gene 3 > 0.3 (most genomes touch nothing); success when the touch point lies in a small corner
+region (genes 0 and 1 above 0.5); fitness of a success grows with gene 4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.qd.metrics import Tracker
+from pipeline.qd.results import Batch
+from pipeline.sim.robot_config import load_robot_config
+
+CFG = load_robot_config("kuka_wsg50")
+
+
+def toy_batch(genomes: np.ndarray) -> Batch:
+    genomes = np.asarray(genomes, float)
+    touched = genomes[:, 3] > 0.3
+    points = CFG.workspace.denormalise(genomes[:, :3])
+    success = touched & (genomes[:, 0] > 0.5) & (genomes[:, 1] > 0.5)
+    descriptors = np.where(touched[:, None], points, np.nan)
+    fitness = np.where(success, (genomes[:, 4] + 1) / 2, 0.0)
+    n = len(genomes)
+    return Batch(genomes, touched, descriptors, success, fitness, np.zeros(n, bool),
+                 np.full(n, 10))
+
+
+def run(method, generations: int, tracker: Tracker | None = None) -> list[np.ndarray]:
+    asked = []
+    for _ in range(generations):
+        genomes = method.ask()
+        asked.append(genomes)
+        batch = toy_batch(genomes)
+        method.tell(batch)
+        if tracker is not None:
+            tracker.add(batch)
+    return asked

@@ -24,15 +24,17 @@ def default_run_dir(robot: str, object_spec: str) -> Path:
     return Path("runs") / robot / Path(object_spec).stem
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
+def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
     parser.add_argument("--robot", default="kuka_wsg50",
                         help="robot domain: kuka_wsg50 or kuka_allegro (default %(default)s)")
     parser.add_argument("--object", required=True,
                         help="catalogue name (power_drill, mug, 025_mug, banana, …) or a mesh "
                              "file (.obj .stl .ply .glb .off)")
-    parser.add_argument("--run-dir", type=Path, default=None,
-                        help="run directory (default runs/<robot>/<object>)")
-    parser.add_argument("--force", action="store_true", help="rerun even if outputs are current")
+    if run_dir:
+        parser.add_argument("--run-dir", type=Path, default=None,
+                            help="run directory (default runs/<robot>/<object>)")
+        parser.add_argument("--force", action="store_true",
+                            help="rerun even if outputs are current")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,6 +70,33 @@ def build_parser() -> argparse.ArgumentParser:
                                "first gene is negative")
     evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
                           default="interpolate", help="waypoint schedule (default %(default)s)")
+
+    compare = sub.add_parser(
+        "compare", help="run several methods × seeds on one domain and report",
+        description="The comparison study: one generate run per (method, seed) in "
+                    "OUT/<method>/seed<k> (resumable run by run), then report.md, report.json "
+                    "and PNG plots in OUT: cvg(A_s) over evaluations (median, quartiles), "
+                    "top-10 fitnesses, cvg(A_o), outcome and success ratios, and a Mann–Whitney "
+                    "U test (Holm-corrected) of each method against ME-scs.")
+    _common(compare, run_dir=False)
+    compare.add_argument("--methods", default="all",
+                         help="comma-separated method names, or 'all' for the paper's 15")
+    compare.add_argument("--budget", type=int, default=3000,
+                         help="evaluations per run (default %(default)s)")
+    compare.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
+    compare.add_argument("--out", type=Path, default=None,
+                         help="study folder (default runs/compare/<robot>/<object>)")
+    compare.add_argument("--report-only", action="store_true",
+                         help="write the report from the runs finished so far; run nothing")
+    compare.add_argument("--checkpoint-every", type=int, default=500,
+                         help="evaluations between checkpoints (default %(default)s)")
+    compare.add_argument("--batch-size", type=int, default=None,
+                         help="λ for every method (default: the paper's 100)")
+    compare.add_argument("--initial-population", type=int, default=None,
+                         help="uniform random genomes first (default: the paper's 100)")
+    from stages.common import add_executor_arguments
+
+    add_executor_arguments(compare)
 
     sub.add_parser("objects", help="list the object catalogue",
                    description="List every catalogue name and the YCB id it resolves to.")
@@ -109,6 +138,43 @@ def cmd_dataset(args) -> None:
           f"(run directory {run_dir})")
 
 
+def cmd_compare(args) -> None:
+    from pipeline.comparison import study_runs, write_report
+    from pipeline.qd.methods import METHODS, method_key
+
+    _check_robot(args.robot)
+    methods = (list(METHODS) if args.methods == "all"
+               else [method_key(m) for m in args.methods.split(",") if m])
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+    except ValueError:
+        raise UserError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
+    if not methods or not seeds:
+        raise UserError("--methods and --seeds must name at least one each")
+    if args.budget <= 0:
+        raise UserError(f"--budget must be positive, got {args.budget}")
+    out = args.out or Path("runs") / "compare" / args.robot / Path(args.object).stem
+    runs = study_runs(methods, seeds, out)
+    for k, run in enumerate(runs, 1):
+        if args.report_only or run.finished:
+            continue
+        print(f"compare: run {k}/{len(runs)}: {run.method}, seed {run.seed}", flush=True)
+        flags = ["generate", "--robot", args.robot, "--object", args.object, "--method",
+                 run.method, "--seed", str(run.seed), "--budget", str(args.budget),
+                 "--checkpoint-every", str(args.checkpoint_every), "--executor", args.executor,
+                 "--run-dir", str(run.run_dir)]
+        for flag in ("workers", "scheduler", "batch_size", "initial_population"):
+            if getattr(args, flag) is not None:
+                flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+        if main(flags) != 0:
+            raise UserError(f"the {run.method} seed {run.seed} run failed; rerun to resume")
+        write_report(runs, out, robot=args.robot, object_name=args.object, budget=args.budget)
+    report = write_report(runs, out, robot=args.robot, object_name=args.object,
+                          budget=args.budget)
+    done = sum(r.finished for r in runs)
+    print(f"compare: {done}/{len(runs)} runs finished; report in {report}")
+
+
 def cmd_evaluate(args) -> None:
     import numpy as np
 
@@ -141,7 +207,8 @@ def cmd_objects(_args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects}
+    handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
+                "compare": cmd_compare}
     try:
         handlers.get(args.command, cmd_stage)(args)
     except UserError as exc:

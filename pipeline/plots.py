@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from pipeline.atomic import write_bytes  # noqa: E402
 
 
-def _save(figure, path: Path) -> None:
+def save_png(figure, path: Path) -> None:
     import io
 
     buffer = io.BytesIO()
@@ -32,7 +32,7 @@ def coverage_curves(metrics: pd.DataFrame, path: Path) -> None:
     axis.set_ylabel("coverage (share of 15,000 cells)")
     axis.legend()
     axis.grid(alpha=0.3)
-    _save(figure, path)
+    save_png(figure, path)
 
 
 def success_heatmap(success: pd.DataFrame, dims: tuple[int, int, int], path: Path) -> None:
@@ -47,7 +47,7 @@ def success_heatmap(success: pd.DataFrame, dims: tuple[int, int, int], path: Pat
     axis.set_ylabel("y cell")
     axis.set_title(f"A_s: {len(success)} cells")
     figure.colorbar(image, ax=axis, label="successful z-cells")
-    _save(figure, path)
+    save_png(figure, path)
 
 
 def touch_points(outcome: pd.DataFrame, path: Path) -> None:
@@ -61,7 +61,7 @@ def touch_points(outcome: pd.DataFrame, path: Path) -> None:
     axis.set_zlabel("z")
     axis.set_title("first-touch points (A_o), colour = fitness")
     figure.colorbar(points, ax=axis, shrink=0.7)
-    _save(figure, path)
+    save_png(figure, path)
 
 
 def trajectories(grasps_h5: Path, path: Path, most: int = 8) -> None:
@@ -72,4 +72,4 @@ def trajectories(grasps_h5: Path, path: Path, most: int = 8) -> None:
             ee = np.asarray(h5[name]["ee_pose"])[:, :3]
             axis.plot(ee[:, 0], ee[:, 1], ee[:, 2], linewidth=1)
     axis.set_title("end-effector trajectories")
-    _save(figure, path)
+    save_png(figure, path)

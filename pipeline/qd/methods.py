@@ -111,13 +111,18 @@ METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], object]] = {
 }
 
 
-def make_method(name: str, cfg: RobotConfig, seed: int, params: MethodParams = MethodParams()):
-    """Build a method by name.
+def method_key(name: str) -> str:
+    """The registry key of a method name as users write it ("CMA-MAE" → "cma_mae").
 
     Raises:
         UserError: unknown method (lists the known ones).
     """
-    key = name.lower().replace("-", "_")
+    key = name.strip().lower().replace("-", "_")
     if key not in METHODS:
         raise UserError(f"unknown method '{name}'; available: {', '.join(sorted(METHODS))}")
-    return METHODS[key](cfg, seed, params)
+    return key
+
+
+def make_method(name: str, cfg: RobotConfig, seed: int, params: MethodParams = MethodParams()):
+    """Build a method by name (see ``method_key``)."""
+    return METHODS[method_key(name)](cfg, seed, params)

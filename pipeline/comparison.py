@@ -1,0 +1,223 @@
+"""The comparison study: many methods × seeds on one domain, and the report that ranks them.
+
+Every (method, seed) is an ordinary generate run in its own run directory, so the study
+resumes run by run (and inside a run from its checkpoint). The report reads only finished
+runs' ``metrics.csv`` and ``summary.json``; the statistics follow the paper: each method's
+final cvg(A_s) and its top-10 fitnesses are compared with ME-scs by a two-sided Mann–Whitney
+U test, Holm-corrected over the methods.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.stats import mannwhitneyu
+from statsmodels.stats.multitest import multipletests
+
+from pipeline.atomic import write_json, write_text
+from pipeline.plots import plt, save_png
+
+REFERENCE = "me_scs"
+CURVE_POINTS = 100
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    method: str
+    seed: int
+    run_dir: Path
+
+    @property
+    def finished(self) -> bool:
+        return (self.run_dir / "generate" / "manifest.json").exists()
+
+
+def study_runs(methods: list[str], seeds: list[int], out: Path) -> list[StudyRun]:
+    """The study's runs, method-major: ``out/<method>/seed<k>``."""
+    return [StudyRun(m, s, Path(out) / m / f"seed{s}") for m in methods for s in seeds]
+
+
+def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:
+    """Final metrics of the finished runs (one row each) and their metrics tables."""
+    finals, curves = [], {}
+    for run in runs:
+        if not run.finished:
+            continue
+        folder = run.run_dir / "generate"
+        summary = json.loads((folder / "summary.json").read_text())
+        finals.append({"method": run.method, "seed": run.seed, **summary})
+        curves[(run.method, run.seed)] = pd.read_csv(folder / "metrics.csv")
+    return pd.DataFrame(finals), curves
+
+
+def top10(final: pd.DataFrame, method: str) -> np.ndarray:
+    rows = final[final["method"] == method]["top10"].fillna("")
+    return np.array([float(v) for cell in rows for v in str(cell).split(";") if v])
+
+
+def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
+    """Mann–Whitney U of each method against ME-scs, Holm-corrected over methods.
+
+    Final cvg(A_s) compares one value per seed; top-10 fitness pools the ten best fitnesses
+    of every seed. Methods with no finished run, or ME-scs absent, get no p-value.
+    """
+    rows = []
+    reference = final[final["method"] == REFERENCE]
+    for method in methods:
+        if method == REFERENCE:
+            continue
+        ours = final[final["method"] == method]
+        row = {"method": method, "p_cvg_success": np.nan, "p_top10": np.nan}
+        if len(ours) and len(reference):
+            row["p_cvg_success"] = mannwhitneyu(ours["cvg_success"], reference["cvg_success"],
+                                                alternative="two-sided").pvalue
+            a, b = top10(final, method), top10(final, REFERENCE)
+            if len(a) and len(b):
+                row["p_top10"] = mannwhitneyu(a, b, alternative="two-sided").pvalue
+        rows.append(row)
+    table = pd.DataFrame(rows, columns=["method", "p_cvg_success", "p_top10"])
+    for column in ("p_cvg_success", "p_top10"):
+        table[f"{column}_holm"] = _holm(table[column].to_numpy(dtype=float))
+    return table
+
+
+def _holm(p: np.ndarray) -> np.ndarray:
+    adjusted = np.full(len(p), np.nan)
+    valid = np.isfinite(p)
+    if valid.any():
+        adjusted[valid] = multipletests(p[valid], method="holm")[1]
+    return adjusted
+
+
+def curve_quartiles(curves: dict, method: str, column: str, budget: int) -> pd.DataFrame:
+    """Quartiles over seeds of ``column`` on a common evaluation grid (last value so far)."""
+    grid = np.linspace(budget / CURVE_POINTS, budget, CURVE_POINTS)
+    values = []
+    for (m, _seed), table in curves.items():
+        if m != method:
+            continue
+        evaluations = table["evaluations"].to_numpy()
+        rows = np.searchsorted(evaluations, grid, side="right") - 1
+        series = table[column].to_numpy(dtype=float)
+        values.append(np.where(rows >= 0, series[np.clip(rows, 0, None)], 0.0))
+    if not values:
+        return pd.DataFrame(columns=["evaluations", "q25", "median", "q75"])
+    q25, median, q75 = np.percentile(np.array(values), [25, 50, 75], axis=0)
+    return pd.DataFrame({"evaluations": grid, "q25": q25, "median": median, "q75": q75})
+
+
+def write_report(runs: list[StudyRun], out: Path, *, robot: str, object_name: str,
+                 budget: int) -> Path:
+    """report.md, report.json and PNG plots in ``out``; returns the Markdown path."""
+    methods = list(dict.fromkeys(r.method for r in runs))
+    seeds = sorted({r.seed for r in runs})
+    final, curves = load_results(runs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if final.empty:
+        text = f"# Method comparison: {robot} / {object_name}\n\nNo run has finished yet.\n"
+        write_text(out / "report.md", text)
+        return out / "report.md"
+    tests = significance(final, methods)
+    summary = _summary_table(final, methods, seeds)
+    _plots(final, curves, methods, budget, out)
+    write_json(out / "report.json", {"robot": robot, "object": object_name, "budget": budget,
+                                     "seeds": seeds, "summary": summary.to_dict("records"),
+                                     "tests": tests.to_dict("records")})
+    write_text(out / "report.md", _markdown(summary, tests, robot, object_name, budget, seeds))
+    return out / "report.md"
+
+
+def _summary_table(final: pd.DataFrame, methods: list[str], seeds: list[int]) -> pd.DataFrame:
+    rows = []
+    for method in methods:
+        ours = final[final["method"] == method]
+        if ours.empty:
+            rows.append({"method": method, "runs": f"0/{len(seeds)}"})
+            continue
+        fitness = top10(final, method)
+        rows.append({
+            "method": method, "runs": f"{len(ours)}/{len(seeds)}",
+            "cvg_success_median": ours["cvg_success"].median(),
+            "cvg_success_q25": ours["cvg_success"].quantile(0.25),
+            "cvg_success_q75": ours["cvg_success"].quantile(0.75),
+            "cvg_outcome_median": ours["cvg_outcome"].median(),
+            "success_ratio_median": ours["success_ratio"].median(),
+            "outcome_ratio_median": ours["outcome_ratio"].median(),
+            "successes_median": ours["successes"].median(),
+            "top10_median": float(np.median(fitness)) if len(fitness) else np.nan,
+            "evals_per_second": ours["evals_per_second"].median(),
+        })
+    return pd.DataFrame(rows)
+
+
+def _fmt(value, spec: str) -> str:
+    return "–" if value is None or (isinstance(value, float) and np.isnan(value)) \
+        else format(value, spec)
+
+
+def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_name: str,
+              budget: int, seeds: list[int]) -> str:
+    pvalues = tests.set_index("method").to_dict("index")
+    lines = [f"# Method comparison: {robot} / {object_name}", "",
+             f"{budget} evaluations per run, seeds {', '.join(map(str, seeds))}. Median over "
+             "seeds (quartiles for cvg(A_s)); cvg = filled cells / 15,000. p: two-sided "
+             "Mann–Whitney U against ME-scs, Holm-corrected over methods (final cvg(A_s) per "
+             "seed; top-10 fitnesses pooled over seeds). With n seeds per method the smallest "
+             f"attainable cvg(A_s) p-value is {_min_p(len(seeds))}.", "",
+             "| method | runs | cvg(A_s) median [q25, q75] | cvg(A_o) | η_s | η_o | successes "
+             "| top-10 fitness | p cvg(A_s) | p top-10 | evals/s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    order = summary.sort_values("cvg_success_median", ascending=False, na_position="last") \
+        if "cvg_success_median" in summary else summary
+    for row in order.to_dict("records"):
+        p = pvalues.get(row["method"], {})
+        lines.append(
+            f"| {row['method']} | {row['runs']} | "
+            f"{_fmt(row.get('cvg_success_median'), '.4f')} "
+            f"[{_fmt(row.get('cvg_success_q25'), '.4f')}, "
+            f"{_fmt(row.get('cvg_success_q75'), '.4f')}] | "
+            f"{_fmt(row.get('cvg_outcome_median'), '.4f')} | "
+            f"{_fmt(row.get('success_ratio_median'), '.2%')} | "
+            f"{_fmt(row.get('outcome_ratio_median'), '.1%')} | "
+            f"{_fmt(row.get('successes_median'), '.0f')} | {_fmt(row.get('top10_median'), '.3f')}"
+            f" | {_fmt(p.get('p_cvg_success_holm'), '.3g')} | {_fmt(p.get('p_top10_holm'), '.3g')}"
+            f" | {_fmt(row.get('evals_per_second'), '.2f')} |")
+    lines += ["", "Plots: `cvg_success.png` (cvg(A_s) over evaluations, median and quartiles), "
+              "`cvg_outcome.png`, `top10_fitness.png`.", ""]
+    return "\n".join(lines)
+
+
+def _min_p(n: int) -> str:
+    if n < 1:
+        return "undefined"
+    return f"{mannwhitneyu(np.arange(n), np.arange(n) + n, alternative='two-sided').pvalue:.3g}"
+
+
+def _plots(final: pd.DataFrame, curves: dict, methods: list[str], budget: int,
+           out: Path) -> None:
+    for column, name, label in [("cvg_success", "cvg_success.png", "cvg(A_s)"),
+                                ("cvg_outcome", "cvg_outcome.png", "cvg(A_o)")]:
+        figure, axis = plt.subplots(figsize=(7, 4.5))
+        for method in methods:
+            q = curve_quartiles(curves, method, column, budget)
+            if q.empty:
+                continue
+            line, = axis.plot(q["evaluations"], q["median"], label=method)
+            axis.fill_between(q["evaluations"], q["q25"], q["q75"], alpha=0.2,
+                              color=line.get_color())
+        axis.set_xlabel("evaluations")
+        axis.set_ylabel(label)
+        axis.legend(fontsize=7, ncol=3)
+        save_png(figure, out / name)
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    present = [m for m in methods if len(top10(final, m))]
+    if present:
+        axis.boxplot([top10(final, m) for m in present], tick_labels=present)
+    axis.set_ylabel("top-10 fitness")
+    axis.tick_params(axis="x", rotation=45)
+    save_png(figure, out / "top10_fitness.png")

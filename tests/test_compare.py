@@ -1,0 +1,76 @@
+"""The comparison study: a real-physics smoke run of all 15 methods, the report, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.stats import mannwhitneyu
+
+from pipeline.cli import main
+from pipeline.comparison import significance, study_runs
+from pipeline.qd.methods import METHODS
+
+
+def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, capsys):
+    out = tmp_path / "study"
+    args = ["compare", "--robot", "kuka_wsg50", "--object", "power_drill", "--methods", "all",
+            "--budget", "8", "--batch-size", "4", "--initial-population", "4", "--seeds", "0",
+            "--executor", "serial", "--out", str(out)]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    rows = {row["method"]: row for row in report["summary"]}
+    assert set(rows) == set(METHODS)
+    for method in METHODS:
+        summary = json.loads((out / method / "seed0" / "generate" / "summary.json").read_text())
+        assert summary["evaluations"] == 8 and summary["method"] == method
+        assert rows[method]["runs"] == "1/1"
+    for plot in ("cvg_success.png", "cvg_outcome.png", "top10_fitness.png"):
+        assert (out / plot).read_bytes()[:4] == b"\x89PNG"
+    markdown = (out / "report.md").read_text()
+    assert all(f"| {m} |" in markdown for m in METHODS)
+    capsys.readouterr()
+    assert main(args) == 0  # everything finished: nothing reruns
+    assert "run 1/15" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--methods", "me_scs,cma_xx"], "unknown method 'cma_xx'"),
+    (["--seeds", "0,a"], "--seeds must be comma-separated integers"),
+    (["--budget", "-5"], "--budget must be positive"),
+])
+def test_bad_input_fails_before_running_anything(tmp_path, capsys, flags, message):
+    out = tmp_path / "study"
+    assert main(["compare", "--object", "power_drill", "--out", str(out), *flags]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_significance_is_mann_whitney_against_me_scs_holm_corrected():
+    rng = np.random.default_rng(0)
+    finals = []
+    for method, centre in [("me_scs", 0.05), ("me_rand", 0.01), ("random", 0.049)]:
+        for seed in range(6):
+            finals.append({"method": method, "seed": seed,
+                           "cvg_success": centre + 1e-4 * rng.standard_normal(),
+                           "top10": ";".join(f"{v:.4f}" for v in rng.uniform(0, 1, 10))})
+    final = pd.DataFrame(finals)
+    table = significance(final, ["me_scs", "me_rand", "random"]).set_index("method")
+    raw = [mannwhitneyu(final[final.method == m].cvg_success,
+                        final[final.method == "me_scs"].cvg_success).pvalue
+           for m in ("me_rand", "random")]
+    assert table.loc["me_rand", "p_cvg_success"] == pytest.approx(raw[0])
+    # Holm: the smallest p is multiplied by the number of tests, the next by one fewer
+    low, high = sorted(raw)
+    assert sorted(table["p_cvg_success_holm"]) == pytest.approx(
+        [min(1, 2 * low), min(1, max(2 * low, high))])
+    assert table.loc["me_rand", "p_cvg_success_holm"] < 0.05
+
+
+def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):
+    runs = study_runs(["me_scs", "ns"], [0, 1], tmp_path)
+    assert [(r.method, r.seed) for r in runs] == [("me_scs", 0), ("me_scs", 1), ("ns", 0),
+                                                  ("ns", 1)]
+    assert runs[3].run_dir == tmp_path / "ns" / "seed1" and not runs[3].finished

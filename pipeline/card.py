@@ -48,7 +48,9 @@ def card_text(info: dict, manifest: dict) -> str:
         "and the object, `/object/pose` foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate "
         "(table, object mesh), `/joint_states`, `/events`). Open it in Foxglove.",
         f"- Camera images: {', '.join(info['cameras']) or 'none (replay --cameras front,wrist)'}.",
-        f"- Clean grasps only: {info['clean_only']}.",
+        "- Clean grasps only (object barely moved before the gripper closed): "
+        f"{'yes' if info['clean_only'] else 'no'}; {rep.get('clean', '?')} of "
+        f"{rep.get('reproduced', '?')} reproduced grasps are clean.",
         "",
         "## Plots",
         *[f"![{name[:-4]}]({name})" for name in PLOTS],
@@ -59,8 +61,10 @@ def card_text(info: dict, manifest: dict) -> str:
         f"{gen.get('cvg_success', float('nan')):.4f}, cvg(A_o) = "
         f"{gen.get('cvg_outcome', float('nan')):.4f}.",
         f"- Replay: {rep.get('reproduced', '?')} of {rep.get('elites', '?')} elites reproduced; "
-        f"mean robustness {rep.get('mean_robustness')}.",
-        f"- Difficulty: η_o = {diff.get('eta_o')}, η_s = {diff.get('eta_s')}.",
+        f"mean robustness {_number(rep.get('mean_robustness'), '.2f')} (share of "
+        f"{rep.get('robustness', {}).get('trials', '?')} perturbed re-runs that still grasp).",
+        f"- Difficulty ({diff.get('n_ed', '?')} uniform random genomes): "
+        f"η_o = {_ratio(diff, 'eta_o')}, η_s = {_ratio(diff, 'eta_s')} (95 % Wilson intervals).",
         f"- Code {info['code_version']}; packages: "
         + ", ".join(f"{k} {v}" for k, v in sorted(info["packages"].items())) + ".",
         "",
@@ -85,3 +89,15 @@ def card_text(info: dict, manifest: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _number(value, spec: str) -> str:
+    return format(value, spec) if isinstance(value, int | float) else "?"
+
+
+def _ratio(difficulty: dict, key: str) -> str:
+    value, interval = difficulty.get(key), difficulty.get(f"{key}_ci95")
+    if not isinstance(value, int | float):
+        return "?"
+    text = f"{value:.2%}"
+    return text + (f" [{interval[0]:.2%}, {interval[1]:.2%}]" if interval else "")

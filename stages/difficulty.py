@@ -78,5 +78,4 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     partial_path.unlink(missing_ok=True)
     log(f"difficulty: η_o = {result['eta_o']:.3f}, η_s = {result['eta_s']:.4f} "
         f"({counts['successes']} successes in {n})")
-    return {"difficulty": str(folder / OUTPUT), "eta_o": result["eta_o"],
-            "eta_s": result["eta_s"]}
+    return {"difficulty": str(folder / OUTPUT), **result}

@@ -64,7 +64,9 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     for name in ("grasps_robomimic.hdf5", "grasps.mcap", "coverage.png", "trajectories.png",
                  "dataset_info.json"):
         assert (tmp_path / "dataset" / name).exists()
-    assert "# Grasp demonstrations" in (tmp_path / "dataset" / "README.md").read_text()
+    card = (tmp_path / "dataset" / "README.md").read_text()
+    assert "# Grasp demonstrations" in card
+    assert "Difficulty (4 uniform random genomes): η_o = " in card and "Wilson" in card
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused
 

@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="evaluations per run (default %(default)s)")
     compare.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
     compare.add_argument("--out", type=Path, default=None,
-                         help="study folder (default runs/compare/<robot>/<object>)")
+                         help="study folder (default runs/compare/<robot>/<object>/budget<N>)")
     compare.add_argument("--report-only", action="store_true",
                          help="write the report from the runs finished so far; run nothing")
     compare.add_argument("--checkpoint-every", type=int, default=500,
@@ -153,11 +153,14 @@ def cmd_compare(args) -> None:
         raise UserError("--methods and --seeds must name at least one each")
     if args.budget <= 0:
         raise UserError(f"--budget must be positive, got {args.budget}")
-    out = args.out or Path("runs") / "compare" / args.robot / Path(args.object).stem
+    out = args.out or (Path("runs") / "compare" / args.robot / Path(args.object).stem
+                       / f"budget{args.budget}")
     runs = study_runs(methods, seeds, out)
     for k, run in enumerate(runs, 1):
-        if args.report_only or run.finished:
-            continue
+        if args.report_only:
+            break
+        # Finished runs are skipped by the stage runner, which also refuses a run directory
+        # holding a different config (e.g. another budget) instead of mixing it in.
         print(f"compare: run {k}/{len(runs)}: {run.method}, seed {run.seed}", flush=True)
         flags = ["generate", "--robot", args.robot, "--object", args.object, "--method",
                  run.method, "--seed", str(run.seed), "--budget", str(args.budget),
@@ -167,7 +170,8 @@ def cmd_compare(args) -> None:
             if getattr(args, flag) is not None:
                 flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
         if main(flags) != 0:
-            raise UserError(f"the {run.method} seed {run.seed} run failed; rerun to resume")
+            raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
+                            f"see above")
         write_report(runs, out, robot=args.robot, object_name=args.object, budget=args.budget)
     report = write_report(runs, out, robot=args.robot, object_name=args.object,
                           budget=args.budget)

@@ -33,7 +33,10 @@ def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, 
     assert all(f"| {m} |" in markdown for m in METHODS)
     capsys.readouterr()
     assert main(args) == 0  # everything finished: nothing reruns
-    assert "run 1/15" not in capsys.readouterr().out
+    assert capsys.readouterr().out.count("generate: up to date") == len(METHODS)
+    other_budget = [a if a != "8" else "12" for a in args]
+    assert main(other_budget) == 2  # a finished run of another budget is not mixed in
+    assert "another config (changed: budget)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flags, message", [

@@ -7,7 +7,7 @@ run, and as many failed touching elites of its outcome archive, ``--children`` t
 the paper's operator (σ = 0.5 on each gene with probability 0.3), and evaluates the children.
 
 Usage: python benchmarks/success_heritability.py --run-dir runs/kuka_wsg50/power_drill
-       [--robot kuka_wsg50] [--children 10] [--workers 2] [--seed 0]
+       [--robot kuka_wsg50] [--children 10] [--max-parents 30] [--workers 2] [--seed 0]
 Output: one JSON object: per parent kind the children, successes, rate and 95 % Wilson interval.
 """
 
@@ -36,6 +36,8 @@ def main() -> None:
     parser.add_argument("--run-dir", type=Path, required=True)
     parser.add_argument("--robot", default=None, help="default: the run's generate config")
     parser.add_argument("--children", type=int, default=10)
+    parser.add_argument("--max-parents", type=int, default=30,
+                        help="successful parents drawn at most (and as many failed ones)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -44,7 +46,7 @@ def main() -> None:
     obj = json.loads((args.run_dir / "ingest" / "object.json").read_text())
     genes, success = genomes(args.run_dir / "generate" / "outcome_archive.csv")
     rng = np.random.default_rng(args.seed)
-    winners = genes[success]
+    winners = genes[success][rng.permutation(int(success.sum()))[: args.max_parents]]
     losers = genes[~success][rng.permutation(int((~success).sum()))[: len(winners)]]
     executor = make_executor("processes", EvaluateTask(robot, obj), args.workers)
     report = {"run_dir": str(args.run_dir), "robot": robot, "object": obj["name"],

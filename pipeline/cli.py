@@ -91,9 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--checkpoint-every", type=int, default=500,
                          help="evaluations between checkpoints (default %(default)s)")
     compare.add_argument("--batch-size", type=int, default=None,
-                         help="λ for every method (default: the paper's 100)")
+                         help="λ of the ME, population and SERENE methods (default: the "
+                              "paper's 100; CMA methods always ask 15 × 36)")
     compare.add_argument("--initial-population", type=int, default=None,
-                         help="uniform random genomes first (default: the paper's 100)")
+                         help="uniform random genomes first, ME methods (default: the "
+                              "paper's 100)")
     from stages.common import add_executor_arguments
 
     add_executor_arguments(compare)

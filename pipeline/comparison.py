@@ -55,15 +55,27 @@ def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:
 
 
 def top10(final: pd.DataFrame, method: str) -> np.ndarray:
+    """The ten best fitnesses of every seed of ``method``, pooled (for plots)."""
     rows = final[final["method"] == method]["top10"].fillna("")
     return np.array([float(v) for cell in rows for v in str(cell).split(";") if v])
+
+
+def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
+    """One value per seed: the mean of its ten best fitnesses, a missing one counting 0.
+
+    A seed with fewer than ten successes must not look better than one with ten, and the ten
+    values of one seed are not independent samples, so the tests use this, not the pool.
+    """
+    rows = final[final["method"] == method]["top10"].fillna("")
+    return np.array([sum(float(v) for v in str(cell).split(";") if v) / 10 for cell in rows])
 
 
 def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
     """Mann–Whitney U of each method against ME-scs, Holm-corrected over methods.
 
-    Final cvg(A_s) compares one value per seed; top-10 fitness pools the ten best fitnesses
-    of every seed. Methods with no finished run, or ME-scs absent, get no p-value.
+    Both tests compare one value per seed: the final cvg(A_s), and the mean of the ten best
+    fitnesses (``top10_per_seed``). Methods with no finished run, or ME-scs absent, get no
+    p-value.
     """
     rows = []
     reference = final[final["method"] == REFERENCE]
@@ -75,9 +87,9 @@ def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
         if len(ours) and len(reference):
             row["p_cvg_success"] = mannwhitneyu(ours["cvg_success"], reference["cvg_success"],
                                                 alternative="two-sided").pvalue
-            a, b = top10(final, method), top10(final, REFERENCE)
-            if len(a) and len(b):
-                row["p_top10"] = mannwhitneyu(a, b, alternative="two-sided").pvalue
+            row["p_top10"] = mannwhitneyu(top10_per_seed(final, method),
+                                          top10_per_seed(final, REFERENCE),
+                                          alternative="two-sided").pvalue
         rows.append(row)
     table = pd.DataFrame(rows, columns=["method", "p_cvg_success", "p_top10"])
     for column in ("p_cvg_success", "p_top10"):
@@ -139,7 +151,7 @@ def _summary_table(final: pd.DataFrame, methods: list[str], seeds: list[int]) ->
         if ours.empty:
             rows.append({"method": method, "runs": f"0/{len(seeds)}"})
             continue
-        fitness = top10(final, method)
+        fitness = top10_per_seed(final, method)
         rows.append({
             "method": method, "runs": f"{len(ours)}/{len(seeds)}",
             "cvg_success_median": ours["cvg_success"].median(),
@@ -149,7 +161,7 @@ def _summary_table(final: pd.DataFrame, methods: list[str], seeds: list[int]) ->
             "success_ratio_median": ours["success_ratio"].median(),
             "outcome_ratio_median": ours["outcome_ratio"].median(),
             "successes_median": ours["successes"].median(),
-            "top10_median": float(np.median(fitness)) if len(fitness) else np.nan,
+            "top10_median": float(np.median(fitness)),
             "evals_per_second": ours["evals_per_second"].median(),
         })
     return pd.DataFrame(rows)
@@ -165,10 +177,12 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
     pvalues = tests.set_index("method").to_dict("index")
     lines = [f"# Method comparison: {robot} / {object_name}", "",
              f"{budget} evaluations per run, seeds {', '.join(map(str, seeds))}. Median over "
-             "seeds (quartiles for cvg(A_s)); cvg = filled cells / 15,000. p: two-sided "
-             "Mann–Whitney U against ME-scs, Holm-corrected over methods (final cvg(A_s) per "
-             "seed; top-10 fitnesses pooled over seeds). With n seeds per method the smallest "
-             f"attainable cvg(A_s) p-value is {_min_p(len(seeds))}.", "",
+             "seeds (quartiles for cvg(A_s)); cvg = filled cells / 15,000; top-10 fitness = "
+             "mean of a seed's ten best fitnesses, a missing one counting 0. p: two-sided "
+             "Mann–Whitney U against ME-scs over seeds, Holm-corrected over the "
+             f"{max(len(summary) - 1, 1)} comparisons. With {len(seeds)} seeds per method the "
+             f"smallest attainable p is {_min_p(len(seeds))} before the correction, so only "
+             "studies with enough seeds (the paper used 10) can show significance.", "",
              "| method | runs | cvg(A_s) median [q25, q75] | cvg(A_o) | η_s | η_o | successes "
              "| top-10 fitness | p cvg(A_s) | p top-10 | evals/s |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]

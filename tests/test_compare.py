@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from pipeline.cli import main
-from pipeline.comparison import significance, study_runs
+from pipeline.comparison import significance, study_runs, top10_per_seed
 from pipeline.qd.methods import METHODS
 
 
@@ -70,6 +70,14 @@ def test_significance_is_mann_whitney_against_me_scs_holm_corrected():
     assert sorted(table["p_cvg_success_holm"]) == pytest.approx(
         [min(1, 2 * low), min(1, max(2 * low, high))])
     assert table.loc["me_rand", "p_cvg_success_holm"] < 0.05
+    per_seed = [top10_per_seed(final, m) for m in ("random", "me_scs")]
+    assert len(per_seed[0]) == 6  # one value per seed, not ten
+    assert table.loc["random", "p_top10"] == pytest.approx(mannwhitneyu(*per_seed).pvalue)
+
+
+def test_a_seed_with_fewer_than_ten_successes_counts_the_missing_ones_as_zero():
+    final = pd.DataFrame([{"method": "ns", "top10": "0.9;0.8"}, {"method": "ns", "top10": None}])
+    assert top10_per_seed(final, "ns") == pytest.approx([0.17, 0.0])
 
 
 def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):

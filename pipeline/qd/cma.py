@@ -3,9 +3,19 @@
 All three are CMA-MAE with a different archive learning rate α (Fontaine & Nikolaidis 2023):
 α = 1 is CMA-ME (a cell's threshold jumps to its elite), α = 0 is CMA-ES (thresholds stay at
 f_min, so the improvement ranking is the objective alone and diversity plays no part), and
-α = 0.01 with f_min = −1 is CMA-MAE. Paper defaults: 15 emitters × 36 solutions, σ0 = 0.5.
-Every solution, eligible or not, goes back to its emitter; non-eligible ones get the paper's
-sentinel descriptor and objective 0.
+α = 0.01 with f_min = −1 is CMA-MAE. Paper defaults: 15 emitters × 36 solutions (a
+generation is 540 evaluations, whatever ``--batch-size`` says); σ0 = 0.5, the mutation's σ (the
+paper does not give σ0). Every solution, eligible or not, goes back to its emitter; non-eligible
+ones get the paper's sentinel descriptor and objective 0.
+
+Consequences of running pyribs as the paper did, kept on purpose:
+
+- pyribs restarts an emitter (from a random archive elite) when a batch's ranking values are
+  all equal. With α = 0 every failure scores the same, so on grasping, where most batches hold
+  no success, CMA-ES restarts almost every generation: in practice it samples 36 genomes around
+  a recent solution rather than adapting a covariance.
+- The sentinel (0, 0, 0) occupies a real cell of the method's grid. In CMA-MAE that cell's
+  threshold creeps up from f_min towards 0, so non-touching solutions keep "improving" it.
 
 Genomes are clipped to the box [-1, 1] before evaluation rather than passing bounds to pyribs:
 its ES resamples out-of-box genes until they fit, and once a step size has grown on the

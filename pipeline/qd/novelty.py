@@ -1,9 +1,13 @@
-"""Novelty in the behaviour (touch-point) space, on pyribs' ``ProximityArchive``.
+"""Novelty in the behaviour (touch-point) space; the novelty archive is pyribs'
+``ProximityArchive``.
 
-Novelty is the mean distance to the k nearest neighbours (k = 15, paper §4.3.3). NS-family
-methods keep an unbounded novelty archive; the paper adds 40 randomly chosen offspring to it per
+Novelty is the mean distance to the k nearest neighbours (k = 15, paper §4.3.3) among the
+archive and the current pool, the individual itself excluded (Lehman & Stanley). NS-family
+methods keep an unbounded archive; the paper adds 40 randomly chosen offspring to it per
 generation, so the archive's own novelty threshold is 0 (every offered point is stored) and
-the choice of what to offer is the method's.
+the choice of what to offer is the method's. pyribs' ``compute_novelty`` measures against the
+archive alone, so an archived survivor would count itself as a neighbour at distance 0; hence
+``pool_novelty`` below, on the archive's stored measures.
 """
 
 from __future__ import annotations
@@ -23,13 +27,46 @@ def with_sentinel(descriptors: np.ndarray, eligible: np.ndarray) -> np.ndarray:
     return np.where(np.asarray(eligible)[:, None], descriptors, SENTINEL)
 
 
-def novelty_archive(solution_dim: int, k_neighbors: int = K_NEIGHBOURS, *,
-                    local_competition: bool = False, seed: int | None = None
-                    ) -> ProximityArchive:
+def novelty_archive(solution_dim: int, k_neighbors: int = K_NEIGHBOURS,
+                    seed: int | None = None) -> ProximityArchive:
     """An empty unbounded archive that stores every point it is offered."""
     return ProximityArchive(solution_dim=solution_dim, measure_dim=3, k_neighbors=k_neighbors,
-                            novelty_threshold=0.0, local_competition=local_competition,
-                            seed=seed)
+                            novelty_threshold=0.0, seed=seed)
+
+
+def pool_novelty(points: np.ndarray, archived: np.ndarray, archive: ProximityArchive,
+                 k: int = K_NEIGHBOURS, *, objective: np.ndarray | None = None,
+                 local_k: int = 0):
+    """Novelty of each pool row against archive ∪ pool, itself excluded.
+
+    Args:
+        points: (n, 3) behaviours of the pool (parents and children).
+        archived: (n,) rows already in ``archive``: their archived copy stands for them, so
+            no one is counted twice.
+        archive: the novelty archive (its ``objective`` field feeds local competition).
+        k: neighbours for novelty.
+        objective: when given, also return NSLC's local competition: how many of the
+            ``local_k`` nearest neighbours have a lower objective.
+    """
+    points = np.asarray(points, dtype=float)
+    archived = np.asarray(archived, dtype=bool)
+    stored = archive.data(["measures", "objective"])
+    reference = np.concatenate([stored["measures"].reshape(-1, 3), points[~archived]])
+    available = len(reference) - 1  # neighbours besides the row itself
+    if available <= 0 or len(points) == 0:
+        zeros = np.zeros(len(points))
+        return zeros if objective is None else (zeros, zeros.astype(int))
+    wanted = min(max(k, local_k), available)
+    distances, neighbours = KDTree(reference).query(points, k=wanted + 1)
+    distances, neighbours = distances[:, 1:], neighbours[:, 1:]  # the first is the row itself
+    novelty = distances[:, : min(k, available)].mean(axis=1)
+    if objective is None:
+        return novelty
+    objective = np.asarray(objective, dtype=float)
+    reference_objective = np.concatenate([stored["objective"], objective[~archived]])
+    nearest = neighbours[:, : min(local_k, available)]
+    local = np.sum(reference_objective[nearest] < objective[:, None], axis=1)
+    return novelty, local
 
 
 def novelty_among(points: np.ndarray, k: int = K_NEIGHBOURS) -> np.ndarray:

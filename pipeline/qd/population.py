@@ -12,8 +12,9 @@ then μ survivors are chosen from parents and children by the method's rule:
 
 Methods that need a descriptor for every individual (NS, NSLC) give non-eligible ones the
 paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Fit uses
-no novelty at all. Novelty is measured against the archive as it stood before this
-generation; then 40 random children join the archive.
+no novelty at all. Novelty is measured against the archive (as it stood before this
+generation) and the pool, each individual itself excluded; then 40 random children join the
+archive.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 from ribs.emitters.rankers import NSLCRanker
 
 from pipeline.qd.archives import archive_objective
-from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, with_sentinel
+from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, pool_novelty, with_sentinel
 from pipeline.qd.results import Batch
 from pipeline.qd.variation import mutate, uniform_genomes
 
@@ -52,14 +53,12 @@ class PopulationSearch:
         self.gene_probability = gene_probability
         self.archive_additions = archive_additions
         self.tournament_size = tournament_size
+        self.k_neighbors = k_neighbors
+        self.nslc_neighbors = nslc_neighbors
         self.rng = np.random.default_rng(seed)
         self.archive = novelty_archive(genome_size, k_neighbors, seed=seed)
-        # NSLC's local quality uses more neighbours than its novelty: a second view of the
-        # same archived behaviours, with their objectives.
-        self.quality_archive = (novelty_archive(genome_size, nslc_neighbors,
-                                                local_competition=True, seed=seed)
-                                if survival == "nslc" else None)
         self.population: Batch | None = None
+        self.archived = np.zeros(0, dtype=bool)  #: which population members are archived
         self.generations = 0
 
     def ask(self) -> np.ndarray:
@@ -69,51 +68,62 @@ class PopulationSearch:
 
     def tell(self, batch: Batch) -> None:
         pool = batch if self.population is None else _concat(self.population, batch)
-        keep = self._survivors(pool)
+        archived = np.concatenate([self.archived, np.zeros(len(batch), dtype=bool)])
+        keep = self._survivors(pool, archived)
         if self.survival != "fitness":  # Fit ranks by fitness alone and keeps no archive
-            self._archive(batch)
+            archived[len(archived) - len(batch) + self._archive(batch)] = True
         self.population = _take(pool, keep)
+        self.archived = archived[keep]
         self.generations += 1
 
-    def _survivors(self, pool: Batch) -> np.ndarray:
+    def novelty(self, pool: Batch, archived: np.ndarray, **local) -> np.ndarray:
+        """Novelty of the pool's rows (sentinel for non-eligible ones), see ``pool_novelty``."""
+        return pool_novelty(with_sentinel(pool.descriptors, pool.eligible), archived,
+                            self.archive, self.k_neighbors, **local)
+
+    def _survivors(self, pool: Batch, archived: np.ndarray) -> np.ndarray:
         mu = self.population_size
         objective = archive_objective(pool.success, pool.fitness)
         if self.survival == "fitness":
             order = self.rng.permutation(len(pool))
             return order[np.argsort(-objective[order], kind="stable")][:mu]
         if self.survival == "tournament":
-            return self._tournaments(pool)
-        descriptors = with_sentinel(pool.descriptors, pool.eligible)
-        novelty = self.archive.compute_novelty(descriptors)
+            return self._tournaments(pool, archived)
         if self.survival == "novelty":
-            return np.argsort(-novelty, kind="stable")[:mu]
-        _, local = self.quality_archive.compute_novelty(descriptors, local_competition=objective)
+            return np.argsort(-self.novelty(pool, archived), kind="stable")[:mu]
+        novelty, local = self.novelty(pool, archived, objective=objective,
+                                      local_k=self.nslc_neighbors)
         order, _ = NSLCRanker().rank(None, None, {},
                                      {"novelty": novelty, "local_competition": local})
         return order[:mu]
 
-    def _tournaments(self, pool: Batch) -> np.ndarray:
+    def _tournaments(self, pool: Batch, archived: np.ndarray) -> np.ndarray:
         eligible = np.flatnonzero(pool.eligible)
         if len(eligible) == 0:  # nothing touched yet: keep the children, they are random
             return np.arange(len(pool) - self.population_size, len(pool))
-        novelty = self.archive.compute_novelty(pool.descriptors[eligible])
+        # NSMBS archives eligible behaviours only, so its novelty never sees the sentinel.
+        novelty = pool_novelty(pool.descriptors[eligible], archived[eligible], self.archive,
+                               self.k_neighbors)
         picks = self.rng.integers(0, len(eligible), size=(self.population_size,
                                                           self.tournament_size))
         return eligible[picks[np.arange(len(picks)), np.argmax(novelty[picks], axis=1)]]
 
-    def _archive(self, batch: Batch) -> None:
-        """Add ``archive_additions`` random children (eligible ones only for NSMBS)."""
+    def _archive(self, batch: Batch) -> np.ndarray:
+        """Add ``archive_additions`` random children (eligible ones only for NSMBS); returns
+        their rows in ``batch``."""
         candidates = (np.flatnonzero(batch.eligible) if self.survival == "tournament"
                       else np.arange(len(batch)))
         if len(candidates) == 0:
-            return
+            return candidates
         n = min(self.archive_additions, len(candidates))
         chosen = np.sort(self.rng.choice(candidates, size=n, replace=False))
-        descriptors = with_sentinel(batch.descriptors[chosen], batch.eligible[chosen])
-        objective = archive_objective(batch.success[chosen], batch.fitness[chosen])
-        self.archive.add(batch.genomes[chosen], objective, descriptors)
-        if self.quality_archive is not None:
-            self.quality_archive.add(batch.genomes[chosen], objective, descriptors)
+        self.add_to_archive(batch, chosen)
+        return chosen
+
+    def add_to_archive(self, batch: Batch, rows: np.ndarray) -> None:
+        self.archive.add(batch.genomes[rows],
+                         archive_objective(batch.success[rows], batch.fitness[rows]),
+                         with_sentinel(batch.descriptors[rows], batch.eligible[rows]))
 
 
 def _concat(a: Batch, b: Batch) -> Batch:

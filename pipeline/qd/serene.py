@@ -21,7 +21,7 @@ import numpy as np
 from ribs.emitters.opt import CMAEvolutionStrategy
 
 from pipeline.qd.archives import archive_objective
-from pipeline.qd.novelty import K_NEIGHBOURS, with_sentinel
+from pipeline.qd.novelty import K_NEIGHBOURS
 from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
 
@@ -81,8 +81,8 @@ class Serene:
 
     def tell(self, batch: Batch) -> None:
         if self.phase == "explore":
+            self._collect_candidates(batch)  # before the explorer archives some of them
             self.explorer.tell(batch)
-            self._collect_candidates(batch)
         else:
             self._tell_emitters(batch)
         self.phase_evaluations += len(batch)
@@ -96,7 +96,7 @@ class Serene:
         rewarded = np.flatnonzero(batch.success)
         if len(rewarded) == 0:
             return
-        novelty = self.explorer.archive.compute_novelty(batch.descriptors[rewarded])
+        novelty = self.explorer.novelty(batch, np.zeros(len(batch), dtype=bool))[rewarded]
         objective = archive_objective(batch.success, batch.fitness)
         for i, nov in zip(rewarded, novelty, strict=True):
             self.candidates.append((float(nov), batch.genomes[i], float(objective[i])))
@@ -119,9 +119,7 @@ class Serene:
                 emitter.stalled += 1
             added = np.sort(self.rng.choice(rows, size=min(self.emitter_additions, n),
                                             replace=False))
-            self.explorer.archive.add(batch.genomes[added], objective[added],
-                                      with_sentinel(batch.descriptors[added],
-                                                    batch.eligible[added]))
+            self.explorer.add_to_archive(batch, added)
             # Patience only: CMA-ES's own "flat fitness" stop would end every emitter whose
             # six children all fail, which is most of them on grasping.
             if emitter.stalled < PATIENCE:

@@ -15,7 +15,7 @@ from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter, pareto_order
 from pipeline.qd.methods import METHODS, make_method
 from pipeline.qd.metrics import Tracker
-from pipeline.qd.novelty import SENTINEL, novelty_among, with_sentinel
+from pipeline.qd.novelty import SENTINEL, novelty_among, novelty_archive, pool_novelty
 from pipeline.qd.population import PopulationSearch, _concat
 from pipeline.qd.serene import Serene
 from tests.qd.toy import CFG, run, toy_batch
@@ -30,22 +30,24 @@ def test_all_fifteen_methods_are_registered():
     assert make_method("CMA-MAE", CFG, seed=0).name == "cma_mae"  # the paper's spelling
 
 
-def _filled_emitter(selection: str, seed: int = 0) -> ParentSelectionEmitter:
+def _filled_emitter(selection: str, seed: int = 0, batch_size: int = 100
+                    ) -> ParentSelectionEmitter:
     archive = grid_archive(CFG, seed=seed)
     genomes = np.random.default_rng(seed).uniform(-1, 1, (3000, 18))
     batch = toy_batch(genomes)
     m = batch.eligible
     archive.add(genomes[m], archive_objective(batch.success[m], batch.fitness[m]),
                 batch.descriptors[m], success=batch.success[m], fitness=batch.fitness[m])
-    return ParentSelectionEmitter(archive, selection=selection, batch_size=100, seed=seed)
+    return ParentSelectionEmitter(archive, selection=selection, batch_size=batch_size,
+                                  seed=seed)
 
 
 def test_me_fit_parents_are_the_fittest_elites():
-    emitter = _filled_emitter("fitness")
+    emitter = _filled_emitter("fitness", batch_size=30)
     fitness = emitter.archive.data("fitness")
+    assert (fitness > 0).sum() > 30  # more successes than parents: the choice matters
     parents = emitter.select_parents()
-    assert len(set(parents)) == 100
-    assert fitness[parents].min() >= np.sort(fitness)[-100]
+    assert np.array_equal(fitness[parents], np.sort(fitness)[::-1][:30])  # fittest, in order
 
 
 def test_me_nov_parents_are_the_most_novel_elites():
@@ -103,18 +105,29 @@ def test_ns_survivors_are_the_most_novel_of_parents_and_children():
     run(method, 3)
     children = toy_batch(method.ask())
     pool = _concat(method.population, children)
-    novelty = method.archive.compute_novelty(with_sentinel(pool.descriptors, pool.eligible))
+    archived = np.concatenate([method.archived, np.zeros(len(children), dtype=bool)])
+    assert method.archived.any()  # some survivors are in the archive
+    novelty = method.novelty(pool, archived)
     method.tell(children)
     expected = np.argsort(-novelty, kind="stable")[:100]
     assert np.array_equal(method.population.genomes, pool.genomes[expected])
 
 
+def test_novelty_excludes_the_individual_itself_but_counts_the_rest_of_the_pool():
+    archive = novelty_archive(18, k_neighbors=1)
+    archive.add(np.zeros((2, 18)), np.zeros(2), np.array([[0.0, 0, 0], [1.0, 0, 0]]))
+    pool = np.array([[0.0, 0, 0], [0.0, 0.25, 0]])  # an archived survivor and a new child
+    novelty = pool_novelty(pool, np.array([True, False]), archive, k=1)
+    assert novelty == pytest.approx([0.25, 0.25])  # not 0: the survivor is not its own neighbour
+
+
 def test_nslc_local_quality_uses_50_neighbours():
     method = make_method("nslc", CFG, seed=0)
-    assert method.archive.k_neighbors == 15 and method.quality_archive.k_neighbors == 50
+    assert method.k_neighbors == 15 and method.nslc_neighbors == 50
     run(method, 5)  # 200 archived behaviours
-    points = method.quality_archive.data("measures")[:5]
-    _, local = method.quality_archive.compute_novelty(points, local_competition=np.full(5, 3.0))
+    points = method.archive.data("measures")[:5]
+    _, local = pool_novelty(points, np.ones(5, dtype=bool), method.archive, 15,
+                            objective=np.full(5, 3.0), local_k=method.nslc_neighbors)
     assert np.all(local == 50)  # an objective above every neighbour's beats all 50
 
 
@@ -176,6 +189,7 @@ def test_cma_methods_ask_15_emitters_of_36_and_accept_a_cut_last_generation():
     genomes = method.ask()
     assert genomes.shape == (540, 18) and np.all(np.abs(genomes) <= 1)
     method.tell(toy_batch(genomes[:100]))  # the budget ended mid-generation: ignored
+    assert all(e.itrs == 0 for e in method.scheduler.emitters) and len(method.archive) == 0
 
 
 def test_serene_alternates_exploration_and_exploitation_chunks():
@@ -196,6 +210,23 @@ def test_serene_alternates_exploration_and_exploitation_chunks():
     exploit_sizes = [s for s, p in zip(sizes, phases, strict=True) if p == "exploit"]
     assert all(s % 6 == 0 and s <= 96 for s in exploit_sizes)  # emitters of population 6
     assert tracker.successes > 0
+
+
+def test_serene_emitters_start_at_rewarded_genomes_and_survive_a_checkpoint():
+    method = Serene("serene", 18, seed=1, chunk=300)
+    rewarded = []
+    while method.phase != "exploit":
+        batch = toy_batch(method.ask())
+        rewarded += list(batch.genomes[batch.success])
+        method.tell(batch)
+    asked = method.ask()
+    starts = np.array([e.es.mean for e in method.emitters])
+    assert any(np.array_equal(start, r) for start in starts for r in rewarded)
+    assert all(any(np.array_equal(start, r) for r in rewarded) for start in starts)
+    method.tell(toy_batch(asked))
+    restored = pickle.loads(pickle.dumps(method))
+    for x, y in zip(run(restored, 8), run(method, 8), strict=True):
+        assert np.array_equal(x, y)
 
 
 def test_population_search_rejects_an_unknown_rule():

@@ -13,7 +13,6 @@ from pipeline.errors import UserError
 BUILT_STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 
 
-
 def _stage_module(name: str):
     import importlib
 
@@ -161,6 +160,7 @@ def cmd_compare(args) -> None:
     for k, run in enumerate(runs, 1):
         if args.report_only:
             break
+        was_finished = run.finished
         # Finished runs are skipped by the stage runner, which also refuses a run directory
         # holding a different config (e.g. another budget) instead of mixing it in.
         print(f"compare: run {k}/{len(runs)}: {run.method}, seed {run.seed}", flush=True)
@@ -174,7 +174,9 @@ def cmd_compare(args) -> None:
         if main(flags) != 0:
             raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
                             f"see above")
-        write_report(runs, out, robot=args.robot, object_name=args.object, budget=args.budget)
+        if not was_finished and k < len(runs):  # a partial report while the study goes on
+            write_report(runs, out, robot=args.robot, object_name=args.object,
+                         budget=args.budget)
     report = write_report(runs, out, robot=args.robot, object_name=args.object,
                           budget=args.budget)
     done = sum(r.finished for r in runs)

@@ -54,10 +54,15 @@ def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:
     return pd.DataFrame(finals), curves
 
 
+def _top10_cells(final: pd.DataFrame, method: str) -> list[list[float]]:
+    """Per seed of ``method``, its best fitnesses (summary.json keeps them ';'-joined)."""
+    cells = final[final["method"] == method]["top10"].fillna("")
+    return [[float(v) for v in str(cell).split(";") if v] for cell in cells]
+
+
 def top10(final: pd.DataFrame, method: str) -> np.ndarray:
     """The ten best fitnesses of every seed of ``method``, pooled (for plots)."""
-    rows = final[final["method"] == method]["top10"].fillna("")
-    return np.array([float(v) for cell in rows for v in str(cell).split(";") if v])
+    return np.array([v for cell in _top10_cells(final, method) for v in cell])
 
 
 def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
@@ -66,8 +71,7 @@ def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
     A seed with fewer than ten successes must not look better than one with ten, and the ten
     values of one seed are not independent samples, so the tests use this, not the pool.
     """
-    rows = final[final["method"] == method]["top10"].fillna("")
-    return np.array([sum(float(v) for v in str(cell).split(";") if v) / 10 for cell in rows])
+    return np.array([sum(cell) / 10 for cell in _top10_cells(final, method)])
 
 
 def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:

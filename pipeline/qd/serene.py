@@ -3,10 +3,10 @@
 The budget is cut into chunks of 1,000 evaluations. Exploration chunks run NS (``population``).
 Rewarded solutions NS finds (successes here) become candidate emitters. When candidates exist,
 the next chunk exploits them: each emitter is a CMA-ES (pyribs' optimiser, population 6)
-started at a candidate, most novel first, that stops after ``patience`` generations without
-improving its best objective. Each emitter generation adds 5 random
-solutions to the shared novelty archive. An emitter still running when its chunk ends carries
-on in the next exploitation chunk.
+started at a candidate, most novel first, that stops after ``PATIENCE`` generations without
+improving its best objective. Each emitter generation adds 5 random solutions to the shared
+novelty archive. An emitter still running when its chunk ends carries on in the next
+exploitation chunk.
 
 Simplifications, kept deliberately small: up to λ / 6 emitters run side by side (so one ask
 still fills the workers) instead of strictly one after another, and promise is judged by

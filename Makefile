@@ -11,6 +11,8 @@ BUDGET ?= 5000
 WORKERS ?= 2
 SEED ?= 0
 RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
+# More `pipeline dataset` flags, e.g. ARGS=--extend to grow a finished run to a larger BUDGET.
+ARGS ?=
 # Offline asset mirror: the developers' and CI's ../shared/assets when present; otherwise the
 # official YCB archives are downloaded (checksum-pinned) into the cache.
 ifneq ($(wildcard ../shared/assets),)
@@ -36,7 +38,7 @@ lint: $(STAMP)
 
 dataset: $(STAMP)
 	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
-		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR)
+		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR) $(ARGS)
 
 # Small-budget regeneration of every domain; fails on a regression (configs/nightly.yaml).
 nightly: $(STAMP)

@@ -2,7 +2,9 @@
 
 ``<run-dir>/<stage>/manifest.json`` records the stage's config, the hashes of its inputs,
 provenance (code and package versions) and timings. A stage whose manifest matches the current
-config is skipped; ``--force`` reruns it. Only the CLI and this module know the stages.
+config is skipped; ``--force`` reruns it. A stage whose inputs alone changed (an upstream stage
+reran) reruns; any other change is refused unless the stage can continue the old run
+(``generate --extend``). Only the CLI and this module know the stages.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from pipeline.errors import UserError
 from pipeline.provenance import provenance
 
 MANIFEST = "manifest.json"
+# Config keys that hash a stage's input files, not user choices.
+INPUT_SUFFIX = "_sha256"
 
 
 def config_hash(config: dict) -> str:
@@ -44,10 +48,16 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
         if previous.get("config_hash") == digest:
             log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
             return previous
-        changed = sorted(k for k in config if previous.get("config", {}).get(k) != config[k])
-        raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with another "
-                        f"config (changed: {', '.join(changed)}); pass --force to replace it "
-                        f"or choose another --run-dir")
+        changed = _changed(previous.get("config", {}), config)
+        continues = getattr(stage, "continues", None)  # e.g. generate --extend
+        if all(key.endswith(INPUT_SUFFIX) for key in changed):
+            # Only an input changed (an upstream stage reran): these outputs are stale.
+            log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
+        elif continues is None or not continues(previous.get("config", {}), config, args,
+                                                  stage_dir(run_dir, stage.NAME)):
+            raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with "
+                            f"another config (changed: {', '.join(changed)}); pass --force to "
+                            f"replace it or choose another --run-dir")
     folder = stage_dir(run_dir, stage.NAME)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / MANIFEST).unlink(missing_ok=True)  # outputs are about to change
@@ -58,3 +68,8 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
     write_json(folder / MANIFEST, manifest)
     return manifest
+
+
+
+def _changed(previous: dict, config: dict) -> list[str]:
+    return sorted(k for k in config.keys() | previous.keys() if previous.get(k) != config.get(k))

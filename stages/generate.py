@@ -13,7 +13,7 @@ from pipeline.atomic import write_json, write_text
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
-from pipeline.qd.generation import load_checkpoint, new_state, run_generation
+from pipeline.qd.generation import extend, load_checkpoint, new_state, run_generation
 from pipeline.qd.methods import METHODS, MethodParams, make_method
 from pipeline.runner import config_hash
 from pipeline.sim.robot_config import load_robot_config
@@ -38,12 +38,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="uniform random genomes first (default %(default)s)")
     group.add_argument("--checkpoint-every", type=int, default=500,
                        help="evaluations between checkpoints (default %(default)s)")
+    group.add_argument("--extend", action="store_true",
+                       help="continue the finished run in --run-dir to a larger --budget, keeping "
+                            "its evaluations; the result equals a run started with that budget "
+                            "when the old budget ended on a generation boundary")
     add_executor_arguments(parser)
 
 
 def config(args: argparse.Namespace) -> dict:
     return {"robot": args.robot, "object": args.object, "method": args.method,
             "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
+
+
+def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Path) -> bool:
+    """Whether the finished run ``previous`` may be continued instead of replaced (--extend)."""
+    old_budget = previous.get("budget", 0)
+    if {**previous, "budget": config["budget"]} != config or old_budget >= config["budget"]:
+        return False
+    if not args.extend:
+        raise UserError(f"{folder} holds a finished {old_budget}-evaluation run of this config; "
+                        f"pass --extend to continue it to {config['budget']}, --force to replace "
+                        f"it, or choose another --run-dir")
+    return True
 
 
 def _params(args: argparse.Namespace) -> MethodParams:
@@ -74,6 +90,16 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     manifest = ingested_object(folder)
     digest = config_hash(config(args))
     state = load_checkpoint(folder)
+    # A finished run of budget B holds exactly B evaluations, which identifies its config.
+    extending = (state is not None and state.config_hash != digest and args.extend
+                 and state.evaluations < args.budget
+                 and state.config_hash == config_hash({**config(args),
+                                                       "budget": state.evaluations}))
+    if extending:
+        log(f"generate: extending the finished {state.evaluations}-evaluation run to "
+            f"{args.budget}" + (" (its last generation was cut short, so the result will differ "
+                                "from a run started with this budget)" if state.truncated else ""))
+        extend(state, digest)
     if state is not None and state.config_hash != digest:
         if not getattr(args, "force", False):
             raise UserError(f"{folder} holds an unfinished run with another config; pass "
@@ -81,7 +107,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         state = None
     if state is None:
         state = new_state(digest, method, cfg, args.seed)
-    else:
+    elif state.evaluations > 0 and not extending:
         log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
     executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
                              args.scheduler)
@@ -110,6 +136,9 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
                "workers": executor.workers, "executor": args.executor}
+    if state.extensions:
+        summary["extended_from"] = [evaluations for evaluations, _ in state.extensions]
+        summary["equals_a_fresh_run"] = all(exact for _, exact in state.extensions)
     write_json(folder / "summary.json", summary)
     log(f"generate: {state.evaluations} evaluations, {summary['successes']} successes, "
         f"cvg(A_s) = {summary['cvg_success']:.4f}, {summary['evals_per_second']:.2f} evals/s")

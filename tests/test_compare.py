@@ -36,7 +36,7 @@ def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, 
     assert capsys.readouterr().out.count("generate: up to date") == len(METHODS)
     other_budget = [a if a != "8" else "12" for a in args]
     assert main(other_budget) == 2  # a finished run of another budget is not mixed in
-    assert "another config (changed: budget)" in capsys.readouterr().err
+    assert "finished 8-evaluation run of this config; pass --extend" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flags, message", [

@@ -78,6 +78,54 @@ def test_a_run_dir_from_another_config_is_not_overwritten(tmp_path, capsys):
     assert main(base) == 0 and "skipped" in capsys.readouterr().out
 
 
+def test_extend_continues_a_finished_run_to_the_archive_of_a_longer_one(tmp_path, capsys):
+    def generate(run_dir, budget, *extra):
+        return main(["generate", *SMALL[:4], "--budget", str(budget), "--batch-size", "10",
+                     "--initial-population", "10", "--executor", "serial",
+                     "--run-dir", str(run_dir), *extra])
+
+    assert generate(tmp_path / "fresh", 30) == 0
+    assert generate(tmp_path / "grown", 20) == 0
+    capsys.readouterr()
+    assert generate(tmp_path / "grown", 30) == 2  # never silently
+    assert "finished 20-evaluation run of this config; pass --extend" in capsys.readouterr().err
+    assert generate(tmp_path / "grown", 30, "--extend") == 0
+    assert "extending the finished 20-evaluation run to 30" in capsys.readouterr().out
+    assert _outputs(tmp_path / "grown") == _outputs(tmp_path / "fresh")
+    summary = json.loads((tmp_path / "grown" / "generate" / "summary.json").read_text())
+    assert summary["extended_from"] == [20] and summary["equals_a_fresh_run"] is True
+    assert generate(tmp_path / "grown", 20, "--extend") == 2  # shrinking is not extending
+    assert "another config (changed: budget)" in capsys.readouterr().err
+
+
+def test_extending_past_a_cut_generation_says_it_differs(tmp_path, capsys):
+    def generate(budget, *extra):
+        return main(["generate", *SMALL[:4], "--budget", str(budget), "--batch-size", "10",
+                     "--initial-population", "10", "--executor", "serial",
+                     "--run-dir", str(tmp_path / "r"), *extra])
+
+    assert generate(15) == 0  # the second generation of 10 is cut to 5
+    assert generate(20, "--extend") == 0
+    assert "cut short" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "r" / "generate" / "summary.json").read_text())
+    assert summary["extended_from"] == [15] and summary["equals_a_fresh_run"] is False
+    assert summary["evaluations"] == 20
+
+
+def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
+    from types import SimpleNamespace
+
+    from pipeline.runner import run_stage
+
+    calls = []
+    stage = SimpleNamespace(NAME="toy", config=lambda args: {"k": 1, "input_sha256": args.sha},
+                            run=lambda args, folder, log: calls.append(args.sha) or {})
+    run_stage(stage, SimpleNamespace(sha="a"), tmp_path)
+    run_stage(stage, SimpleNamespace(sha="a"), tmp_path)  # up to date
+    run_stage(stage, SimpleNamespace(sha="b"), tmp_path)  # upstream reran
+    assert calls == ["a", "b"]
+
+
 def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
     run_dir = tmp_path / "d"
     assert main(["difficulty", "--robot", "kuka_wsg50", "--object", "mug", "--n-ed", "12",

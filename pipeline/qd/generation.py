@@ -33,6 +33,11 @@ class GenerationState:
     rows: list = field(default_factory=list)
     wall_seconds: float = 0.0
     format: int = CHECKPOINT_FORMAT
+    # True when the budget cut the last asked generation short: continuing such a run to a larger
+    # budget then differs from a run started with that budget.
+    truncated: bool = False
+    # (evaluations, exact) for every time a finished run was continued to a larger budget.
+    extensions: tuple = ()
 
     @property
     def evaluations(self) -> int:
@@ -52,6 +57,12 @@ def load_checkpoint(folder: Path) -> GenerationState | None:
     return state if getattr(state, "format", None) == CHECKPOINT_FORMAT else None
 
 
+def extend(state: GenerationState, config_hash: str) -> None:
+    """Let a finished run go on under the config (hash) of a larger budget."""
+    state.extensions = (*state.extensions, (state.evaluations, not state.truncated))
+    state.config_hash = config_hash
+
+
 def save_checkpoint(folder: Path, state: GenerationState) -> None:
     write_bytes(Path(folder) / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
 
@@ -64,7 +75,9 @@ def run_generation(state: GenerationState, executor, budget: int, folder: Path, 
     last_checkpoint = state.evaluations
     while state.evaluations < budget:
         started = time.perf_counter()
-        genomes = np.asarray(state.method.ask())[: budget - state.evaluations]
+        asked = np.asarray(state.method.ask())
+        genomes = asked[: budget - state.evaluations]
+        state.truncated = len(genomes) < len(asked)
         batch = Batch.from_results(genomes, executor.map(genomes))
         state.method.tell(batch)
         state.tracker.add(batch)

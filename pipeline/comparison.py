@@ -166,12 +166,17 @@ def _summary_table(final: pd.DataFrame, methods: list[str], seeds: list[int]) ->
             "outcome_ratio_median": ours["outcome_ratio"].median(),
             "successes_median": ours["successes"].median(),
             "top10_median": float(np.median(fitness)),
+            # A seed that never succeeded counts as later than any that did.
+            "first_success_median": float(np.median(
+                ours["first_success_at"].astype(float).fillna(np.inf))),
             "evals_per_second": ours["evals_per_second"].median(),
         })
     return pd.DataFrame(rows)
 
 
 def _fmt(value, spec: str) -> str:
+    if isinstance(value, float) and np.isinf(value):
+        return "none"
     return "–" if value is None or (isinstance(value, float) and np.isnan(value)) \
         else format(value, spec)
 
@@ -182,14 +187,16 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
     lines = [f"# Method comparison: {robot} / {object_name}", "",
              f"{budget} evaluations per run, seeds {', '.join(map(str, seeds))}. Median over "
              "seeds (quartiles for cvg(A_s)); cvg = filled cells / 15,000; top-10 fitness = "
-             "mean of a seed's ten best fitnesses, a missing one counting 0. p: two-sided "
+             "mean of a seed's ten best fitnesses, a missing one counting 0; first success = "
+             "evaluations until the first success (none: the median seed never succeeded). "
+             "p: two-sided "
              "Mann–Whitney U against ME-scs over seeds, Holm-corrected over the "
              f"{max(len(summary) - 1, 1)} comparisons. With {len(seeds)} seeds per method the "
              f"smallest attainable p is {_min_p(len(seeds))} before the correction, so only "
              "studies with enough seeds (the paper used 10) can show significance.", "",
              "| method | runs | cvg(A_s) median [q25, q75] | cvg(A_o) | η_s | η_o | successes "
-             "| top-10 fitness | p cvg(A_s) | p top-10 | evals/s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| first success | top-10 fitness | p cvg(A_s) | p top-10 | evals/s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order = summary.sort_values("cvg_success_median", ascending=False, na_position="last") \
         if "cvg_success_median" in summary else summary
     for row in order.to_dict("records"):
@@ -202,7 +209,9 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
             f"{_fmt(row.get('cvg_outcome_median'), '.4f')} | "
             f"{_fmt(row.get('success_ratio_median'), '.2%')} | "
             f"{_fmt(row.get('outcome_ratio_median'), '.1%')} | "
-            f"{_fmt(row.get('successes_median'), '.0f')} | {_fmt(row.get('top10_median'), '.3f')}"
+            f"{_fmt(row.get('successes_median'), '.0f')} | "
+            f"{_fmt(row.get('first_success_median'), '.0f')} | "
+            f"{_fmt(row.get('top10_median'), '.3f')}"
             f" | {_fmt(p.get('p_cvg_success_holm'), '.3g')} | {_fmt(p.get('p_top10_holm'), '.3g')}"
             f" | {_fmt(row.get('evals_per_second'), '.2f')} |")
     lines += ["", "Plots: `cvg_success.png` (cvg(A_s) over evaluations, median and quartiles), "

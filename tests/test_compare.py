@@ -80,6 +80,23 @@ def test_a_seed_with_fewer_than_ten_successes_counts_the_missing_ones_as_zero():
     assert top10_per_seed(final, "ns") == pytest.approx([0.17, 0.0])
 
 
+def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
+    from pipeline.comparison import _markdown, _summary_table
+
+    final = pd.DataFrame([{"method": m, "seed": k, "first_success_at": first,
+                           "cvg_success": 0.0, "cvg_outcome": 0.0, "success_ratio": 0.0,
+                           "outcome_ratio": 0.0, "successes": 0, "evals_per_second": 1.0,
+                           "top10": None}
+                          for m, firsts in [("me_scs", [70, 90, None]), ("ns", [None, None, 5])]
+                          for k, first in enumerate(firsts)])
+    summary = _summary_table(final, ["me_scs", "ns"], [0, 1, 2]).set_index("method")
+    assert summary.loc["me_scs", "first_success_median"] == 90
+    assert np.isinf(summary.loc["ns", "first_success_median"])
+    tests = pd.DataFrame({"method": ["ns"]})
+    markdown = _markdown(summary.reset_index(), tests, "r", "o", 100, [0, 1, 2])
+    assert "| 0 | 90 |" in markdown and "| 0 | none |" in markdown
+
+
 def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):
     runs = study_runs(["me_scs", "ns"], [0, 1], tmp_path)
     assert [(r.method, r.seed) for r in runs] == [("me_scs", 0), ("me_scs", 1), ("ns", 0),

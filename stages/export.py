@@ -7,6 +7,7 @@ interrupted or failed export leaves nothing that looks complete.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 from pathlib import Path
@@ -59,6 +60,16 @@ def _destination(args) -> Path:
     return Path("datasets") / args.robot / Path(args.object).stem
 
 
+def exported_from(destination: Path, run_dir: Path) -> bool:
+    """Whether the dataset at ``destination`` is an earlier export of ``run_dir``: then it is
+    stale output of this run (e.g. after ``generate --extend``) and may be replaced."""
+    try:
+        info = json.loads((Path(destination) / "dataset_info.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return "run_dir" in info and Path(info["run_dir"]).resolve() == Path(run_dir).resolve()
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     if not 0.0 <= args.valid_fraction < 1.0:
         raise UserError(f"--valid-fraction must be in [0, 1), got {args.valid_fraction}")
@@ -69,8 +80,10 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     cfg = load_robot_config(args.robot)
     run_dir = Path(args.run_dir)
     destination = _destination(args)
-    if destination.exists() and not getattr(args, "force", False):
-        raise UserError(f"{destination} exists; pass --force to replace it")
+    if (destination.exists() and not getattr(args, "force", False)
+            and not exported_from(destination, run_dir)):
+        raise UserError(f"{destination} exists and was not exported from {run_dir}; pass --force "
+                        f"to replace it")
     staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
@@ -104,7 +117,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
                 "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
-                "mcap_messages": messages,
+                "mcap_messages": messages, "run_dir": str(run_dir),
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))

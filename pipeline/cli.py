@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="study folder (default runs/compare/<robot>/<object>/budget<N>)")
     compare.add_argument("--report-only", action="store_true",
                          help="write the report from the runs finished so far; run nothing")
+    compare.add_argument("--extend", action="store_true",
+                         help="continue finished runs in --out to this larger --budget instead "
+                              "of refusing them (see generate --extend)")
     compare.add_argument("--checkpoint-every", type=int, default=500,
                          help="evaluations between checkpoints (default %(default)s)")
     compare.add_argument("--batch-size", type=int, default=None,
@@ -171,6 +174,7 @@ def cmd_compare(args) -> None:
         for flag in ("workers", "scheduler", "batch_size", "initial_population"):
             if getattr(args, flag) is not None:
                 flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+        flags += ["--extend"] if args.extend else []
         if main(flags) != 0:
             raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
                             f"see above")

@@ -142,10 +142,16 @@ def write_report(runs: list[StudyRun], out: Path, *, robot: str, object_name: st
     summary = _summary_table(final, methods, seeds)
     _plots(final, curves, methods, budget, out)
     write_json(out / "report.json", {"robot": robot, "object": object_name, "budget": budget,
-                                     "seeds": seeds, "summary": summary.to_dict("records"),
-                                     "tests": tests.to_dict("records")})
+                                     "seeds": seeds, "summary": _json_records(summary),
+                                     "tests": _json_records(tests)})
     write_text(out / "report.md", _markdown(summary, tests, robot, object_name, budget, seeds))
     return out / "report.md"
+
+
+def _json_records(frame: pd.DataFrame) -> list[dict]:
+    # NaN (no finished run) and inf (never succeeded) are not JSON: null.
+    return [{k: None if isinstance(v, float) and not np.isfinite(v) else v
+             for k, v in row.items()} for row in frame.to_dict("records")]
 
 
 def _summary_table(final: pd.DataFrame, methods: list[str], seeds: list[int]) -> pd.DataFrame:

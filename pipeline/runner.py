@@ -41,7 +41,8 @@ def read_manifest(run_dir: Path, name: str) -> dict | None:
 def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
               log: Callable[[str], None] = print) -> dict:
     """Run ``stage`` (a module of ``stages/``) unless its outputs are current."""
-    config = stage.config(args)
+    # As JSON stores it (tuples become lists), so it compares equal to a reloaded manifest.
+    config = json.loads(json.dumps(stage.config(args), sort_keys=True, default=str))
     digest = config_hash(config)
     previous = read_manifest(run_dir, stage.NAME)
     if previous is not None and not force:
@@ -50,7 +51,7 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
             return previous
         changed = _changed(previous.get("config", {}), config)
         continues = getattr(stage, "continues", None)  # e.g. generate --extend
-        if all(key.endswith(INPUT_SUFFIX) for key in changed):
+        if changed and all(key.endswith(INPUT_SUFFIX) for key in changed):
             # Only an input changed (an upstream stage reran): these outputs are stale.
             log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
         elif continues is None or not continues(previous.get("config", {}), config, args,
@@ -70,6 +71,7 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
     return manifest
 
 
-
 def _changed(previous: dict, config: dict) -> list[str]:
-    return sorted(k for k in config.keys() | previous.keys() if previous.get(k) != config.get(k))
+    missing = object()  # a key that is absent differs from one that is None
+    return sorted(k for k in config.keys() | previous.keys()
+                  if previous.get(k, missing) != config.get(k, missing))

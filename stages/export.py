@@ -61,13 +61,18 @@ def _destination(args) -> Path:
 
 
 def exported_from(destination: Path, run_dir: Path) -> bool:
-    """Whether the dataset at ``destination`` is an earlier export of ``run_dir``: then it is
-    stale output of this run (e.g. after ``generate --extend``) and may be replaced."""
+    """Whether the dataset at ``destination`` is an earlier export of this run: same run
+    directory, and a generate run of the same config that has only grown (``--extend``). Then it
+    is stale output of this run and may be replaced without ``--force``."""
     try:
         info = json.loads((Path(destination) / "dataset_info.json").read_text())
-    except (OSError, ValueError):
+        then = info["stages"]["generate"]["config"]
+    except (OSError, ValueError, KeyError, TypeError):
         return False
-    return "run_dir" in info and Path(info["run_dir"]).resolve() == Path(run_dir).resolve()
+    now = (read_manifest(run_dir, "generate") or {}).get("config")
+    return (info.get("run_dir") == str(Path(run_dir).resolve()) and now is not None
+            and {**then, "budget": now.get("budget")} == now
+            and then.get("budget", 0) <= now.get("budget", 0))
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
@@ -82,8 +87,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     destination = _destination(args)
     if (destination.exists() and not getattr(args, "force", False)
             and not exported_from(destination, run_dir)):
-        raise UserError(f"{destination} exists and was not exported from {run_dir}; pass --force "
-                        f"to replace it")
+        raise UserError(f"{destination} exists and is not an earlier export of {run_dir}; pass "
+                        f"--force to replace it")
     staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
@@ -117,7 +122,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
                 "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
-                "mcap_messages": messages, "run_dir": str(run_dir),
+                "mcap_messages": messages, "run_dir": str(run_dir.resolve()),
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))

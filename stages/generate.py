@@ -13,7 +13,13 @@ from pipeline.atomic import write_json, write_text
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
-from pipeline.qd.generation import extend, load_checkpoint, new_state, run_generation
+from pipeline.qd.generation import (
+    GenerationState,
+    extend,
+    load_checkpoint,
+    new_state,
+    run_generation,
+)
 from pipeline.qd.methods import METHODS, MethodParams, make_method
 from pipeline.runner import config_hash
 from pipeline.sim.robot_config import load_robot_config
@@ -51,7 +57,10 @@ def config(args: argparse.Namespace) -> dict:
 
 
 def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Path) -> bool:
-    """Whether the finished run ``previous`` may be continued instead of replaced (--extend)."""
+    """Whether the finished run ``previous`` may be continued instead of replaced (--extend).
+
+    Checked before the runner touches the folder: extending needs the finished run's checkpoint.
+    """
     old_budget = previous.get("budget", 0)
     if {**previous, "budget": config["budget"]} != config or old_budget >= config["budget"]:
         return False
@@ -59,6 +68,11 @@ def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Pa
         raise UserError(f"{folder} holds a finished {old_budget}-evaluation run of this config; "
                         f"pass --extend to continue it to {config['budget']}, --force to replace "
                         f"it, or choose another --run-dir")
+    state = load_checkpoint(folder)
+    if (state is None or state.evaluations != old_budget
+            or state.config_hash != config_hash(previous)):
+        raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
+                        f"from an older format); pass --force to start over")
     return True
 
 
@@ -68,6 +82,44 @@ def _params(args: argparse.Namespace) -> MethodParams:
             name = flag.replace("_", "-")
             raise UserError(f"--{name} must be positive, got {getattr(args, flag)}")
     return MethodParams(batch_size=args.batch_size, initial_population=args.initial_population)
+
+
+def _resumable_state(state: GenerationState | None, args: argparse.Namespace, folder: Path,
+                     log) -> GenerationState | None:
+    """The checkpointed state to go on from under this config, or None to start afresh."""
+    if state is None:
+        return None
+    ours = config(args)
+    digest = config_hash(ours)
+    if state.config_hash == digest:
+        if state.evaluations > 0:
+            log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
+        return state
+    if getattr(args, "force", False):
+        return None
+    # A finished run of budget B holds exactly B evaluations, which identifies its config.
+    finished = state.config_hash == config_hash({**ours, "budget": state.evaluations})
+    if finished and state.evaluations < args.budget:
+        if not args.extend:
+            raise UserError(f"{folder} holds a finished {state.evaluations}-evaluation run of "
+                            f"this config; pass --extend to continue it to {args.budget}, "
+                            f"--force to replace it, or choose another --run-dir")
+        log(f"generate: extending the finished {state.evaluations}-evaluation run to "
+            f"{args.budget}" + {True: " (its last generation was cut short, so the result will "
+                                      "differ from a run started with this budget)",
+                                None: " (an older checkpoint: whether the result equals a run "
+                                      "started with this budget is unknown)",
+                                False: ""}[state.truncated])
+        extend(state, digest)
+        return state
+    heading_for = getattr(state, "budget", None)
+    if heading_for is not None and state.config_hash == config_hash({**ours,
+                                                                      "budget": heading_for}):
+        raise UserError(f"{folder} holds an unfinished run of this config to --budget "
+                        f"{heading_for} ({state.evaluations} evaluations done); rerun with "
+                        f"--budget {heading_for} to finish it, or pass --force to discard it")
+    raise UserError(f"{folder} holds an unfinished run with another config; pass --force to "
+                    f"discard it or choose another --run-dir")
 
 
 def _archive_csv(data: dict, genome_size: int) -> str:
@@ -89,26 +141,10 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
     manifest = ingested_object(folder)
     digest = config_hash(config(args))
-    state = load_checkpoint(folder)
-    # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    extending = (state is not None and state.config_hash != digest and args.extend
-                 and state.evaluations < args.budget
-                 and state.config_hash == config_hash({**config(args),
-                                                       "budget": state.evaluations}))
-    if extending:
-        log(f"generate: extending the finished {state.evaluations}-evaluation run to "
-            f"{args.budget}" + (" (its last generation was cut short, so the result will differ "
-                                "from a run started with this budget)" if state.truncated else ""))
-        extend(state, digest)
-    if state is not None and state.config_hash != digest:
-        if not getattr(args, "force", False):
-            raise UserError(f"{folder} holds an unfinished run with another config; pass "
-                            f"--force to discard it or choose another --run-dir")
-        state = None
+    state = _resumable_state(load_checkpoint(folder), args, folder, log)
     if state is None:
         state = new_state(digest, method, cfg, args.seed)
-    elif state.evaluations > 0 and not extending:
-        log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
+    state.budget = args.budget  # lets a later rerun name the budget it was heading for
     executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
                              args.scheduler)
     bar = tqdm(total=args.budget, initial=state.evaluations, unit="eval", desc=args.method,
@@ -138,7 +174,10 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                "workers": executor.workers, "executor": args.executor}
     if state.extensions:
         summary["extended_from"] = [evaluations for evaluations, _ in state.extensions]
-        summary["equals_a_fresh_run"] = all(exact for _, exact in state.extensions)
+        exact = [e for _, e in state.extensions]
+        # None: an older checkpoint that did not record whether its last generation was cut.
+        summary["equals_a_fresh_run"] = False if False in exact else (
+            None if None in exact else True)
     write_json(folder / "summary.json", summary)
     log(f"generate: {state.evaluations} evaluations, {summary['successes']} successes, "
         f"cvg(A_s) = {summary['cvg_success']:.4f}, {summary['evals_per_second']:.2f} evals/s")

@@ -20,7 +20,8 @@ def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, 
             "--budget", "8", "--batch-size", "4", "--initial-population", "4", "--seeds", "0",
             "--executor", "serial", "--out", str(out)]
     assert main(args) == 0
-    report = json.loads((out / "report.json").read_text())
+    report = json.loads((out / "report.json").read_text(),
+                        parse_constant=pytest.fail)  # strict JSON: no NaN or Infinity
     rows = {row["method"]: row for row in report["summary"]}
     assert set(rows) == set(METHODS)
     for method in METHODS:

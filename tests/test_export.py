@@ -7,14 +7,31 @@ import json
 from stages.export import exported_from
 
 
-def test_only_an_earlier_export_of_the_same_run_directory_is_replaced(tmp_path):
-    destination = tmp_path / "datasets" / "mug"
+def _generate_manifest(run_dir, **config):
+    (run_dir / "generate").mkdir(parents=True, exist_ok=True)
+    (run_dir / "generate" / "manifest.json").write_text(json.dumps({"config": config}))
+
+
+def _dataset(destination, run_dir, **config):
+    destination.mkdir(parents=True, exist_ok=True)
+    (destination / "dataset_info.json").write_text(json.dumps(
+        {"run_dir": str(run_dir.resolve()), "stages": {"generate": {"config": config}}}))
+
+
+def test_only_an_earlier_export_of_the_same_growing_run_is_replaced(tmp_path):
+    run_dir, destination = tmp_path / "run", tmp_path / "datasets" / "mug"
+    _generate_manifest(run_dir, seed=0, budget=10000)
     destination.mkdir(parents=True)
-    assert not exported_from(destination, tmp_path / "run")  # someone else's folder
-    (destination / "dataset_info.json").write_text(json.dumps({"run_dir": "elsewhere"}))
-    assert not exported_from(destination, tmp_path / "run")
-    (destination / "dataset_info.json").write_text(json.dumps({"run_dir": str(tmp_path / "run")}))
-    assert exported_from(destination, tmp_path / "run")
+    assert not exported_from(destination, run_dir)  # someone else's folder
+    _dataset(destination, tmp_path / "elsewhere", seed=0, budget=5000)
+    assert not exported_from(destination, run_dir)
+    _dataset(destination, run_dir, seed=0, budget=5000)
+    assert exported_from(destination, run_dir)  # the run grew (generate --extend)
+    (tmp_path / "x").mkdir()
     assert exported_from(destination, tmp_path / "x" / ".." / "run")
+    _dataset(destination, run_dir, seed=1, budget=5000)
+    assert not exported_from(destination, run_dir)  # the run directory was reused for another
+    _dataset(destination, run_dir, seed=0, budget=20000)
+    assert not exported_from(destination, run_dir)  # a bigger dataset is never replaced quietly
     (destination / "dataset_info.json").write_text("{ not json")
-    assert not exported_from(destination, tmp_path / "run")
+    assert not exported_from(destination, run_dir)

@@ -78,52 +78,99 @@ def test_a_run_dir_from_another_config_is_not_overwritten(tmp_path, capsys):
     assert main(base) == 0 and "skipped" in capsys.readouterr().out
 
 
-def test_extend_continues_a_finished_run_to_the_archive_of_a_longer_one(tmp_path, capsys):
-    def generate(run_dir, budget, *extra):
-        return main(["generate", *SMALL[:4], "--budget", str(budget), "--batch-size", "10",
-                     "--initial-population", "10", "--executor", "serial",
-                     "--run-dir", str(run_dir), *extra])
+def _small(run_dir, budget, *extra) -> list[str]:
+    return ["generate", *SMALL[:4], "--budget", str(budget), "--batch-size", "10",
+            "--initial-population", "10", "--executor", "serial", "--run-dir", str(run_dir),
+            *extra]
 
-    assert generate(tmp_path / "fresh", 30) == 0
-    assert generate(tmp_path / "grown", 20) == 0
+
+def test_extend_continues_a_finished_run_to_the_archive_of_a_longer_one(tmp_path, capsys):
+    assert main(_small(tmp_path / "fresh", 30)) == 0
+    assert main(_small(tmp_path / "grown", 20)) == 0
     capsys.readouterr()
-    assert generate(tmp_path / "grown", 30) == 2  # never silently
+    assert main(_small(tmp_path / "grown", 30)) == 2  # never silently
     assert "finished 20-evaluation run of this config; pass --extend" in capsys.readouterr().err
-    assert generate(tmp_path / "grown", 30, "--extend") == 0
+    assert main(_small(tmp_path / "grown", 30, "--extend")) == 0
     assert "extending the finished 20-evaluation run to 30" in capsys.readouterr().out
     assert _outputs(tmp_path / "grown") == _outputs(tmp_path / "fresh")
     summary = json.loads((tmp_path / "grown" / "generate" / "summary.json").read_text())
     assert summary["extended_from"] == [20] and summary["equals_a_fresh_run"] is True
-    assert generate(tmp_path / "grown", 20, "--extend") == 2  # shrinking is not extending
+    assert main(_small(tmp_path / "grown", 20, "--extend")) == 2  # shrinking is not extending
     assert "another config (changed: budget)" in capsys.readouterr().err
 
 
 def test_extending_past_a_cut_generation_says_it_differs(tmp_path, capsys):
-    def generate(budget, *extra):
-        return main(["generate", *SMALL[:4], "--budget", str(budget), "--batch-size", "10",
-                     "--initial-population", "10", "--executor", "serial",
-                     "--run-dir", str(tmp_path / "r"), *extra])
-
-    assert generate(15) == 0  # the second generation of 10 is cut to 5
-    assert generate(20, "--extend") == 0
+    assert main(_small(tmp_path / "r", 15)) == 0  # the second generation of 10 is cut to 5
+    assert main(_small(tmp_path / "r", 20, "--extend")) == 0
     assert "cut short" in capsys.readouterr().out
     summary = json.loads((tmp_path / "r" / "generate" / "summary.json").read_text())
     assert summary["extended_from"] == [15] and summary["equals_a_fresh_run"] is False
     assert summary["evaluations"] == 20
 
 
+def test_extend_refuses_without_the_finished_runs_checkpoint(tmp_path, capsys):
+    assert main(_small(tmp_path / "r", 10)) == 0
+    (tmp_path / "r" / "generate" / "checkpoint.pkl").unlink()
+    capsys.readouterr()
+    assert main(_small(tmp_path / "r", 20, "--extend")) == 2  # not a silent restart from 0
+    assert "no checkpoint of its finished run to extend" in capsys.readouterr().err
+    assert (tmp_path / "r" / "generate" / "manifest.json").exists()
+
+
+def test_an_extension_killed_midway_is_finished_by_its_own_budget(tmp_path, capsys,
+                                                                  monkeypatch):
+    import stages.generate as generate_stage
+
+    real = generate_stage.run_generation
+
+    def killed_at_20(state, executor, budget, folder, **kw):
+        real(state, executor, 20, folder, **{**kw, "checkpoint_every": 10})
+        raise KeyboardInterrupt
+
+    assert main(_small(tmp_path / "fresh", 30)) == 0
+    assert main(_small(tmp_path / "r", 10)) == 0
+    monkeypatch.setattr(generate_stage, "run_generation", killed_at_20)
+    assert main(_small(tmp_path / "r", 30, "--extend")) == 130
+    monkeypatch.setattr(generate_stage, "run_generation", real)
+    capsys.readouterr()
+    assert main(_small(tmp_path / "r", 10)) == 2  # the old budget no longer describes it
+    assert "unfinished run of this config to --budget 30 (20 evaluations done)" in \
+        capsys.readouterr().err
+    assert main(_small(tmp_path / "r", 30)) == 0
+    assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
+
+
+def test_an_older_checkpoint_extends_but_cannot_vouch_for_exactness(tmp_path):
+    import pickle
+
+    assert main(_small(tmp_path / "r", 10)) == 0
+    path = tmp_path / "r" / "generate" / "checkpoint.pkl"
+    state = pickle.loads(path.read_bytes())
+    for name in ("truncated", "budget"):  # fields a checkpoint of the previous code lacks
+        del state.__dict__[name]
+    path.write_bytes(pickle.dumps(state))
+    assert main(_small(tmp_path / "r", 20, "--extend")) == 0
+    summary = json.loads((tmp_path / "r" / "generate" / "summary.json").read_text())
+    assert summary["extended_from"] == [10] and summary["equals_a_fresh_run"] is None
+
+
 def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
     from types import SimpleNamespace
 
+    from pipeline.errors import UserError
     from pipeline.runner import run_stage
 
     calls = []
-    stage = SimpleNamespace(NAME="toy", config=lambda args: {"k": 1, "input_sha256": args.sha},
-                            run=lambda args, folder, log: calls.append(args.sha) or {})
-    run_stage(stage, SimpleNamespace(sha="a"), tmp_path)
-    run_stage(stage, SimpleNamespace(sha="a"), tmp_path)  # up to date
-    run_stage(stage, SimpleNamespace(sha="b"), tmp_path)  # upstream reran
+    # a tuple, as in the replay stage's options: it reloads from the manifest as a list
+    stage = SimpleNamespace(NAME="toy", run=lambda args, folder, log: calls.append(args.sha) or {},
+                            config=lambda args: {"k": args.k, "cameras": ("front",),
+                                                 "input_sha256": args.sha})
+    run_stage(stage, SimpleNamespace(k=1, sha="a"), tmp_path, log=print)
+    run_stage(stage, SimpleNamespace(k=1, sha="a"), tmp_path, log=print)  # up to date
+    run_stage(stage, SimpleNamespace(k=1, sha="b"), tmp_path, log=print)  # upstream reran
     assert calls == ["a", "b"]
+    with pytest.raises(UserError, match="changed: input_sha256, k"):  # a user choice changed too
+        run_stage(stage, SimpleNamespace(k=2, sha="c"), tmp_path, log=print)
 
 
 def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):

@@ -34,10 +34,12 @@ class GenerationState:
     wall_seconds: float = 0.0
     format: int = CHECKPOINT_FORMAT
     # True when the budget cut the last asked generation short: continuing such a run to a larger
-    # budget then differs from a run started with that budget.
-    truncated: bool = False
+    # budget then differs from a run started with that budget. None: a checkpoint written before
+    # this was recorded (the dataclass default is what unpickling an older state reads).
+    truncated: bool | None = None
     # (evaluations, exact) for every time a finished run was continued to a larger budget.
     extensions: tuple = ()
+    budget: int | None = None  # the budget this run is heading for
 
     @property
     def evaluations(self) -> int:
@@ -59,7 +61,8 @@ def load_checkpoint(folder: Path) -> GenerationState | None:
 
 def extend(state: GenerationState, config_hash: str) -> None:
     """Let a finished run go on under the config (hash) of a larger budget."""
-    state.extensions = (*state.extensions, (state.evaluations, not state.truncated))
+    exact = None if state.truncated is None else not state.truncated
+    state.extensions = (*state.extensions, (state.evaluations, exact))
     state.config_hash = config_hash
 
 

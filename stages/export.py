@@ -22,7 +22,7 @@ from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
-from pipeline.runner import read_manifest
+from pipeline.runner import config_hash, read_manifest
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
@@ -31,6 +31,7 @@ from stages.common import ingested_object
 NAME = "export"
 HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
 REQUIRES = ("ingest", "generate", "replay")
+CARD_STAGES = ("ingest", "difficulty", "generate", "replay")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -51,7 +52,10 @@ def config(args: argparse.Namespace) -> dict:
     grasps = _grasps(args)
     return {"robot": args.robot, "object": args.object, "clean_only": args.clean_only,
             "valid_fraction": args.valid_fraction, "dataset_dir": str(_destination(args)),
-            "grasps_sha256": file_sha256(grasps) if grasps.exists() else None}
+            "grasps_sha256": file_sha256(grasps) if grasps.exists() else None,
+            # The card describes every earlier stage, so their configs are inputs too.
+            "stages_sha256": config_hash([(read_manifest(args.run_dir, name) or {})
+                                          .get("config_hash") for name in CARD_STAGES])}
 
 
 def _destination(args) -> Path:
@@ -70,9 +74,17 @@ def exported_from(destination: Path, run_dir: Path) -> bool:
     except (OSError, ValueError, KeyError, TypeError):
         return False
     now = (read_manifest(run_dir, "generate") or {}).get("config")
-    return (info.get("run_dir") == str(Path(run_dir).resolve()) and now is not None
+    source = info.get("run_dir") or _legacy_run_dir(info)
+    return (source == str(Path(run_dir).resolve()) and now is not None
             and {**then, "budget": now.get("budget")} == now
             and then.get("budget", 0) <= now.get("budget", 0))
+
+
+def _legacy_run_dir(info: dict) -> str | None:
+    # Datasets exported before run_dir was recorded: the run directory of their success archive
+    # (<run-dir>/generate/success_archive.csv, relative to where the pipeline ran).
+    archive = info["stages"]["generate"].get("outputs", {}).get("success_archive")
+    return str(Path(archive).resolve().parent.parent) if archive else None
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
@@ -117,8 +129,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                       joint_names=joint_names, cameras=cameras, image_size=image_size,
                       valid_fraction=args.valid_fraction)
         write_plots(run_dir, staging)
-        stages = {name: read_manifest(run_dir, name) for name in
-                  ("ingest", "difficulty", "generate", "replay")}
+        stages = {name: read_manifest(run_dir, name) for name in CARD_STAGES}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
                 "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,

@@ -65,15 +65,19 @@ def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Pa
     if {**previous, "budget": config["budget"]} != config or old_budget >= config["budget"]:
         return False
     if not args.extend:
-        raise UserError(f"{folder} holds a finished {old_budget}-evaluation run of this config; "
-                        f"pass --extend to continue it to {config['budget']}, --force to replace "
-                        f"it, or choose another --run-dir")
+        raise _finished_run(folder, old_budget, config["budget"])
     state = load_checkpoint(folder)
     if (state is None or state.evaluations != old_budget
             or state.config_hash != config_hash(previous)):
         raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
                         f"from an older format); pass --force to start over")
     return True
+
+
+def _finished_run(folder: Path, done: int, budget: int) -> UserError:
+    return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
+                     f"--extend to continue it to {budget}, --force to replace it, or choose "
+                     f"another --run-dir")
 
 
 def _params(args: argparse.Namespace) -> MethodParams:
@@ -101,9 +105,7 @@ def _resumable_state(state: GenerationState | None, args: argparse.Namespace, fo
     finished = state.config_hash == config_hash({**ours, "budget": state.evaluations})
     if finished and state.evaluations < args.budget:
         if not args.extend:
-            raise UserError(f"{folder} holds a finished {state.evaluations}-evaluation run of "
-                            f"this config; pass --extend to continue it to {args.budget}, "
-                            f"--force to replace it, or choose another --run-dir")
+            raise _finished_run(folder, state.evaluations, args.budget)
         log(f"generate: extending the finished {state.evaluations}-evaluation run to "
             f"{args.budget}" + {True: " (its last generation was cut short, so the result will "
                                       "differ from a run started with this budget)",

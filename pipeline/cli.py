@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from pipeline.errors import UserError
+
+INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shells report it)
 
 # Stages in pipeline order.
 BUILT_STAGES = ("ingest", "difficulty", "generate", "replay", "export")
@@ -175,7 +179,10 @@ def cmd_compare(args) -> None:
             if getattr(args, flag) is not None:
                 flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
         flags += ["--extend"] if args.extend else []
-        if main(flags) != 0:
+        status = main(flags)
+        if status == INTERRUPTED:
+            raise KeyboardInterrupt
+        if status != 0:
             raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
                             f"see above")
         if not was_finished and k < len(runs):  # a partial report while the study goes on
@@ -217,16 +224,27 @@ def cmd_objects(_args) -> None:
             print(f"{name:28s} {ycb_id}")
 
 
+def _interrupt(_signum, _frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
                 "compare": cmd_compare}
+    # SIGTERM (kill, CI timeouts, schedulers) stops a run the way Ctrl-C does: the last
+    # completed generation is saved, so a rerun resumes from there.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if in_main_thread else None
     try:
         handlers.get(args.command, cmd_stage)(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
     return 0

@@ -73,15 +73,20 @@ class SerialExecutor:
 
 
 def _worker_main(task: WorldTask, conn) -> None:
-    while True:
-        message = conn.recv()
-        if message is None:
-            return
-        batch_id, genomes = message
-        try:
-            conn.send((batch_id, task(genomes), None))
-        except Exception:  # a bug, not a crash: report it instead of dying and being retried
-            conn.send((batch_id, None, traceback.format_exc()))
+    try:
+        while True:
+            message = conn.recv()
+            if message is None:
+                return
+            batch_id, genomes = message
+            try:
+                conn.send((batch_id, task(genomes), None))
+            except Exception:  # a bug, not a crash: report it instead of dying and being retried
+                conn.send((batch_id, None, traceback.format_exc()))
+    except (KeyboardInterrupt, EOFError, BrokenPipeError):
+        # Ctrl-C reaches the whole process group, and the parent saves the run; a gone parent
+        # closes the pipe. Either way, stop without a traceback per worker.
+        return
 
 
 class ProcessExecutor:

@@ -52,6 +52,23 @@ def test_bad_input_fails_before_running_anything(tmp_path, capsys, flags, messag
     assert not out.exists()
 
 
+def test_an_interrupted_study_stops_as_interrupted_not_as_a_failed_run(tmp_path, capsys,
+                                                                        monkeypatch):
+    import stages.generate as generate_stage
+
+    def interrupted(*_args, **_kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(generate_stage, "run_generation", interrupted)
+    out = tmp_path / "study"
+    assert main(["compare", "--object", "power_drill", "--methods", "random,me_scs",
+                 "--budget", "10", "--executor", "serial", "--out", str(out)]) == 130
+    captured = capsys.readouterr()
+    assert "run 2/2" not in captured.out  # the study stopped at the interrupt
+    assert "interrupted; rerun the same command to resume" in captured.err
+    assert "failed or conflicts" not in captured.err
+
+
 def test_significance_is_mann_whitney_against_me_scs_holm_corrected():
     rng = np.random.default_rng(0)
     finals = []

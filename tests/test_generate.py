@@ -140,6 +140,32 @@ def test_an_extension_killed_midway_is_finished_by_its_own_budget(tmp_path, caps
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
+def test_sigterm_saves_the_last_generation_and_the_rerun_resumes_there(tmp_path, capsys,
+                                                                       monkeypatch):
+    import stages.generate as generate_stage
+
+    real = generate_stage.run_generation
+
+    def terminated_at_20(state, executor, budget, folder, progress=None, **kw):
+        def progress_then_kill(s, rate):
+            progress(s, rate)
+            if s.evaluations == 20:  # as `kill PID` or a scheduler's timeout would
+                os.kill(os.getpid(), signal.SIGTERM)
+        return real(state, executor, budget, folder, progress=progress_then_kill, **kw)
+
+    assert main(_small(tmp_path / "fresh", 30)) == 0
+    handler = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(generate_stage, "run_generation", terminated_at_20)
+    # No periodic checkpoint before the end: only the interrupt can have saved the 20.
+    assert main(_small(tmp_path / "r", 30, "--checkpoint-every", "1000")) == 130
+    assert "interrupted; rerun the same command to resume" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is handler  # the CLI put the caller's back
+    monkeypatch.setattr(generate_stage, "run_generation", real)
+    assert main(_small(tmp_path / "r", 30, "--checkpoint-every", "1000")) == 0
+    assert "resuming at 20/30 evaluations" in capsys.readouterr().out
+    assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
+
+
 def test_an_older_checkpoint_extends_but_cannot_vouch_for_exactness(tmp_path):
     import pickle
 

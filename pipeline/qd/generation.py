@@ -3,7 +3,9 @@
 State (method with its archive and RNGs, outcome tracker, metrics rows) is pickled atomically
 every ``checkpoint_every`` evaluations at generation boundaries. After a crash or ``kill -9``,
 rerunning resumes from the last checkpoint; because evaluation is deterministic and every RNG is
-in the checkpoint, the final archives equal those of an uninterrupted run.
+in the checkpoint, the final archives equal those of an uninterrupted run. An interrupt (Ctrl-C,
+or SIGTERM, which the CLI turns into one) loses less: the state after the last completed
+generation is kept in memory and written before the interrupt goes on.
 """
 
 from __future__ import annotations
@@ -66,8 +68,8 @@ def extend(state: GenerationState, config_hash: str) -> None:
     state.config_hash = config_hash
 
 
-def save_checkpoint(folder: Path, state: GenerationState) -> None:
-    write_bytes(Path(folder) / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+def _save_checkpoint(folder: Path, pickled_state: bytes) -> None:
+    write_bytes(Path(folder) / CHECKPOINT, pickled_state)
 
 
 def run_generation(state: GenerationState, executor, budget: int, folder: Path, *,
@@ -76,20 +78,30 @@ def run_generation(state: GenerationState, executor, budget: int, folder: Path, 
                    ) -> GenerationState:
     """Run until ``budget`` evaluations, checkpointing into ``folder``."""
     last_checkpoint = state.evaluations
-    while state.evaluations < budget:
-        started = time.perf_counter()
-        asked = np.asarray(state.method.ask())
-        genomes = asked[: budget - state.evaluations]
-        state.truncated = len(genomes) < len(asked)
-        batch = Batch.from_results(genomes, executor.map(genomes))
-        state.method.tell(batch)
-        state.tracker.add(batch)
-        state.rows.append(state.tracker.row())
-        elapsed = time.perf_counter() - started
-        state.wall_seconds += elapsed
-        if state.evaluations - last_checkpoint >= checkpoint_every or state.evaluations >= budget:
-            save_checkpoint(folder, state)
-            last_checkpoint = state.evaluations
-        if progress is not None:
-            progress(state, len(batch) / max(elapsed, 1e-9))
+    # (evaluations, pickled state) after the last completed generation. An interrupt can land
+    # mid-generation, after ask() has moved the RNGs, so only this copy is safe to save then.
+    snapshot: tuple[int, bytes] | None = None
+    try:
+        while state.evaluations < budget:
+            started = time.perf_counter()
+            asked = np.asarray(state.method.ask())
+            genomes = asked[: budget - state.evaluations]
+            state.truncated = len(genomes) < len(asked)
+            batch = Batch.from_results(genomes, executor.map(genomes))
+            state.method.tell(batch)
+            state.tracker.add(batch)
+            state.rows.append(state.tracker.row())
+            elapsed = time.perf_counter() - started
+            state.wall_seconds += elapsed
+            snapshot = (state.evaluations, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+            if (state.evaluations - last_checkpoint >= checkpoint_every
+                    or state.evaluations >= budget):
+                _save_checkpoint(folder, snapshot[1])
+                last_checkpoint = state.evaluations
+            if progress is not None:
+                progress(state, len(batch) / max(elapsed, 1e-9))
+    except KeyboardInterrupt:
+        if snapshot is not None and snapshot[0] > last_checkpoint:
+            _save_checkpoint(folder, snapshot[1])
+        raise
     return state

@@ -11,6 +11,7 @@ import numpy as np
 
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
+from pipeline.sim.evaluation import EvalResult
 from pipeline.sim.robot_config import load_robot_config
 
 CFG = load_robot_config("kuka_wsg50")
@@ -38,3 +39,29 @@ def run(method, generations: int, tracker: Tracker | None = None) -> list[np.nda
         if tracker is not None:
             tracker.add(batch)
     return asked
+
+
+class ToyExecutor:
+    """The toy problem behind the executor interface ``run_generation`` uses.
+
+    ``interrupt_on`` makes that ``map`` call (1-based) raise KeyboardInterrupt, as Ctrl-C does
+    while the workers are busy.
+    """
+
+    workers = 1
+
+    def __init__(self, interrupt_on: int | None = None) -> None:
+        self.calls, self.interrupt_on = 0, interrupt_on
+
+    def map(self, genomes) -> list[EvalResult]:
+        self.calls += 1
+        if self.calls == self.interrupt_on:
+            raise KeyboardInterrupt
+        batch = toy_batch(genomes)
+        return [EvalResult(descriptor=batch.descriptors[i] if batch.eligible[i] else None,
+                           success=bool(batch.success[i]), fitness=float(batch.fitness[i]),
+                           energy=0.0, fitness_energy=0.0, fitness_stability=0.0, valid=True,
+                           invalid_reason=None, auto_collision=False, sim_steps=10,
+                           touch_step=None, primitive=0, object_shift_at_touch=None,
+                           object_tilt_at_touch=None)
+                for i in range(len(batch))]

@@ -187,6 +187,10 @@ def _fmt(value, spec: str) -> str:
         else format(value, spec)
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_name: str,
               budget: int, seeds: list[int]) -> str:
     pvalues = tests.set_index("method").to_dict("index")
@@ -197,7 +201,8 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
              "evaluations until the first success (none: the median seed never succeeded). "
              "p: two-sided "
              "Mann–Whitney U against ME-scs over seeds, Holm-corrected over the "
-             f"{max(len(summary) - 1, 1)} comparisons. With {len(seeds)} seeds per method the "
+             f"{_count(max(len(summary) - 1, 1), 'comparison')}. With "
+             f"{_count(len(seeds), 'seed')} per method the "
              f"smallest attainable p is {_min_p(len(seeds))} before the correction, so only "
              "studies with enough seeds (the paper used 10) can show significance.", "",
              "| method | runs | cvg(A_s) median [q25, q75] | cvg(A_o) | η_s | η_o | successes "

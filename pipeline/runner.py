@@ -23,6 +23,7 @@ from pipeline.provenance import provenance
 MANIFEST = "manifest.json"
 # Config keys that hash a stage's input files, not user choices.
 INPUT_SUFFIX = "_sha256"
+UPSTREAM = "upstream_sha256"  #: added to every stage's config: its REQUIRES stages' configs
 
 
 def config_hash(config: dict) -> str:
@@ -41,21 +42,27 @@ def read_manifest(run_dir: Path, name: str) -> dict | None:
 def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
               log: Callable[[str], None] = print) -> dict:
     """Run ``stage`` (a module of ``stages/``) unless its outputs are current."""
+    own = stage.config(args)
+    # Upstream stages by config hash: when one reran with other settings (another mass, an
+    # edited mesh), this stage's outputs were made from stale inputs.
+    required = getattr(stage, "REQUIRES", ())
+    config = {**own, UPSTREAM: upstream_sha256(run_dir, required)} if required else own
     # As JSON stores it (tuples become lists), so it compares equal to a reloaded manifest.
-    config = json.loads(json.dumps(stage.config(args), sort_keys=True, default=str))
+    config = json.loads(json.dumps(config, sort_keys=True, default=str))
     digest = config_hash(config)
     previous = read_manifest(run_dir, stage.NAME)
     if previous is not None and not force:
-        if previous.get("config_hash") == digest:
+        changed = _changed(previous.get("config", {}), config)
+        if previous.get("config_hash") == digest or not changed:
             log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
             return previous
-        changed = _changed(previous.get("config", {}), config)
         continues = getattr(stage, "continues", None)  # e.g. generate --extend
-        if changed and all(key.endswith(INPUT_SUFFIX) for key in changed):
+        if all(key.endswith(INPUT_SUFFIX) for key in changed):
             # Only an input changed (an upstream stage reran): these outputs are stale.
             log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
-        elif continues is None or not continues(previous.get("config", {}), config, args,
-                                                  stage_dir(run_dir, stage.NAME)):
+        elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
+              or not continues(stage_config(previous.get("config", {})),
+                               stage_config(config), args, stage_dir(run_dir, stage.NAME))):
             raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with "
                             f"another config (changed: {', '.join(changed)}); pass --force to "
                             f"replace it or choose another --run-dir")
@@ -71,7 +78,26 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
     return manifest
 
 
+def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:
+    """Hash of the named stages' config hashes; None when one has not run."""
+    hashes = {}
+    for name in names:
+        manifest = read_manifest(run_dir, name)
+        if manifest is None:
+            return None
+        hashes[name] = manifest["config_hash"]
+    return config_hash(hashes)
+
+
+def stage_config(config: dict) -> dict:
+    """A manifest's config as the stage's ``config(args)`` gave it (without what we added)."""
+    return {k: v for k, v in config.items() if k != UPSTREAM}
+
+
 def _changed(previous: dict, config: dict) -> list[str]:
     missing = object()  # a key that is absent differs from one that is None
+    # An input hash that an older manifest lacks was not recorded then; it is not a change
+    # (otherwise upgrading would rerun every finished search).
     return sorted(k for k in config.keys() | previous.keys()
-                  if previous.get(k, missing) != config.get(k, missing))
+                  if previous.get(k, missing) != config.get(k, missing)
+                  and not (k.endswith(INPUT_SUFFIX) and k not in previous))

@@ -13,6 +13,7 @@ from pipeline.atomic import write_json
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.results import Batch
+from pipeline.runner import upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stats import wilson_interval
 from stages.common import add_executor_arguments, ingested_object
@@ -44,7 +45,9 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     manifest = ingested_object(folder)
     genomes = np.random.default_rng(args.seed).uniform(-1, 1, (args.n_ed, cfg.genome_size))
     partial_path = folder / PARTIAL
-    counts = {"done": 0, "touched": 0, "successes": 0, "invalid": 0, "config": config(args)}
+    # The upstream hash too: a partial count made on another object must not be resumed.
+    counts = {"done": 0, "touched": 0, "successes": 0, "invalid": 0,
+              "config": {**config(args), "upstream": upstream_sha256(folder.parent, REQUIRES)}}
     if partial_path.exists():
         saved = json.loads(partial_path.read_text())
         if saved.get("config") == counts["config"]:

@@ -22,7 +22,7 @@ from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
-from pipeline.runner import config_hash, read_manifest
+from pipeline.runner import config_hash, read_manifest, stage_config
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
@@ -70,10 +70,11 @@ def exported_from(destination: Path, run_dir: Path) -> bool:
     is stale output of this run and may be replaced without ``--force``."""
     try:
         info = json.loads((Path(destination) / "dataset_info.json").read_text())
-        then = info["stages"]["generate"]["config"]
-    except (OSError, ValueError, KeyError, TypeError):
+        then = stage_config(info["stages"]["generate"]["config"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return False
     now = (read_manifest(run_dir, "generate") or {}).get("config")
+    now = None if now is None else stage_config(now)
     source = info.get("run_dir") or _legacy_run_dir(info)
     return (source == str(Path(run_dir).resolve()) and now is not None
             and {**then, "budget": now.get("budget")} == now

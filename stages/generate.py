@@ -21,7 +21,7 @@ from pipeline.qd.generation import (
     run_generation,
 )
 from pipeline.qd.methods import METHODS, MethodParams, make_method
-from pipeline.runner import config_hash
+from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
 from stages.common import add_executor_arguments, ingested_object
 
@@ -143,10 +143,16 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
     manifest = ingested_object(folder)
     digest = config_hash(config(args))
-    state = _resumable_state(load_checkpoint(folder), args, folder, log)
+    upstream = upstream_sha256(folder.parent, REQUIRES)
+    state = load_checkpoint(folder)
+    if state is not None and state.upstream not in (None, upstream):
+        log("generate: the object changed since the checkpoint was written; starting over")
+        state = None
+    state = _resumable_state(state, args, folder, log)
     if state is None:
         state = new_state(digest, method, cfg, args.seed)
     state.budget = args.budget  # lets a later rerun name the budget it was heading for
+    state.upstream = upstream
     executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
                              args.scheduler)
     bar = tqdm(total=args.budget, initial=state.evaluations, unit="eval", desc=args.method,

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from pipeline.atomic import write_json
+from pipeline.catalogue import file_sha256
 from pipeline.mesh import DecompositionParams
 from pipeline.objects import FORMAT, ingest_object
 from pipeline.sim.robot_config import load_robot_config
@@ -31,9 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def config(args: argparse.Namespace) -> dict:
     source = Path(args.object)
     spec = str(source.resolve()) if source.exists() else args.object
-    return {"object": spec, "robot": args.robot, "scale": args.scale, "mass": args.mass,
+    ours = {"object": spec, "robot": args.robot, "scale": args.scale, "mass": args.mass,
             "density": args.density, "vhacd_resolution": args.vhacd_resolution,
             "format": FORMAT}
+    if source.is_file():  # a user's mesh: edited in place, it is another object
+        ours["mesh_sha256"] = file_sha256(source)
+    return ours
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:

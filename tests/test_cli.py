@@ -71,6 +71,25 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused
 
 
+def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsys):
+    from tests.meshes import box
+
+    mesh = box(tmp_path, extents=(0.05, 0.05, 0.12))
+    run = ["generate", "--object", str(mesh), "--budget", "8", "--batch-size", "4",
+           "--initial-population", "4", "--executor", "serial", "--run-dir", str(tmp_path / "r")]
+    assert main(run) == 0
+    before = (tmp_path / "r" / "ingest" / "object.json").read_text()
+    capsys.readouterr()
+    box(tmp_path, extents=(0.06, 0.05, 0.12))  # the same file, edited in place
+    assert main(run) == 0
+    out = capsys.readouterr().out
+    assert "ingest: its inputs changed (mesh_sha256), rerunning" in out
+    assert "generate: its inputs changed (upstream_sha256), rerunning" in out
+    assert "the object changed since the checkpoint was written; starting over" in out
+    assert (tmp_path / "r" / "ingest" / "object.json").read_text() != before
+    assert main(run) == 0 and capsys.readouterr().out.count("skipped") == 2
+
+
 def test_evaluate_rejects_a_bad_genome(capsys):
     assert main(["evaluate", "--object", "mug", "--genome", "1,2,x"]) == 2
     assert main(["evaluate", "--object", "mug", "--genome", "0.1,0.2"]) == 2

@@ -199,6 +199,31 @@ def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
         run_stage(stage, SimpleNamespace(k=2, sha="c"), tmp_path, log=print)
 
 
+def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path):
+    import json as json_module
+    from types import SimpleNamespace
+
+    from pipeline.runner import run_stage
+
+    calls = []
+    upstream = SimpleNamespace(NAME="up", run=lambda args, folder, log: {},
+                               config=lambda args: {"k": args.k})
+    stage = SimpleNamespace(NAME="down", REQUIRES=("up",), config=lambda args: {"k": args.k},
+                            run=lambda args, folder, log: calls.append(args.k) or {})
+    run_stage(upstream, SimpleNamespace(k=1), tmp_path, log=print)
+    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
+    path = tmp_path / "down" / "manifest.json"
+    manifest = json_module.loads(path.read_text())
+    assert manifest["config"]["upstream_sha256"]
+    del manifest["config"]["upstream_sha256"]  # as the previous version wrote it
+    path.write_text(json_module.dumps(manifest))
+    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
+    assert calls == [1]  # not rerun: hours of search are not thrown away by an upgrade
+    run_stage(upstream, SimpleNamespace(k=2), tmp_path, force=True, log=print)
+    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
+    assert calls == [1]  # still unknown what it was made from: kept, as before the upgrade
+
+
 def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
     run_dir = tmp_path / "d"
     assert main(["difficulty", "--robot", "kuka_wsg50", "--object", "mug", "--n-ed", "12",

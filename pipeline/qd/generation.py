@@ -42,6 +42,9 @@ class GenerationState:
     # (evaluations, exact) for every time a finished run was continued to a larger budget.
     extensions: tuple = ()
     budget: int | None = None  # the budget this run is heading for
+    # The upstream stages' configs it was searched under (runner.upstream_sha256): a checkpoint
+    # made on another object must not be resumed. None: not recorded (an older checkpoint).
+    upstream: str | None = None
 
     @property
     def evaluations(self) -> int:

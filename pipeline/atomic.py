@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates files readable by their owner only; a plain open() would honour the umask.
+_FILE_MODE = 0o666 & ~_umask()
 
 
 def write_bytes(path: Path, data: bytes) -> None:
@@ -15,6 +27,7 @@ def write_bytes(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -23,6 +36,28 @@ def write_bytes(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def replace_dir(staging: Path, destination: Path) -> bool:
+    """Move the finished folder ``staging`` to ``destination``, replacing what is there.
+
+    The old folder is renamed away first and deleted after: ``destination`` is missing only
+    between two renames, never while files are deleted. Returns False (and drops ``staging``)
+    when another process put a folder there in between.
+    """
+    staging, destination = Path(staging), Path(destination)
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    old = destination.with_name(f".{destination.name}.old-{os.getpid()}")
+    with contextlib.suppress(FileNotFoundError):
+        destination.rename(old)
+    try:
+        staging.rename(destination)
+        placed = True
+    except OSError:  # a non-empty folder arrived from another process
+        shutil.rmtree(staging, ignore_errors=True)
+        placed = False
+    shutil.rmtree(old, ignore_errors=True)
+    return placed
 
 
 def write_text(path: Path, text: str) -> None:

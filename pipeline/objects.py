@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.atomic import write_json, write_text
+from pipeline.atomic import replace_dir, write_json, write_text
 from pipeline.catalogue import MeshSource, default_density, file_sha256, resolve
 from pipeline.errors import UserError
 from pipeline.mesh import (
@@ -70,14 +70,14 @@ def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
         log(f"ingest: {source.name} cached at {folder}")
     else:
         manifest = _build(source, folder, checksum, scale, chosen_mass, chosen_density,
-                          decomposition, log)
+                          decomposition, log, replace=force)
     if robot is not None:
         check_fits_workspace(manifest, robot)
     return manifest
 
 
 def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: float | None,
-           density: float, decomposition: DecompositionParams, log) -> dict:
+           density: float, decomposition: DecompositionParams, log, replace: bool) -> dict:
     started = time.perf_counter()
     mesh, notes = load_mesh(source.path, scale)
     # Each process builds in its own staging folder; concurrent ingestions of one object (two
@@ -116,12 +116,12 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
     manifest["resting_pose"] = settle(asset, source.name)
     manifest["ingest_seconds"] = round(time.perf_counter() - started, 2)
     write_json(staging / "manifest.json", manifest)
-    if folder.exists():  # rebuilt on request, or another process finished first
-        shutil.rmtree(folder, ignore_errors=True)
-    try:
-        staging.rename(folder)
-    except OSError:  # another process renamed its identical build in between
+    if (folder / "manifest.json").exists() and not replace:
+        # Another process finished the same build first, and its searches may be loading these
+        # files right now: keep its folder.
         shutil.rmtree(staging, ignore_errors=True)
+    else:
+        replace_dir(staging, folder)
     log(f"ingest: {source.name}: {len(hulls)} hulls, mass {props.mass:.3f} kg, rests "
         f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
         f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")

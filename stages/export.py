@@ -12,7 +12,7 @@ import os
 import shutil
 from pathlib import Path
 
-from pipeline.atomic import write_json, write_text
+from pipeline.atomic import replace_dir, write_json, write_text
 from pipeline.card import card_text, write_plots
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
@@ -138,10 +138,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))
-        if destination.exists():
-            shutil.rmtree(destination)
-        destination.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(staging, destination)
+        if not replace_dir(staging, destination):
+            raise UserError(f"another export wrote {destination} at the same time; rerun")
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"

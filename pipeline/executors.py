@@ -29,9 +29,6 @@ class WorldTask:
         self.robot, self.manifest = robot, manifest
         self._world = None
 
-    def key(self) -> tuple:
-        return (type(self).__name__, self.robot, self.manifest["urdf"])
-
     def __getstate__(self) -> dict:
         return {"robot": self.robot, "manifest": self.manifest, "_world": None}
 
@@ -212,12 +209,17 @@ class DaskExecutor:
             self._cluster.close()
 
 
-_DASK_TASKS: dict = {}
+_DASK_WORLDS: dict = {}
 
 
 def _dask_run(task: WorldTask, items) -> list:
-    # Keep one scene per worker process across tasks (each task arrives freshly unpickled).
-    return _DASK_TASKS.setdefault(task.key(), task)(items)
+    # Keep one scene per worker process across tasks. Each task arrives freshly unpickled and is
+    # the one that runs, so its options (e.g. a replay's cameras) are always the current ones.
+    scene = (task.robot, task.manifest["urdf"])
+    task._world = _DASK_WORLDS.get(scene)
+    results = task(items)
+    _DASK_WORLDS[scene] = task._world
+    return results
 
 
 def make_executor(kind: str, task: WorldTask, workers: int | None = None,

@@ -9,7 +9,13 @@ import time
 
 import numpy as np
 
-from pipeline.executors import DaskExecutor, EvaluateTask, ProcessExecutor, SerialExecutor
+from pipeline.executors import (
+    DaskExecutor,
+    EvaluateTask,
+    ProcessExecutor,
+    SerialExecutor,
+    WorldTask,
+)
 from pipeline.objects import ingest_object
 from pipeline.sim.robot_config import load_robot_config
 
@@ -69,3 +75,30 @@ def test_an_exception_in_a_worker_is_reported_not_retried_forever():
         assert pool.restarts == 0
     finally:
         pool.close()
+
+
+class _Tagged(WorldTask):
+    """Reports its own option and which scene it ran in."""
+
+    def __init__(self, robot: str, manifest: dict, tag: str) -> None:
+        super().__init__(robot, manifest)
+        self.tag = tag
+
+    def __getstate__(self) -> dict:
+        return {**super().__getstate__(), "tag": self.tag}
+
+    def run(self, world, items) -> list:
+        return [(self.tag, id(world)) for _ in items]
+
+
+def test_a_dask_worker_keeps_its_scene_but_runs_each_tasks_own_options():
+    import pickle
+
+    from pipeline.executors import _dask_run
+
+    manifest, _ = _setup()
+    # As Dask delivers them: freshly unpickled, one after the other in the same worker process.
+    first = _dask_run(pickle.loads(pickle.dumps(_Tagged("kuka_wsg50", manifest, "a"))), [0])
+    second = _dask_run(pickle.loads(pickle.dumps(_Tagged("kuka_wsg50", manifest, "b"))), [0])
+    assert first[0][0] == "a" and second[0][0] == "b"  # not the first task's options again
+    assert first[0][1] == second[0][1]  # the scene was built once

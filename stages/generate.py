@@ -20,7 +20,7 @@ from pipeline.qd.generation import (
     new_state,
     run_generation,
 )
-from pipeline.qd.methods import METHODS, MethodParams, make_method
+from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
 from stages.common import add_executor_arguments, ingested_object
@@ -52,7 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config(args: argparse.Namespace) -> dict:
-    return {"robot": args.robot, "object": args.object, "method": args.method,
+    # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
+    return {"robot": args.robot, "object": args.object, "method": method_key(args.method),
             "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
 
 
@@ -176,7 +177,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     write_text(folder / "outcome_archive.csv", _archive_csv(outcome, cfg.genome_size))
     write_text(folder / "success_archive.csv",
                _archive_csv(success_elites(state.tracker.outcome), cfg.genome_size))
-    summary = {**state.rows[-1], "method": args.method, "seed": args.seed,
+    summary = {**state.rows[-1], "method": method_key(args.method), "seed": args.seed,
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
                "workers": executor.workers, "executor": args.executor}

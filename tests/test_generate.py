@@ -84,6 +84,15 @@ def _small(run_dir, budget, *extra) -> list[str]:
             *extra]
 
 
+def test_a_method_spelled_as_in_the_paper_names_the_same_run(tmp_path, capsys):
+    assert main(_small(tmp_path / "r", 10, "--method", "ME-scs")) == 0
+    capsys.readouterr()
+    assert main(_small(tmp_path / "r", 10, "--method", "me_scs")) == 0
+    assert "generate: up to date" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "r" / "generate" / "summary.json").read_text())
+    assert summary["method"] == "me_scs"
+
+
 def test_extend_continues_a_finished_run_to_the_archive_of_a_longer_one(tmp_path, capsys):
     assert main(_small(tmp_path / "fresh", 30)) == 0
     assert main(_small(tmp_path / "grown", 20)) == 0

@@ -123,14 +123,24 @@ def _check_robot(name: str) -> None:
     load_robot_config(name)  # raises UserError for unknown robots
 
 
+def _check_settings(args, names) -> None:
+    # Each stage's config() validates its flags: a bad export flag must be reported before the
+    # hours of search that come first, not after them.
+    for name in names:
+        _stage_module(name).config(args)
+
+
 def cmd_stage(args) -> None:
     from pipeline.runner import run_stage
 
     _check_robot(args.robot)
     module = _stage_module(args.command)
-    for required in getattr(module, "REQUIRES", ()):
-        run_stage(_stage_module(required), args, _run_dir(args))
-    run_stage(module, args, _run_dir(args), force=args.force)
+    required = getattr(module, "REQUIRES", ())
+    _run_dir(args)
+    _check_settings(args, (*required, args.command))
+    for name in required:
+        run_stage(_stage_module(name), args, args.run_dir)
+    run_stage(module, args, args.run_dir, force=args.force)
 
 
 def cmd_dataset(args) -> None:
@@ -138,12 +148,17 @@ def cmd_dataset(args) -> None:
 
     _check_robot(args.robot)
     run_dir = _run_dir(args)
+    _check_settings(args, BUILT_STAGES)
     manifest = {}
     for name in BUILT_STAGES:
         manifest = run_stage(_stage_module(name), args, run_dir, force=args.force)
     outputs = manifest.get("outputs", {})
     print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
           f"(run directory {run_dir})")
+    if not outputs.get("demos"):
+        print(f"warning: the dataset has no grasps: no success of the search replayed (see "
+              f"{run_dir / 'replay' / 'manifest.json'}); a larger --budget finds more",
+              file=sys.stderr)
 
 
 def cmd_compare(args) -> None:

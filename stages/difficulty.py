@@ -35,12 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config(args: argparse.Namespace) -> dict:
+    """The stage's settings; raises UserError for bad ones (checked before any stage runs)."""
+    if args.n_ed <= 0:
+        raise UserError(f"--n-ed must be positive, got {args.n_ed}")
     return {"robot": args.robot, "object": args.object, "n_ed": args.n_ed, "seed": args.seed}
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
-    if args.n_ed <= 0:
-        raise UserError(f"--n-ed must be positive, got {args.n_ed}")
     cfg = load_robot_config(args.robot)
     manifest = ingested_object(folder)
     genomes = np.random.default_rng(args.seed).uniform(-1, 1, (args.n_ed, cfg.genome_size))

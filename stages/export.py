@@ -49,6 +49,9 @@ def _grasps(args) -> Path:
 
 
 def config(args: argparse.Namespace) -> dict:
+    """The stage's settings; raises UserError for bad ones (checked before any stage runs)."""
+    if not 0.0 <= args.valid_fraction < 1.0:
+        raise UserError(f"--valid-fraction must be in [0, 1), got {args.valid_fraction}")
     grasps = _grasps(args)
     return {"robot": args.robot, "object": args.object, "clean_only": args.clean_only,
             "valid_fraction": args.valid_fraction, "dataset_dir": str(_destination(args)),
@@ -89,8 +92,6 @@ def _legacy_run_dir(info: dict) -> str | None:
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
-    if not 0.0 <= args.valid_fraction < 1.0:
-        raise UserError(f"--valid-fraction must be in [0, 1), got {args.valid_fraction}")
     grasps = _grasps(args)
     if not grasps.exists():
         raise UserError(f"no replayed grasps at {grasps}; run the replay stage first")

@@ -52,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config(args: argparse.Namespace) -> dict:
+    """The stage's settings; raises UserError for bad ones (checked before any stage runs)."""
+    if args.budget <= 0:
+        raise UserError(f"--budget must be positive, got {args.budget}")
     # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
     return {"robot": args.robot, "object": args.object, "method": method_key(args.method),
             "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
@@ -138,8 +141,6 @@ def _archive_csv(data: dict, genome_size: int) -> str:
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
-    if args.budget <= 0:
-        raise UserError(f"--budget must be positive, got {args.budget}")
     cfg = load_robot_config(args.robot)
     method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
     manifest = ingested_object(folder)

@@ -41,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def config(args: argparse.Namespace) -> dict:
+    """The stage's settings; raises UserError for bad ones (checked before any stage runs)."""
     archive = Path(args.run_dir) / "generate" / "success_archive.csv"
     return {"robot": args.robot, "object": args.object, "robustness": vars(_options(args)),
             "success_archive_sha256": file_sha256(archive) if archive.exists() else None}

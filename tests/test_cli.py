@@ -57,8 +57,8 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
             "--executor", "serial", "--robustness-trials", "1",
             "--dataset-dir", str(tmp_path / "dataset")]
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
-    out = capsys.readouterr().out
-    assert "0 validated grasps in" in out
+    out, err = capsys.readouterr()
+    assert "0 validated grasps in" in out and "warning: the dataset has no grasps" in err
     for stage in ("ingest", "difficulty", "generate", "replay", "export"):
         assert (run_dir / stage / "manifest.json").exists()
     for name in ("grasps_robomimic.hdf5", "grasps.mcap", "coverage.png", "trajectories.png",
@@ -88,6 +88,21 @@ def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsy
     assert "the object changed since the checkpoint was written; starting over" in out
     assert (tmp_path / "r" / "ingest" / "object.json").read_text() != before
     assert main(run) == 0 and capsys.readouterr().out.count("skipped") == 2
+
+
+@pytest.mark.parametrize("flag, message", [
+    (["--valid-fraction", "1"], "--valid-fraction must be in [0, 1)"),
+    (["--robustness-trials", "-1"], "--robustness-trials must be ≥ 0"),
+    (["--cameras", "top"], "top"),
+    (["--method", "me-sc"], "unknown method"),
+    (["--budget", "0"], "--budget must be positive"),
+])
+def test_dataset_refuses_bad_flags_of_any_stage_before_running_one(tmp_path, capsys, flag,
+                                                                     message):
+    run_dir = tmp_path / "r"
+    assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *flag]) == 2
+    assert message in capsys.readouterr().err
+    assert not run_dir.exists()  # not even ingest ran
 
 
 def test_evaluate_rejects_a_bad_genome(capsys):

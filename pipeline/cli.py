@@ -178,7 +178,7 @@ def cmd_compare(args) -> None:
         raise UserError(f"--budget must be positive, got {args.budget}")
     out = args.out or (Path("runs") / "compare" / args.robot / Path(args.object).stem
                        / f"budget{args.budget}")
-    runs = study_runs(methods, seeds, out)
+    runs = study_runs(methods, seeds, out, args.budget)
     for k, run in enumerate(runs, 1):
         if args.report_only:
             break

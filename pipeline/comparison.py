@@ -30,15 +30,20 @@ class StudyRun:
     method: str
     seed: int
     run_dir: Path
+    budget: int
 
     @property
     def finished(self) -> bool:
-        return (self.run_dir / "generate" / "manifest.json").exists()
+        """Finished at the study's budget (a run still to be extended to it is not)."""
+        path = self.run_dir / "generate" / "manifest.json"
+        if not path.exists():
+            return False
+        return json.loads(path.read_text()).get("config", {}).get("budget") == self.budget
 
 
-def study_runs(methods: list[str], seeds: list[int], out: Path) -> list[StudyRun]:
+def study_runs(methods: list[str], seeds: list[int], out: Path, budget: int) -> list[StudyRun]:
     """The study's runs, method-major: ``out/<method>/seed<k>``."""
-    return [StudyRun(m, s, Path(out) / m / f"seed{s}") for m in methods for s in seeds]
+    return [StudyRun(m, s, Path(out) / m / f"seed{s}", budget) for m in methods for s in seeds]
 
 
 def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:

@@ -116,7 +116,13 @@ def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
 
 
 def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):
-    runs = study_runs(["me_scs", "ns"], [0, 1], tmp_path)
+    runs = study_runs(["me_scs", "ns"], [0, 1], tmp_path, budget=100)
     assert [(r.method, r.seed) for r in runs] == [("me_scs", 0), ("me_scs", 1), ("ns", 0),
                                                   ("ns", 1)]
     assert runs[3].run_dir == tmp_path / "ns" / "seed1" and not runs[3].finished
+    manifest = runs[3].run_dir / "generate" / "manifest.json"
+    manifest.parent.mkdir(parents=True)
+    manifest.write_text('{"config": {"budget": 50}}')  # finished, but still to be extended
+    assert not runs[3].finished
+    manifest.write_text('{"config": {"budget": 100}}')
+    assert runs[3].finished

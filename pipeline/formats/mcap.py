@@ -2,9 +2,10 @@
 
 Episodes follow each other in time (one second apart). Topics: ``/tf``
 (``foxglove.FrameTransforms``: every robot link and the object, parent ``world``),
-``/object/pose`` (``foxglove.PoseInFrame``), ``/scene`` (``foxglove.SceneUpdate``: table and the
-object mesh, frame-locked to the object), ``/joint_states`` (``qdgrasp.JointState``) and
-``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift, success).
+``/object/pose`` (``foxglove.PoseInFrame``), ``/scene`` (``foxglove.SceneUpdate``, once at the
+start: table and the object mesh, frame-locked to the object), ``/joint_states``
+(``qdgrasp.JointState``) and ``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift,
+success).
 """
 
 from __future__ import annotations
@@ -84,8 +85,10 @@ def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path:
     try:
         with open(tmp, "wb") as handle:
             log = _Log(handle)
+            # Once: its entities never expire (lifetime 0), and Foxglove backfills the latest
+            # message of a topic on seek. Per episode, the mesh was half of the file.
+            log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
             for index, episode in enumerate(episodes):
-                log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
                 log.add("/events", start, {"timestamp": _time(start), "episode": index,
                                            "event": "start", "cell": episode.attrs["cell"],
                                            "fitness": episode.attrs["fitness"]})

@@ -46,4 +46,5 @@ def test_mcap_roundtrip(grasps_h5, tmp_path):  # noqa: F811
     events = [e["event"] for e in by_topic["/events"]]
     assert events.count("start") == 2 and events.count("success") == 2
     assert events.count("touch") == 2 and events.count("lift") == 2
+    assert len(by_topic["/scene"]) == 1  # the mesh once, not once per episode
     assert by_topic["/scene"][0]["entities"][1]["models"][0]["data"]

@@ -36,8 +36,11 @@ def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
     if run_dir:
         parser.add_argument("--run-dir", type=Path, default=None,
                             help="run directory (default runs/<robot>/<object>)")
-        parser.add_argument("--force", action="store_true",
-                            help="rerun even if outputs are current")
+        parser.add_argument("--force", nargs="?", const=True, default=False,
+                            metavar="STAGE[,STAGE]",
+                            help="rerun even if outputs are current: alone, this command's "
+                                 "stages (dataset: all of them); with names, only those "
+                                 "(e.g. --force export keeps the search and redoes the export)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="evaluate one genome and print the result",
                               description="Simulate one genome (comma-separated genes in "
                                           "[-1, 1]) and print the evaluation as JSON.")
-    _common(evaluate)
+    _common(evaluate, run_dir=False)
     evaluate.add_argument("--genome", required=True,
                           help="comma-separated genes; write --genome=-0.1,0.2,... when the "
                                "first gene is negative")
@@ -130,28 +133,44 @@ def _check_settings(args, names) -> None:
         _stage_module(name).config(args)
 
 
-def cmd_stage(args) -> None:
+def _forced(args, own: tuple[str, ...]) -> set[str]:
+    """The stages ``--force`` names: ``own`` when it names none."""
+    if args.force is True:
+        return set(own)
+    names = {n for n in (args.force or "").split(",") if n}
+    unknown = sorted(names - set(BUILT_STAGES))
+    if unknown:
+        raise UserError(f"--force names unknown stage(s) {', '.join(unknown)}; stages: "
+                        f"{', '.join(BUILT_STAGES)}")
+    return names
+
+
+def _run(name: str, args, forced: set[str]) -> dict:
     from pipeline.runner import run_stage
 
+    # Stages read it too: ingest rebuilds the cached asset, generate drops its checkpoint.
+    args.force = name in forced
+    return run_stage(_stage_module(name), args, args.run_dir, force=args.force)
+
+
+def cmd_stage(args) -> None:
     _check_robot(args.robot)
-    module = _stage_module(args.command)
-    required = getattr(module, "REQUIRES", ())
+    required = getattr(_stage_module(args.command), "REQUIRES", ())
     _run_dir(args)
+    forced = _forced(args, (args.command,))
     _check_settings(args, (*required, args.command))
-    for name in required:
-        run_stage(_stage_module(name), args, args.run_dir)
-    run_stage(module, args, args.run_dir, force=args.force)
+    for name in (*required, args.command):
+        _run(name, args, forced)
 
 
 def cmd_dataset(args) -> None:
-    from pipeline.runner import run_stage
-
     _check_robot(args.robot)
     run_dir = _run_dir(args)
+    forced = _forced(args, BUILT_STAGES)
     _check_settings(args, BUILT_STAGES)
     manifest = {}
     for name in BUILT_STAGES:
-        manifest = run_stage(_stage_module(name), args, run_dir, force=args.force)
+        manifest = _run(name, args, forced)
     outputs = manifest.get("outputs", {})
     print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
           f"(run directory {run_dir})")

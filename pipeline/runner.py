@@ -2,9 +2,10 @@
 
 ``<run-dir>/<stage>/manifest.json`` records the stage's config, the hashes of its inputs,
 provenance (code and package versions) and timings. A stage whose manifest matches the current
-config is skipped; ``--force`` reruns it. A stage whose inputs alone changed (an upstream stage
-reran) reruns; any other change is refused unless the stage can continue the old run
-(``generate --extend``). Only the CLI and this module know the stages.
+config is skipped; ``force`` (``--force STAGE`` on the command line) reruns it. A stage whose
+inputs alone changed (an upstream stage reran) reruns; any other change is refused unless the
+stage can continue the old run (``generate --extend``). Only the CLI and this module know the
+stages.
 """
 
 from __future__ import annotations
@@ -63,9 +64,10 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
         elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
               or not continues(stage_config(previous.get("config", {})),
                                stage_config(config), args, stage_dir(run_dir, stage.NAME))):
+            was = _was(changed, previous.get("config", {}), config)
             raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with "
-                            f"another config (changed: {', '.join(changed)}); pass --force to "
-                            f"replace it or choose another --run-dir")
+                            f"another config ({was}); repeat the flags it ran with, pass "
+                            f"--force {stage.NAME} to replace it, or choose another --run-dir")
     folder = stage_dir(run_dir, stage.NAME)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / MANIFEST).unlink(missing_ok=True)  # outputs are about to change
@@ -76,6 +78,16 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
     write_json(folder / MANIFEST, manifest)
     return manifest
+
+
+def _was(keys: list[str], previous: dict, config: dict) -> str:
+    """'budget: 20000 → 5000; seed: 0 → 1' (an input hash only by name)."""
+    def short(value) -> str:
+        text = json.dumps(value, sort_keys=True, default=str)
+        return text if len(text) <= 60 else text[:57] + "..."
+    return "; ".join(f"{k} changed" if k.endswith(INPUT_SUFFIX)
+                     else f"{k}: {short(previous.get(k))} → {short(config.get(k))}"
+                     for k in keys)
 
 
 def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:

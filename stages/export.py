@@ -102,7 +102,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     if (destination.exists() and not getattr(args, "force", False)
             and not exported_from(destination, run_dir)):
         raise UserError(f"{destination} exists and is not an earlier export of {run_dir}; pass "
-                        f"--force to replace it")
+                        f"--force export to replace it")
     staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)

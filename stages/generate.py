@@ -74,14 +74,14 @@ def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Pa
     if (state is None or state.evaluations != old_budget
             or state.config_hash != config_hash(previous)):
         raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
-                        f"from an older format); pass --force to start over")
+                        f"from an older format); pass --force generate to start over")
     return True
 
 
 def _finished_run(folder: Path, done: int, budget: int) -> UserError:
     return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
-                     f"--extend to continue it to {budget}, --force to replace it, or choose "
-                     f"another --run-dir")
+                     f"--extend to continue it to {budget}, --force generate to replace it, "
+                     f"or choose another --run-dir")
 
 
 def _params(args: argparse.Namespace) -> MethodParams:
@@ -123,9 +123,10 @@ def _resumable_state(state: GenerationState | None, args: argparse.Namespace, fo
                                                                       "budget": heading_for}):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
                         f"{heading_for} ({state.evaluations} evaluations done); rerun with "
-                        f"--budget {heading_for} to finish it, or pass --force to discard it")
-    raise UserError(f"{folder} holds an unfinished run with another config; pass --force to "
-                    f"discard it or choose another --run-dir")
+                        f"--budget {heading_for} to finish it, or pass --force generate to "
+                        f"discard it")
+    raise UserError(f"{folder} holds an unfinished run with another config; pass --force "
+                    f"generate to discard it or choose another --run-dir")
 
 
 def _archive_csv(data: dict, genome_size: int) -> str:

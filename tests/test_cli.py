@@ -69,6 +69,12 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert "Difficulty (4 uniform random genomes): η_o = " in card and "Wilson" in card
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused
+    base = ["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]
+    assert main([*base, "--force", "export"]) == 0  # the search is kept, the export redone
+    out = capsys.readouterr().out
+    assert out.count("skipped") == 4 and "export: up to date" not in out
+    assert main([*base, "--force", "exprot"]) == 2
+    assert "--force names unknown stage(s) exprot" in capsys.readouterr().err
 
 
 def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsys):

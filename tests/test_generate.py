@@ -73,7 +73,8 @@ def test_a_run_dir_from_another_config_is_not_overwritten(tmp_path, capsys):
     before = (run_dir / "generate" / "outcome_archive.csv").read_text()
     capsys.readouterr()
     assert main([*base, "--seed", "1"]) == 2
-    assert "another config (changed: seed)" in capsys.readouterr().err
+    assert "another config (seed: 0 → 1); repeat the flags it ran with, pass --force generate" \
+        in capsys.readouterr().err
     assert (run_dir / "generate" / "outcome_archive.csv").read_text() == before
     assert main(base) == 0 and "skipped" in capsys.readouterr().out
 
@@ -105,7 +106,7 @@ def test_extend_continues_a_finished_run_to_the_archive_of_a_longer_one(tmp_path
     summary = json.loads((tmp_path / "grown" / "generate" / "summary.json").read_text())
     assert summary["extended_from"] == [20] and summary["equals_a_fresh_run"] is True
     assert main(_small(tmp_path / "grown", 20, "--extend")) == 2  # shrinking is not extending
-    assert "another config (changed: budget)" in capsys.readouterr().err
+    assert "another config (budget: 30 → 20)" in capsys.readouterr().err
 
 
 def test_extending_past_a_cut_generation_says_it_differs(tmp_path, capsys):
@@ -204,7 +205,8 @@ def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
     run_stage(stage, SimpleNamespace(k=1, sha="a"), tmp_path, log=print)  # up to date
     run_stage(stage, SimpleNamespace(k=1, sha="b"), tmp_path, log=print)  # upstream reran
     assert calls == ["a", "b"]
-    with pytest.raises(UserError, match="changed: input_sha256, k"):  # a user choice changed too
+    # a user choice changed too
+    with pytest.raises(UserError, match="input_sha256 changed; k: 1 → 2"):
         run_stage(stage, SimpleNamespace(k=2, sha="c"), tmp_path, log=print)
 
 

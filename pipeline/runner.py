@@ -54,11 +54,16 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
     previous = read_manifest(run_dir, stage.NAME)
     if previous is not None and not force:
         changed = _changed(previous.get("config", {}), config)
-        if previous.get("config_hash") == digest or not changed:
+        missing = _missing_outputs(stage, args, stage_dir(run_dir, stage.NAME))
+        if not changed and not missing:
             log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
             return previous
         continues = getattr(stage, "continues", None)  # e.g. generate --extend
-        if all(key.endswith(INPUT_SUFFIX) for key in changed):
+        if not changed:
+            # Deleted by hand (a dataset, the asset cache): make them again. generate rebuilds
+            # its files from its checkpoint without searching again.
+            log(f"{stage.NAME}: {missing[0]} is missing, rerunning")
+        elif all(key.endswith(INPUT_SUFFIX) for key in changed):
             # Only an input changed (an upstream stage reran): these outputs are stale.
             log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
         elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
@@ -78,6 +83,11 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
     write_json(folder / MANIFEST, manifest)
     return manifest
+
+
+def _missing_outputs(stage: ModuleType, args, folder: Path) -> list[Path]:
+    outputs = getattr(stage, "outputs", None)  # stage.outputs(args, folder) -> paths
+    return [] if outputs is None else [p for p in outputs(args, folder) if not Path(p).exists()]
 
 
 def _was(keys: list[str], previous: dict, config: dict) -> str:

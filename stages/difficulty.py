@@ -41,6 +41,10 @@ def config(args: argparse.Namespace) -> dict:
     return {"robot": args.robot, "object": args.object, "n_ed": args.n_ed, "seed": args.seed}
 
 
+def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
+    return [folder / OUTPUT]
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     cfg = load_robot_config(args.robot)
     manifest = ingested_object(folder)

@@ -91,6 +91,11 @@ def _legacy_run_dir(info: dict) -> str | None:
     return str(Path(archive).resolve().parent.parent) if archive else None
 
 
+def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
+    """The dataset folder lives outside the run directory; deleting it means export again."""
+    return [_destination(args) / "dataset_info.json"]
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     grasps = _grasps(args)
     if not grasps.exists():

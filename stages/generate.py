@@ -28,6 +28,9 @@ from stages.common import add_executor_arguments, ingested_object
 NAME = "generate"
 HELP = "run Quality-Diversity search and write the outcome and success archives"
 REQUIRES = ("ingest",)
+METRICS, SUMMARY = "metrics.csv", "summary.json"
+OUTCOME_ARCHIVE, SUCCESS_ARCHIVE = "outcome_archive.csv", "success_archive.csv"
+OUTPUTS = (METRICS, OUTCOME_ARCHIVE, SUCCESS_ARCHIVE, SUMMARY)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -141,6 +144,10 @@ def _archive_csv(data: dict, genome_size: int) -> str:
     return buffer.getvalue()
 
 
+def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
+    return [folder / name for name in OUTPUTS]
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     cfg = load_robot_config(args.robot)
     method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
@@ -174,10 +181,10 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         bar.close()
         executor.close()
     rows = pd.DataFrame(state.rows)
-    write_text(folder / "metrics.csv", rows.to_csv(index=False))
+    write_text(folder / METRICS, rows.to_csv(index=False))
     outcome = state.tracker.outcome.data()
-    write_text(folder / "outcome_archive.csv", _archive_csv(outcome, cfg.genome_size))
-    write_text(folder / "success_archive.csv",
+    write_text(folder / OUTCOME_ARCHIVE, _archive_csv(outcome, cfg.genome_size))
+    write_text(folder / SUCCESS_ARCHIVE,
                _archive_csv(success_elites(state.tracker.outcome), cfg.genome_size))
     summary = {**state.rows[-1], "method": method_key(args.method), "seed": args.seed,
                "wall_seconds": state.wall_seconds,
@@ -189,7 +196,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         # None: an older checkpoint that did not record whether its last generation was cut.
         summary["equals_a_fresh_run"] = False if False in exact else (
             None if None in exact else True)
-    write_json(folder / "summary.json", summary)
+    write_json(folder / SUMMARY, summary)
     log(f"generate: {state.evaluations} evaluations, {summary['successes']} successes, "
         f"cvg(A_s) = {summary['cvg_success']:.4f}, {summary['evals_per_second']:.2f} evals/s")
-    return {"summary": summary, "success_archive": str(folder / "success_archive.csv")}
+    return {"summary": summary, "success_archive": str(folder / SUCCESS_ARCHIVE)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from pipeline.atomic import write_json
@@ -38,6 +39,14 @@ def config(args: argparse.Namespace) -> dict:
     if source.is_file():  # a user's mesh: edited in place, it is another object
         ours["mesh_sha256"] = file_sha256(source)
     return ours
+
+
+def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
+    """What a finished ingest left: its object.json and the cached URDF that names."""
+    path = folder / OUTPUT
+    if not path.exists():
+        return [path]
+    return [path, Path(json.loads(path.read_text())["urdf"])]
 
 
 def run(args: argparse.Namespace, folder: Path, log) -> dict:

@@ -68,6 +68,10 @@ def _elites(folder: Path) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
+def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
+    return [folder / OUTPUT, folder / "summary.json"]
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     options = _options(args)
     manifest = ingested_object(folder)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -49,6 +52,11 @@ def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
     capsys.readouterr()
     assert main(["ingest", "--object", "mug", "--run-dir", str(run_dir)]) == 0
     assert "skipped" in capsys.readouterr().out
+    cached = json.loads((run_dir / "ingest" / "object.json").read_text())["urdf"]
+    shutil.rmtree(Path(cached).parent)  # the asset cache was cleared
+    assert main(["ingest", "--object", "mug", "--run-dir", str(run_dir)]) == 0
+    assert f"ingest: {cached} is missing, rerunning" in capsys.readouterr().out
+    assert Path(cached).exists()
 
 
 def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
@@ -75,6 +83,14 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert out.count("skipped") == 4 and "export: up to date" not in out
     assert main([*base, "--force", "exprot"]) == 2
     assert "--force names unknown stage(s) exprot" in capsys.readouterr().err
+    shutil.rmtree(tmp_path / "dataset")  # deleted by hand: not "up to date"
+    (run_dir / "generate" / "metrics.csv").unlink()
+    assert main(base) == 0
+    out = capsys.readouterr().out
+    assert f"export: {tmp_path / 'dataset' / 'dataset_info.json'} is missing, rerunning" in out
+    assert "generate: resuming at 8/8 evaluations" in out  # rebuilt from its checkpoint
+    assert (tmp_path / "dataset" / "dataset_info.json").exists()
+    assert (run_dir / "generate" / "metrics.csv").exists()
 
 
 def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsys):

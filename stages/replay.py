@@ -17,7 +17,8 @@ from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import make_executor
-from pipeline.replay import ReplayTask, RobustnessOptions
+from pipeline.replay import ReplayRecord, ReplayTask, RobustnessOptions
+from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.cameras import check_cameras
 from stages.common import add_executor_arguments, ingested_object
 
@@ -72,50 +73,101 @@ def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
     return [folder / OUTPUT, folder / "summary.json"]
 
 
+PARTIAL = f".{OUTPUT}.partial"  #: grasps so far; a rerun of the same config resumes from it
+
+
+def _open_partial(path: Path, digest: str, log) -> h5py.File:
+    """The partial file to go on with, or a new one (another config, or unreadable after a
+    crash in mid-write)."""
+    if path.exists():
+        try:
+            h5 = h5py.File(path, "a")
+            if h5.attrs.get("config_hash") == digest:
+                for name in list(h5)[int(h5.attrs["kept"]):]:
+                    del h5[name]  # written after the last committed chunk
+                return h5
+            h5.close()
+        except (OSError, KeyError):
+            log("replay: the partial file from an interrupted run is unreadable; starting over")
+        path.unlink()
+    h5 = h5py.File(path, "w")
+    h5.attrs.update({"config_hash": digest, "done": 0, "kept": 0, "dropped_cells": "[]"})
+    return h5
+
+
+def _append(h5: h5py.File, records: list[ReplayRecord]) -> None:
+    kept = int(h5.attrs["kept"])
+    dropped = json.loads(h5.attrs["dropped_cells"])
+    for record in records:
+        if not record.reproduced:
+            dropped.append(record.cell)
+            continue
+        group = h5.create_group(f"grasp_{kept:05d}")
+        kept += 1
+        group.attrs["cell"] = record.cell
+        group.attrs["genome"] = record.genome
+        group.attrs["fitness"] = record.result["fitness"]
+        group.attrs["descriptor"] = np.asarray(record.result["descriptor"], float)
+        group.attrs["robustness"] = np.nan if record.robustness is None else record.robustness
+        group.attrs["clean"] = record.clean
+        group.attrs["result"] = json.dumps(record.result)
+        for key, values in record.trajectory.items():
+            group.create_dataset(key, data=values, compression="gzip")
+    # The counters last: a crash before this line leaves groups that a resume deletes.
+    h5.attrs.update({"done": int(h5.attrs["done"]) + len(records), "kept": kept,
+                     "dropped_cells": json.dumps(dropped)})
+    h5.flush()
+
+
+def _summary(h5: h5py.File, options: RobustnessOptions) -> dict:
+    groups = [h5[name] for name in h5]
+    robust = [float(g.attrs["robustness"]) for g in groups
+              if not np.isnan(g.attrs["robustness"])]
+    elites = int(h5.attrs["done"])
+    return {"elites": elites, "reproduced": len(groups),
+            "reproduction_rate": len(groups) / elites if elites else None,
+            "dropped_cells": json.loads(h5.attrs["dropped_cells"]),
+            "mean_robustness": float(np.mean(robust)) if robust else None,
+            "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
+            "robustness": vars(options)}
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
     options = _options(args)
     manifest = ingested_object(folder)
     elites = _elites(folder)
     genes = elites[[c for c in elites.columns if c.startswith("gene_")]].to_numpy()
     items = list(zip(elites["cell"].astype(int).tolist(), genes, strict=True))
-    executor = make_executor(args.executor, ReplayTask(args.robot, manifest, options),
-                             args.workers, args.scheduler)
-    records = []
+    partial = folder / PARTIAL
+    # The upstream stages too: a partial file made on another object must not be resumed.
+    digest = config_hash({**config(args), "upstream": upstream_sha256(folder.parent, REQUIRES)})
+    h5 = _open_partial(partial, digest, log)
     try:
-        with tqdm(total=len(items), unit="grasp", desc="replay", dynamic_ncols=True) as bar:
-            for start in range(0, len(items), CHUNK):
-                records += executor.map(items[start:start + CHUNK])
-                bar.update(min(CHUNK, len(items) - start))
-    finally:
-        executor.close()
-    kept = [r for r in records if r.reproduced]
-    tmp = folder / f".{OUTPUT}.{os.getpid()}.tmp"
-    with h5py.File(tmp, "w") as h5:
+        done = int(h5.attrs["done"])
+        if done:
+            log(f"replay: resuming at {done}/{len(items)} elites")
+        executor = make_executor(args.executor, ReplayTask(args.robot, manifest, options),
+                                 args.workers, args.scheduler)
+        try:
+            with tqdm(total=len(items), initial=done, unit="grasp", desc="replay",
+                      dynamic_ncols=True) as bar:
+                for start in range(done, len(items), CHUNK):
+                    chunk = executor.map(items[start:start + CHUNK])
+                    _append(h5, chunk)  # written, then forgotten: memory stays one chunk
+                    bar.update(len(chunk))
+        finally:
+            executor.close()
         h5.attrs["robot"], h5.attrs["object"] = args.robot, manifest["name"]
-        for i, record in enumerate(kept):
-            group = h5.create_group(f"grasp_{i:05d}")
-            group.attrs["cell"] = record.cell
-            group.attrs["genome"] = record.genome
-            group.attrs["fitness"] = record.result["fitness"]
-            group.attrs["descriptor"] = np.asarray(record.result["descriptor"], float)
-            group.attrs["robustness"] = np.nan if record.robustness is None else record.robustness
-            group.attrs["clean"] = record.clean
-            group.attrs["result"] = json.dumps(record.result)
-            for key, values in record.trajectory.items():
-                group.create_dataset(key, data=values, compression="gzip")
         h5.attrs["cameras"] = ",".join(options.cameras)
-    os.replace(tmp, folder / OUTPUT)
-    robust = [r.robustness for r in kept if r.robustness is not None]
-    summary = {"elites": len(records), "reproduced": len(kept),
-               "reproduction_rate": len(kept) / len(records) if records else None,
-               "dropped_cells": [r.cell for r in records if not r.reproduced],
-               "mean_robustness": float(np.mean(robust)) if robust else None,
-               "clean": sum(r.clean for r in kept), "robustness": vars(options)}
+        summary = _summary(h5, options)
+    finally:
+        h5.close()
+    os.replace(partial, folder / OUTPUT)
     write_json(folder / "summary.json", summary)
-    rate = summary["reproduction_rate"]
-    log(f"replay: {len(kept)}/{len(records)} grasps reproduced"
+    rate, robust = summary["reproduction_rate"], summary["mean_robustness"]
+    log(f"replay: {summary['reproduced']}/{summary['elites']} grasps reproduced"
         + (f" ({rate:.1%})" if rate is not None else "")
-        + (f", mean robustness {summary['mean_robustness']:.2f}" if robust else ""))
+        + (f", mean robustness {robust:.2f}" if robust is not None else ""))
     if rate is not None and rate < 0.99:
         log("replay: WARNING reproduction below 99 % — evaluation is meant to be deterministic")
     return {"grasps": str(folder / OUTPUT), **summary}

@@ -8,6 +8,7 @@ import json
 import h5py
 import numpy as np
 import pandas as pd
+import pytest
 
 from pipeline.objects import ingest_object
 from pipeline.replay import RobustnessOptions, perturbations
@@ -51,6 +52,57 @@ def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_
                     "object_pose", "n_contacts", "grasp_ok"):
             assert g[key].shape[0] == n
         assert g["grasp_ok"][-1] == 1.0 and g["ee_pose"].shape == (n, 7)
+
+
+def _contents(path) -> dict:
+    with h5py.File(path) as h5:
+        return {name: ({k: str(v) for k, v in h5[name].attrs.items()},
+                       {k: h5[name][k][()].tolist() for k in h5[name]}) for name in h5}
+
+
+def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monkeypatch):
+    import stages.replay as stage
+    from pipeline.executors import make_executor
+
+    grasp = GRASPS[("kuka_wsg50", "power_drill")]
+    genomes = [grasp, NEVER_TOUCHES, grasp]
+    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", robustness_trials=1,
+                              executor="serial", workers=None, scheduler=None)
+    monkeypatch.setattr(stage, "CHUNK", 1)
+    reference = _run_dir(tmp_path / "reference", genomes)
+    (reference / "replay").mkdir()
+    expected = replay.run(argparse.Namespace(**vars(args), run_dir=reference),
+                          reference / "replay", log=lambda *a: None)
+
+    class InterruptedOnSecondChunk:
+        def __init__(self, *a):
+            self.inner, self.calls = make_executor(*a), 0
+
+        def map(self, items):
+            self.calls += 1
+            if self.calls == 2:
+                raise KeyboardInterrupt
+            return self.inner.map(items)
+
+        def close(self):
+            self.inner.close()
+
+    run_dir = _run_dir(tmp_path, genomes)
+    folder = run_dir / "replay"
+    folder.mkdir()
+    args.run_dir = run_dir
+    monkeypatch.setattr(stage, "make_executor", InterruptedOnSecondChunk)
+    with pytest.raises(KeyboardInterrupt):
+        replay.run(args, folder, log=lambda *a: None)
+    assert not (folder / "grasps.h5").exists()  # nothing that looks finished
+    monkeypatch.setattr(stage, "make_executor", make_executor)
+    lines = []
+    out = replay.run(args, folder, log=lines.append)
+    assert "replay: resuming at 1/3 elites" in lines
+    assert out == {**expected, "grasps": str(folder / "grasps.h5")}
+    assert out["reproduced"] == 2 and out["dropped_cells"] == [1]
+    assert _contents(folder / "grasps.h5") == _contents(reference / "replay" / "grasps.h5")
+    assert not (folder / stage.PARTIAL).exists()
 
 
 def test_perturbations_depend_only_on_the_cell():

@@ -91,13 +91,21 @@ def _missing_outputs(stage: ModuleType, args, folder: Path) -> list[Path]:
 
 
 def _was(keys: list[str], previous: dict, config: dict) -> str:
-    """'budget: 20000 → 5000; seed: 0 → 1' (an input hash only by name)."""
+    """'budget: 20000 → 5000; params.batch_size: 10 → 100' (an input hash only by name)."""
     def short(value) -> str:
         text = json.dumps(value, sort_keys=True, default=str)
         return text if len(text) <= 60 else text[:57] + "..."
-    return "; ".join(f"{k} changed" if k.endswith(INPUT_SUFFIX)
-                     else f"{k}: {short(previous.get(k))} → {short(config.get(k))}"
-                     for k in keys)
+    parts = []
+    for k in keys:
+        old, new = previous.get(k), config.get(k)
+        if k.endswith(INPUT_SUFFIX):
+            parts.append(f"{k} changed")
+        elif isinstance(old, dict) and isinstance(new, dict):  # e.g. a method's params
+            parts += [f"{k}.{sub}: {short(old.get(sub))} → {short(new.get(sub))}"
+                      for sub in sorted(old.keys() | new.keys()) if old.get(sub) != new.get(sub)]
+        else:
+            parts.append(f"{k}: {short(old)} → {short(new)}")
+    return "; ".join(parts)
 
 
 def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:

@@ -29,7 +29,7 @@ from pipeline.sim.scene import World
 from stages.common import ingested_object
 
 NAME = "export"
-HELP = "write the validated grasps as a dataset (HDF5 robomimic layout) with a dataset card"
+HELP = "write the validated grasps as a dataset: LeRobot, HDF5 (robomimic layout), MCAP, a card"
 REQUIRES = ("ingest", "generate", "replay")
 CARD_STAGES = ("ingest", "difficulty", "generate", "replay")
 

@@ -62,3 +62,44 @@ def test_make_dataset_with_extend_grows_the_dataset_in_place(tmp_path, capsys):
     info = json.loads((tmp_path / "dataset" / "dataset_info.json").read_text())
     assert info["stages"]["generate"]["config"]["budget"] == 20
     assert info["stages"]["generate"]["outputs"]["summary"]["extended_from"] == [10]
+
+
+def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
+    import pandas as pd
+    from mcap.reader import make_reader
+
+    from pipeline.cli import main
+    from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
+    from tests.sim.grasps import GRASPS
+
+    run_dir, dataset = tmp_path / "run", tmp_path / "dataset"
+    common = ["--robot", "kuka_wsg50", "--object", "power_drill", "--executor", "serial",
+              "--run-dir", str(run_dir)]
+    search = ["--budget", "4", "--batch-size", "4", "--initial-population", "4"]
+    assert main(["generate", *common, *search]) == 0
+    # A search this short finds nothing: put a known grasp in its success archive instead.
+    archive = run_dir / "generate" / "success_archive.csv"
+    row = {"cell": 7, "success": True, "fitness": 0.5, "descriptor_x": 0.0,
+           "descriptor_y": 0.0, "descriptor_z": 0.0}
+    row.update({f"gene_{k}": g for k, g in enumerate(GRASPS[("kuka_wsg50", "power_drill")])})
+    pd.DataFrame([row]).to_csv(archive, index=False)
+    export = ["export", *common, "--robustness-trials", "0", "--valid-fraction", "0",
+              "--dataset-dir", str(dataset)]
+    capsys.readouterr()
+    assert main(export) == 2  # the search's flags must be repeated, and the error says which
+    assert ("(budget: 4 → 5000; params.batch_size: 4 → 100; params.initial_population: 4 → 100)"
+            in capsys.readouterr().err)
+    assert main([*export, *search]) == 0
+    assert "export: 1 grasps" in capsys.readouterr().out
+    info = json.loads((dataset / "dataset_info.json").read_text())
+    assert info["demos"] == 1 and info["mcap_messages"] > 0
+    assert "`grasps_robomimic.hdf5`: 1 demos" in (dataset / "README.md").read_text()
+    frames = LeRobotFrames(dataset / "lerobot", info["lerobot_repo_id"])
+    robomimic = RobomimicFrames(dataset / "grasps_robomimic.hdf5")
+    assert len(frames) == len(robomimic) > 0  # the same episode in both
+    assert frames[0]["action"].shape == robomimic[0]["action"].shape
+    with open(dataset / "grasps.mcap", "rb") as handle:
+        messages = list(make_reader(handle).iter_messages())
+    assert len(messages) == info["mcap_messages"]
+    for name in ("coverage.png", "trajectories.png"):
+        assert (dataset / name).stat().st_size > 0

@@ -13,7 +13,7 @@ from pipeline.catalogue import catalogue_names, resolve
 from pipeline.errors import UserError
 from pipeline.objects import ingest_object
 from pipeline.sim.bullet import pb
-from pipeline.sim.robot_config import load_robot_config
+from pipeline.sim.robot_config import SIM_HZ, load_robot_config
 from tests import meshes
 
 
@@ -145,12 +145,14 @@ def test_object_larger_than_the_workspace_is_rejected(tmp_path):
 
 
 def test_object_that_never_rests_is_rejected(tmp_path, monkeypatch):
-    # A cylinder lying on its side rolls; with a 0.5 s budget (below the 700-step minimum
-    # settle) the check must fire rather than record a moving object as "resting".
-    monkeypatch.setattr(objects, "SETTLE_MAX_SECONDS", 0.5)
+    # The same upright cylinder rests (below) at the real threshold; with no speed counting as
+    # rest, it must be rejected after the full settle budget, not recorded as "resting".
+    roller = str(meshes.cylinder(tmp_path, name="roller.stl"))
+    rest = ingest_object(roller, log=lambda *a: None, force=True)["resting_pose"]
+    assert rest["settle_steps"] < objects.SETTLE_MAX_SECONDS * SIM_HZ
+    monkeypatch.setattr(objects, "REST_LINEAR_SPEED", 0.0)
     with pytest.raises(UserError, match="does not come to rest"):
-        ingest_object(str(meshes.cylinder(tmp_path, name="roller.stl")), log=lambda *a: None,
-                      force=True)
+        ingest_object(roller, log=lambda *a: None, force=True)
 
 
 def test_unknown_catalogue_name_suggests_close_matches():

@@ -181,7 +181,7 @@ def cmd_dataset(args) -> None:
 
 
 def cmd_compare(args) -> None:
-    from pipeline.comparison import study_runs, write_report
+    from pipeline.comparison import seeds_on_disk, study_runs, write_report
     from pipeline.qd.methods import METHODS, method_key
 
     _check_robot(args.robot)
@@ -198,6 +198,14 @@ def cmd_compare(args) -> None:
     out = args.out or (Path("runs") / "compare" / args.robot / Path(args.object).stem
                        / f"budget{args.budget}")
     runs = study_runs(methods, seeds, out, args.budget)
+
+    def report() -> Path:
+        # While running, every seed of the study found in --out (a second process's share
+        # too); --report-only, exactly the seeds asked for.
+        shown = seeds if args.report_only else sorted({*seeds, *seeds_on_disk(methods, out)})
+        return write_report(study_runs(methods, shown, out, args.budget), out,
+                            robot=args.robot, object_name=args.object, budget=args.budget)
+
     for k, run in enumerate(runs, 1):
         if args.report_only:
             break
@@ -220,12 +228,10 @@ def cmd_compare(args) -> None:
             raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
                             f"see above")
         if not was_finished and k < len(runs):  # a partial report while the study goes on
-            write_report(runs, out, robot=args.robot, object_name=args.object,
-                         budget=args.budget)
-    report = write_report(runs, out, robot=args.robot, object_name=args.object,
-                          budget=args.budget)
+            report()
+    path = report()
     done = sum(r.finished for r in runs)
-    print(f"compare: {done}/{len(runs)} runs finished; report in {report}")
+    print(f"compare: {done}/{len(runs)} runs finished; report in {path}")
 
 
 def cmd_evaluate(args) -> None:

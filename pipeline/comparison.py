@@ -46,6 +46,17 @@ def study_runs(methods: list[str], seeds: list[int], out: Path, budget: int) -> 
     return [StudyRun(m, s, Path(out) / m / f"seed{s}", budget) for m in methods for s in seeds]
 
 
+def seeds_on_disk(methods: list[str], out: Path) -> list[int]:
+    """Seeds with a run directory under ``out`` for any of ``methods``: another process's share
+    of the same study (one ``compare`` per core) belongs in the report too."""
+    found = set()
+    for method in methods:
+        for folder in (Path(out) / method).glob("seed*"):
+            if folder.name[4:].isdigit():
+                found.add(int(folder.name[4:]))
+    return sorted(found)
+
+
 def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:
     """Final metrics of the finished runs (one row each) and their metrics tables."""
     finals, curves = [], {}

@@ -126,3 +126,11 @@ def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):
     assert not runs[3].finished
     manifest.write_text('{"config": {"budget": 100}}')
     assert runs[3].finished
+
+
+def test_a_study_split_over_processes_reports_every_seed_found(tmp_path):
+    from pipeline.comparison import seeds_on_disk
+
+    for folder in ("me_scs/seed0", "ns/seed3", "ns/seedx", "other/seed9"):
+        (tmp_path / folder).mkdir(parents=True)
+    assert seeds_on_disk(["me_scs", "ns"], tmp_path) == [0, 3]

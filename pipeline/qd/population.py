@@ -100,7 +100,8 @@ class PopulationSearch:
     def _tournaments(self, pool: Batch, archived: np.ndarray) -> np.ndarray:
         eligible = np.flatnonzero(pool.eligible)
         if len(eligible) == 0:  # nothing touched yet: keep the children, they are random
-            return np.arange(len(pool) - self.population_size, len(pool))
+            # (fewer than μ when the budget cut the first generation short)
+            return np.arange(max(len(pool) - self.population_size, 0), len(pool))
         # NSMBS archives eligible behaviours only, so its novelty never sees the sentinel.
         novelty = pool_novelty(pool.descriptors[eligible], archived[eligible], self.archive,
                                self.k_neighbors)

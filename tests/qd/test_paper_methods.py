@@ -244,3 +244,12 @@ def test_every_method_is_deterministic_and_survives_a_checkpoint(name):
     restored = pickle.loads(pickle.dumps(a))  # what generate's checkpoint does
     for x, y in zip(run(restored, 3), run(b, 3), strict=True):
         assert np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_METHODS))
+def test_every_method_takes_a_first_generation_cut_short_by_the_budget(name):
+    # e.g. compare --budget 2: two evaluations of the first generation, neither touching
+    method = make_method(name, CFG, seed=7)
+    genomes = np.array(method.ask()[:2])
+    genomes[:, 3] = -1.0  # the toy problem's "no touch"
+    method.tell(toy_batch(genomes))

@@ -71,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                               description="Simulate one genome (comma-separated genes in "
                                           "[-1, 1]) and print the evaluation as JSON.")
     _common(evaluate, run_dir=False)
+    _stage_module("ingest").add_arguments(evaluate)  # the same asset as the run's
     evaluate.add_argument("--genome", required=True,
                           help="comma-separated genes; write --genome=-0.1,0.2,... when the "
                                "first gene is negative")
@@ -237,7 +238,7 @@ def cmd_compare(args) -> None:
 def cmd_evaluate(args) -> None:
     import numpy as np
 
-    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.objects import asset_from_manifest
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
@@ -250,7 +251,7 @@ def cmd_evaluate(args) -> None:
     if genome.shape != (cfg.genome_size,) or not np.isfinite(genome).all():
         raise UserError(f"--genome needs {cfg.genome_size} finite genes for {cfg.name}, "
                         f"got {genome.size}")
-    asset = asset_from_manifest(ingest_object(args.object, robot=cfg, log=lambda *a: None))
+    asset = asset_from_manifest(_stage_module("ingest").ingest(args, log=lambda *a: None))
     with World(cfg, asset) as world:
         result = evaluate(world, genome, schedule=args.schedule)
     print(json.dumps(result.to_dict(), indent=2))

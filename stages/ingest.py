@@ -49,12 +49,16 @@ def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
     return [path, Path(json.loads(path.read_text())["urdf"])]
 
 
+def ingest(args: argparse.Namespace, log) -> dict:
+    """The object as these flags describe it (cached); its manifest."""
+    return ingest_object(args.object, scale=args.scale, mass=args.mass, density=args.density,
+                         decomposition=DecompositionParams(resolution=args.vhacd_resolution),
+                         robot=load_robot_config(args.robot),
+                         force=getattr(args, "force", False), log=log)
+
+
 def run(args: argparse.Namespace, folder: Path, log) -> dict:
-    manifest = ingest_object(args.object, scale=args.scale, mass=args.mass,
-                             density=args.density,
-                             decomposition=DecompositionParams(resolution=args.vhacd_resolution),
-                             robot=load_robot_config(args.robot),
-                             force=getattr(args, "force", False), log=log)
+    manifest = ingest(args, log)
     write_json(folder / OUTPUT, manifest)
     return {"object": str(folder / OUTPUT), "name": manifest["name"],
             "hulls": manifest["decomposition"]["hulls"], "mass": manifest["mass"]}

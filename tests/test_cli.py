@@ -127,6 +127,17 @@ def test_dataset_refuses_bad_flags_of_any_stage_before_running_one(tmp_path, cap
     assert not run_dir.exists()  # not even ingest ran
 
 
+def test_evaluate_replays_a_grasp_on_the_asset_the_ingest_flags_describe(capsys):
+    from tests.sim.grasps import GRASPS
+
+    genome = ",".join(repr(float(g)) for g in GRASPS[("kuka_wsg50", "power_drill")])
+    assert main(["evaluate", "--object", "power_drill", f"--genome={genome}"]) == 0
+    assert json.loads(capsys.readouterr().out)["success"] is True
+    heavy = ["evaluate", "--object", "power_drill", "--mass", "20", f"--genome={genome}"]
+    assert main(heavy) == 0  # a 20 kg drill: another asset, and the grasp no longer lifts it
+    assert json.loads(capsys.readouterr().out)["success"] is False
+
+
 def test_evaluate_rejects_a_bad_genome(capsys):
     assert main(["evaluate", "--object", "mug", "--genome", "1,2,x"]) == 2
     assert main(["evaluate", "--object", "mug", "--genome", "0.1,0.2"]) == 2

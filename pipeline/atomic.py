@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
@@ -38,26 +37,32 @@ def write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def replace_dir(staging: Path, destination: Path) -> bool:
+def replace_dir(staging: Path, destination: Path) -> None:
     """Move the finished folder ``staging`` to ``destination``, replacing what is there.
 
     The old folder is renamed away first and deleted after: ``destination`` is missing only
-    between two renames, never while files are deleted. Returns False (and drops ``staging``)
-    when another process put a folder there in between.
+    between two renames, never while files are deleted. If the second rename fails (or is
+    interrupted), the old folder is put back.
     """
     staging, destination = Path(staging), Path(destination)
     destination.parent.mkdir(parents=True, exist_ok=True)
-    old = destination.with_name(f".{destination.name}.old-{os.getpid()}")
-    with contextlib.suppress(FileNotFoundError):
+    # A fresh, empty folder to rename over (unique, so a leftover of a killed run never clashes).
+    old = Path(tempfile.mkdtemp(prefix=f".{destination.name}.old-", dir=destination.parent))
+    had_old = False
+    try:
         destination.rename(old)
+        had_old = True
+    except FileNotFoundError:
+        pass
     try:
         staging.rename(destination)
-        placed = True
-    except OSError:  # a non-empty folder arrived from another process
-        shutil.rmtree(staging, ignore_errors=True)
-        placed = False
-    shutil.rmtree(old, ignore_errors=True)
-    return placed
+    except BaseException:
+        if had_old and not destination.exists():
+            old.rename(destination)
+        raise
+    finally:
+        if old.exists():
+            shutil.rmtree(old, ignore_errors=True)
 
 
 def write_text(path: Path, text: str) -> None:

@@ -134,15 +134,22 @@ def _check_settings(args, names) -> None:
         _stage_module(name).config(args)
 
 
-def _forced(args, own: tuple[str, ...]) -> set[str]:
-    """The stages ``--force`` names: ``own`` when it names none."""
+def _forced(args, own: tuple[str, ...], chain: tuple[str, ...]) -> set[str]:
+    """The stages ``--force`` names: ``own`` when it names none. ``chain``: what the command
+    runs; naming another stage would be silently ignored, so it is an error."""
     if args.force is True:
         return set(own)
-    names = {n for n in (args.force or "").split(",") if n}
+    if args.force is False:
+        return set()
+    names = {n for n in args.force.split(",") if n}
     unknown = sorted(names - set(BUILT_STAGES))
-    if unknown:
-        raise UserError(f"--force names unknown stage(s) {', '.join(unknown)}; stages: "
-                        f"{', '.join(BUILT_STAGES)}")
+    if unknown or not names:
+        raise UserError(f"--force names unknown stage(s) {', '.join(unknown) or '(none)'}; "
+                        f"stages: {', '.join(BUILT_STAGES)}")
+    outside = sorted(names - set(chain))
+    if outside:
+        raise UserError(f"--force {', '.join(outside)}: this command does not run it (it runs "
+                        f"{', '.join(chain)})")
     return names
 
 
@@ -158,7 +165,7 @@ def cmd_stage(args) -> None:
     _check_robot(args.robot)
     required = getattr(_stage_module(args.command), "REQUIRES", ())
     _run_dir(args)
-    forced = _forced(args, (args.command,))
+    forced = _forced(args, (args.command,), (*required, args.command))
     _check_settings(args, (*required, args.command))
     for name in (*required, args.command):
         _run(name, args, forced)
@@ -167,7 +174,7 @@ def cmd_stage(args) -> None:
 def cmd_dataset(args) -> None:
     _check_robot(args.robot)
     run_dir = _run_dir(args)
-    forced = _forced(args, BUILT_STAGES)
+    forced = _forced(args, BUILT_STAGES, BUILT_STAGES)
     _check_settings(args, BUILT_STAGES)
     manifest = {}
     for name in BUILT_STAGES:
@@ -224,7 +231,7 @@ def cmd_compare(args) -> None:
         flags += ["--extend"] if args.extend else []
         status = main(flags)
         if status == INTERRUPTED:
-            raise KeyboardInterrupt
+            raise _ReportedInterrupt  # the run said so already
         if status != 0:
             raise UserError(f"the {run.method} seed {run.seed} run failed or conflicts; "
                             f"see above")
@@ -265,11 +272,18 @@ def cmd_objects(_args) -> None:
             print(f"{name:28s} {ycb_id}")
 
 
+class _ReportedInterrupt(KeyboardInterrupt):
+    """An interrupt a nested command has already reported."""
+
+
 def _interrupt(_signum, _frame) -> None:
     raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pipeline.provenance import code_version
+
+    code_version()  # pinned now: manifests written hours later name the code that ran
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
                 "compare": cmd_compare}
@@ -282,8 +296,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted; rerun the same command to resume", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        if not isinstance(exc, _ReportedInterrupt):
+            print("interrupted; rerun the same command to resume", file=sys.stderr)
         return INTERRUPTED
     finally:
         if in_main_thread:

@@ -116,12 +116,15 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
     manifest["resting_pose"] = settle(asset, source.name)
     manifest["ingest_seconds"] = round(time.perf_counter() - started, 2)
     write_json(staging / "manifest.json", manifest)
-    if (folder / "manifest.json").exists() and not replace:
-        # Another process finished the same build first, and its searches may be loading these
-        # files right now: keep its folder.
-        shutil.rmtree(staging, ignore_errors=True)
-    else:
+    if replace:
         replace_dir(staging, folder)
+    else:
+        try:
+            staging.rename(folder)  # fails if another process put its build there first
+        except OSError:
+            # Keep that one (identical: same key), whose searches may be loading its files.
+            shutil.rmtree(staging, ignore_errors=True)
+            manifest = json.loads((folder / "manifest.json").read_text())
     log(f"ingest: {source.name}: {len(hulls)} hulls, mass {props.mass:.3f} kg, rests "
         f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
         f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import platform
 import subprocess
 from importlib import metadata
@@ -12,8 +13,11 @@ _PACKAGES = ("pybullet", "numpy", "scipy", "ribs", "trimesh", "h5py", "mcap", "y
              "example-robot-data", "pyyaml", "tqdm", "dask", "distributed", "lerobot")
 
 
+@functools.cache
 def code_version() -> str:
-    """The git commit of the code (with ``-dirty`` when the work tree has changes)."""
+    """The git commit of the code (with ``-dirty`` when the work tree has changes), as it was
+    when this process first asked: a long run's manifests name the code it started with, not
+    what was committed while it ran."""
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
                                 text=True, check=True, timeout=10).stdout.strip()

@@ -11,6 +11,7 @@ stages.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import time
 from collections.abc import Callable
@@ -53,7 +54,9 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
     digest = config_hash(config)
     previous = read_manifest(run_dir, stage.NAME)
     if previous is not None and not force:
-        changed = _changed(previous.get("config", {}), config)
+        # As the stage writes its config today (e.g. a method name older code kept as typed).
+        then = getattr(stage, "normalize", lambda c: c)(previous.get("config", {}))
+        changed = _changed(then, config)
         missing = _missing_outputs(stage, args, stage_dir(run_dir, stage.NAME))
         if not changed and not missing:
             log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
@@ -67,9 +70,9 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
             # Only an input changed (an upstream stage reran): these outputs are stale.
             log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
         elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
-              or not continues(stage_config(previous.get("config", {})),
-                               stage_config(config), args, stage_dir(run_dir, stage.NAME))):
-            was = _was(changed, previous.get("config", {}), config)
+              or not continues(stage_config(then), stage_config(config), args,
+                               stage_dir(run_dir, stage.NAME))):
+            was = _was(changed, then, config)
             raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with "
                             f"another config ({was}); repeat the flags it ran with, pass "
                             f"--force {stage.NAME} to replace it, or choose another --run-dir")
@@ -109,13 +112,19 @@ def _was(keys: list[str], previous: dict, config: dict) -> str:
 
 
 def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:
-    """Hash of the named stages' config hashes; None when one has not run."""
+    """Hash of what the named stages made; None when one has not run.
+
+    A stage is represented by its ``identity(run_dir)`` when it has one (ingest: the asset's
+    contents, so that rebuilding a deleted cache or adding a config key changes nothing),
+    otherwise by its config hash.
+    """
     hashes = {}
     for name in names:
         manifest = read_manifest(run_dir, name)
         if manifest is None:
             return None
-        hashes[name] = manifest["config_hash"]
+        identity = getattr(importlib.import_module(f"stages.{name}"), "identity", None)
+        hashes[name] = identity(run_dir) if identity is not None else manifest["config_hash"]
     return config_hash(hashes)
 
 

@@ -51,12 +51,18 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     genomes = np.random.default_rng(args.seed).uniform(-1, 1, (args.n_ed, cfg.genome_size))
     partial_path = folder / PARTIAL
     # The upstream hash too: a partial count made on another object must not be resumed.
+    upstream = upstream_sha256(folder.parent, REQUIRES)
     counts = {"done": 0, "touched": 0, "successes": 0, "invalid": 0,
-              "config": {**config(args), "upstream": upstream_sha256(folder.parent, REQUIRES)}}
-    if partial_path.exists():
+              "config": {**config(args), "upstream": upstream}}
+    if partial_path.exists() and not getattr(args, "force", False):
         saved = json.loads(partial_path.read_text())
-        if saved.get("config") == counts["config"]:
-            counts = saved  # resume after an interruption
+        then = dict(saved.get("config", {}))
+        # A partial written before the upstream hash was recorded resumes as before.
+        if {**then, "upstream": then.get("upstream", upstream)} == counts["config"]:
+            counts = {**saved, "config": counts["config"]}  # resume after an interruption
+            log(f"difficulty: resuming at {counts['done']}/{args.n_ed} genomes")
+        else:
+            log("difficulty: the partial count is of another config or object; starting over")
     executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
                              args.scheduler)
     try:

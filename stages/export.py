@@ -27,6 +27,7 @@ from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
 from stages.common import ingested_object
+from stages.generate import normalize as generate_config
 
 NAME = "export"
 HELP = "write the validated grasps as a dataset: LeRobot, HDF5 (robomimic layout), MCAP, a card"
@@ -73,11 +74,11 @@ def exported_from(destination: Path, run_dir: Path) -> bool:
     is stale output of this run and may be replaced without ``--force``."""
     try:
         info = json.loads((Path(destination) / "dataset_info.json").read_text())
-        then = stage_config(info["stages"]["generate"]["config"])
+        then = generate_config(stage_config(info["stages"]["generate"]["config"]))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return False
     now = (read_manifest(run_dir, "generate") or {}).get("config")
-    now = None if now is None else stage_config(now)
+    now = None if now is None else generate_config(stage_config(now))
     source = info.get("run_dir") or _legacy_run_dir(info)
     return (source == str(Path(run_dir).resolve()) and now is not None
             and {**then, "budget": now.get("budget")} == now
@@ -144,8 +145,7 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))
-        if not replace_dir(staging, destination):
-            raise UserError(f"another export wrote {destination} at the same time; rerun")
+        replace_dir(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"

@@ -63,6 +63,20 @@ def config(args: argparse.Namespace) -> dict:
             "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
 
 
+def normalize(previous: dict) -> dict:
+    """A manifest's config as this code writes it: older code kept the method as typed."""
+    try:
+        return {**previous, "method": method_key(previous["method"])}
+    except (KeyError, UserError):
+        return previous
+
+
+def _same(digest: str, ours: dict, args: argparse.Namespace) -> bool:
+    """Whether a checkpoint's config hash is that of ``ours``, also as older code hashed it
+    (with the method spelled as on the command line, e.g. "CMA-MAE")."""
+    return digest in (config_hash(ours), config_hash({**ours, "method": args.method}))
+
+
 def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Path) -> bool:
     """Whether the finished run ``previous`` may be continued instead of replaced (--extend).
 
@@ -75,7 +89,7 @@ def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Pa
         raise _finished_run(folder, old_budget, config["budget"])
     state = load_checkpoint(folder)
     if (state is None or state.evaluations != old_budget
-            or state.config_hash != config_hash(previous)):
+            or not _same(state.config_hash, previous, args)):
         raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
                         f"from an older format); pass --force generate to start over")
     return True
@@ -98,18 +112,17 @@ def _params(args: argparse.Namespace) -> MethodParams:
 def _resumable_state(state: GenerationState | None, args: argparse.Namespace, folder: Path,
                      log) -> GenerationState | None:
     """The checkpointed state to go on from under this config, or None to start afresh."""
-    if state is None:
+    if state is None or getattr(args, "force", False):  # --force generate searches again
         return None
     ours = config(args)
     digest = config_hash(ours)
-    if state.config_hash == digest:
+    if _same(state.config_hash, ours, args):
+        state.config_hash = digest
         if state.evaluations > 0:
             log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
         return state
-    if getattr(args, "force", False):
-        return None
     # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = state.config_hash == config_hash({**ours, "budget": state.evaluations})
+    finished = _same(state.config_hash, {**ours, "budget": state.evaluations}, args)
     if finished and state.evaluations < args.budget:
         if not args.extend:
             raise _finished_run(folder, state.evaluations, args.budget)
@@ -122,8 +135,8 @@ def _resumable_state(state: GenerationState | None, args: argparse.Namespace, fo
         extend(state, digest)
         return state
     heading_for = getattr(state, "budget", None)
-    if heading_for is not None and state.config_hash == config_hash({**ours,
-                                                                      "budget": heading_for}):
+    if heading_for is not None and _same(state.config_hash, {**ours, "budget": heading_for},
+                                         args):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
                         f"{heading_for} ({state.evaluations} evaluations done); rerun with "
                         f"--budget {heading_for} to finish it, or pass --force generate to "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from pathlib import Path
 
@@ -47,6 +48,23 @@ def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
     if not path.exists():
         return [path]
     return [path, Path(json.loads(path.read_text())["urdf"])]
+
+
+# What the asset is made of (the cache key's fields) and where it came to rest: not timings or
+# paths, which change when a deleted cache is rebuilt.
+IDENTITY_FIELDS = ("format", "source", "scale", "mass", "density", "decomposition",
+                   "resting_pose")
+
+
+def identity(run_dir: Path) -> str | None:
+    """Hash of the ingested object's contents (what downstream stages were made from)."""
+    path = Path(run_dir) / NAME / OUTPUT
+    if not path.exists():
+        return None
+    manifest = json.loads(path.read_text())
+    fields = {k: manifest.get(k) for k in IDENTITY_FIELDS}
+    fields["source"] = {k: (fields["source"] or {}).get(k) for k in ("sha256", "ycb_id")}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
 
 def ingest(args: argparse.Namespace, log) -> dict:

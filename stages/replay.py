@@ -76,28 +76,40 @@ def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
 PARTIAL = f".{OUTPUT}.partial"  #: grasps so far; a rerun of the same config resumes from it
 
 
-def _open_partial(path: Path, digest: str, log) -> h5py.File:
-    """The partial file to go on with, or a new one (another config, or unreadable after a
-    crash in mid-write)."""
-    if path.exists():
+def _progress(h5: h5py.File) -> dict:
+    """Elites replayed, grasps kept, cells dropped: one attribute, so it changes in one write."""
+    return json.loads(h5.attrs["progress"])
+
+
+def _open_partial(path: Path, digest: str, fresh: bool, log) -> h5py.File:
+    """The partial file to go on with, or a new one (``fresh``, another config, or unreadable
+    after a crash in mid-write)."""
+    if path.exists() and not fresh:
         try:
             h5 = h5py.File(path, "a")
-            if h5.attrs.get("config_hash") == digest:
-                for name in list(h5)[int(h5.attrs["kept"]):]:
+        except OSError as exc:
+            if "lock" in str(exc).lower():
+                raise UserError(f"another replay is writing {path}; wait for it or stop "
+                                f"it") from None
+            h5 = None
+            log("replay: the partial file from an interrupted run is unreadable; starting over")
+        if h5 is not None:
+            if h5.attrs.get("config_hash") == digest and "progress" in h5.attrs:
+                for name in list(h5)[_progress(h5)["kept"]:]:
                     del h5[name]  # written after the last committed chunk
                 return h5
             h5.close()
-        except (OSError, KeyError):
-            log("replay: the partial file from an interrupted run is unreadable; starting over")
-        path.unlink()
+            log("replay: the partial file is of another config or object; starting over")
+    path.unlink(missing_ok=True)
     h5 = h5py.File(path, "w")
-    h5.attrs.update({"config_hash": digest, "done": 0, "kept": 0, "dropped_cells": "[]"})
+    h5.attrs["config_hash"] = digest
+    h5.attrs["progress"] = json.dumps({"done": 0, "kept": 0, "dropped_cells": []})
     return h5
 
 
 def _append(h5: h5py.File, records: list[ReplayRecord]) -> None:
-    kept = int(h5.attrs["kept"])
-    dropped = json.loads(h5.attrs["dropped_cells"])
+    progress = _progress(h5)
+    kept, dropped = progress["kept"], progress["dropped_cells"]
     for record in records:
         if not record.reproduced:
             dropped.append(record.cell)
@@ -113,9 +125,9 @@ def _append(h5: h5py.File, records: list[ReplayRecord]) -> None:
         group.attrs["result"] = json.dumps(record.result)
         for key, values in record.trajectory.items():
             group.create_dataset(key, data=values, compression="gzip")
-    # The counters last: a crash before this line leaves groups that a resume deletes.
-    h5.attrs.update({"done": int(h5.attrs["done"]) + len(records), "kept": kept,
-                     "dropped_cells": json.dumps(dropped)})
+    # The progress last, in one write: a crash before it leaves groups that a resume deletes.
+    h5.attrs["progress"] = json.dumps({"done": progress["done"] + len(records), "kept": kept,
+                                       "dropped_cells": dropped})
     h5.flush()
 
 
@@ -123,10 +135,11 @@ def _summary(h5: h5py.File, options: RobustnessOptions) -> dict:
     groups = [h5[name] for name in h5]
     robust = [float(g.attrs["robustness"]) for g in groups
               if not np.isnan(g.attrs["robustness"])]
-    elites = int(h5.attrs["done"])
+    progress = _progress(h5)
+    elites = progress["done"]
     return {"elites": elites, "reproduced": len(groups),
             "reproduction_rate": len(groups) / elites if elites else None,
-            "dropped_cells": json.loads(h5.attrs["dropped_cells"]),
+            "dropped_cells": progress["dropped_cells"],
             "mean_robustness": float(np.mean(robust)) if robust else None,
             "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
             "robustness": vars(options)}
@@ -141,9 +154,9 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     partial = folder / PARTIAL
     # The upstream stages too: a partial file made on another object must not be resumed.
     digest = config_hash({**config(args), "upstream": upstream_sha256(folder.parent, REQUIRES)})
-    h5 = _open_partial(partial, digest, log)
+    h5 = _open_partial(partial, digest, getattr(args, "force", False), log)
     try:
-        done = int(h5.attrs["done"])
+        done = _progress(h5)["done"]
         if done:
             log(f"replay: resuming at {done}/{len(items)} elites")
         executor = make_executor(args.executor, ReplayTask(args.robot, manifest, options),

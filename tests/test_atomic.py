@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import pytest
+
 from pipeline.atomic import replace_dir, write_text
 
 
@@ -22,7 +24,7 @@ def test_replace_dir_swaps_in_the_new_folder_and_leaves_nothing_else(tmp_path):
     for folder, text in ((destination, "old"), (staging, "new")):
         folder.mkdir()
         (folder / "info.json").write_text(text)
-    assert replace_dir(staging, destination)
+    replace_dir(staging, destination)
     assert (destination / "info.json").read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dataset"]
 
@@ -31,5 +33,26 @@ def test_replace_dir_into_a_new_place(tmp_path):
     staging = tmp_path / "staging"
     staging.mkdir()
     (staging / "a").write_text("x")
-    assert replace_dir(staging, tmp_path / "nested" / "dataset")
+    replace_dir(staging, tmp_path / "nested" / "dataset")
     assert (tmp_path / "nested" / "dataset" / "a").read_text() == "x"
+
+
+def test_replace_dir_puts_the_old_folder_back_when_the_move_fails(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    destination, staging = tmp_path / "dataset", tmp_path / ".dataset.partial"
+    for folder, text in ((destination, "old"), (staging, "new")):
+        folder.mkdir()
+        (folder / "info.json").write_text(text)
+    real = Path.rename
+
+    def interrupted(self, target):
+        if self == staging:
+            raise KeyboardInterrupt  # e.g. SIGTERM between the two renames
+        return real(self, target)
+
+    monkeypatch.setattr(Path, "rename", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        replace_dir(staging, destination)
+    assert (destination / "info.json").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".dataset.partial", "dataset"]

@@ -110,6 +110,17 @@ def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsy
     assert "the object changed since the checkpoint was written; starting over" in out
     assert (tmp_path / "r" / "ingest" / "object.json").read_text() != before
     assert main(run) == 0 and capsys.readouterr().out.count("skipped") == 2
+    cached = json.loads((tmp_path / "r" / "ingest" / "object.json").read_text())["urdf"]
+    shutil.rmtree(Path(cached).parent)  # a cleared cache is rebuilt: the same object
+    assert main(run) == 0
+    out = capsys.readouterr().out
+    assert "ingest: " in out and "is missing, rerunning" in out
+    assert "generate: up to date" in out
+    assert main([*run, "--force", "generate"]) == 0  # searches again, not "resuming at 8/8"
+    out = capsys.readouterr().out
+    assert "resuming" not in out and "generate: 8 evaluations" in out
+    assert main([*run, "--force", "export"]) == 2
+    assert "--force export: this command does not run it" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("flag, message", [

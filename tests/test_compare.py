@@ -65,7 +65,7 @@ def test_an_interrupted_study_stops_as_interrupted_not_as_a_failed_run(tmp_path,
                  "--budget", "10", "--executor", "serial", "--out", str(out)]) == 130
     captured = capsys.readouterr()
     assert "run 2/2" not in captured.out  # the study stopped at the interrupt
-    assert "interrupted; rerun the same command to resume" in captured.err
+    assert captured.err.count("interrupted; rerun the same command to resume") == 1
     assert "failed or conflicts" not in captured.err
 
 

@@ -235,6 +235,52 @@ def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path)
     assert calls == [1]  # still unknown what it was made from: kept, as before the upgrade
 
 
+def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path, capsys):
+    import pickle
+
+    from pipeline.runner import config_hash, stage_config
+
+    run_dir = tmp_path / "r"
+    assert main(_small(run_dir, 10, "--method", "ME-scs")) == 0
+    # Rewrite it as the previous code did: the method as typed, in the manifest and checkpoint.
+    path = run_dir / "generate" / "manifest.json"
+    manifest = json.loads(path.read_text())
+    old = {**stage_config(manifest["config"]), "method": "ME-scs"}
+    manifest["config"], manifest["config_hash"] = old, config_hash(old)
+    path.write_text(json.dumps(manifest))
+    checkpoint = run_dir / "generate" / "checkpoint.pkl"
+    state = pickle.loads(checkpoint.read_bytes())
+    state.config_hash = config_hash(old)
+    checkpoint.write_bytes(pickle.dumps(state))
+    capsys.readouterr()
+    assert main(_small(run_dir, 10, "--method", "ME-scs")) == 0
+    assert "generate: up to date" in capsys.readouterr().out
+    assert main(_small(run_dir, 20, "--method", "ME-scs", "--extend")) == 0
+    assert "extending the finished 10-evaluation run to 20" in capsys.readouterr().out
+
+
+def test_a_difficulty_count_from_older_code_resumes(tmp_path, capsys):
+    run_dir = tmp_path / "r"
+    base = ["difficulty", *SMALL[:4], "--n-ed", "8", "--executor", "serial",
+            "--run-dir", str(run_dir)]
+    assert main([*base[:-2], "--run-dir", str(tmp_path / "ref")]) == 0  # the reference
+    expected = json.loads((tmp_path / "ref" / "difficulty" / "difficulty.json").read_text())
+    # The first 4 genomes are the same whatever --n-ed: their counts stand for the partial.
+    assert main([*base[:-2], "--n-ed", "4", "--run-dir", str(tmp_path / "four")]) == 0
+    four = json.loads((tmp_path / "four" / "difficulty" / "difficulty.json").read_text())
+    assert main(["ingest", *SMALL[:4], "--run-dir", str(run_dir)]) == 0
+    partial = {"done": 4, **{k: four[k] for k in ("touched", "successes", "invalid")},
+               # as the previous code wrote it: no "upstream" key
+               "config": {"robot": "kuka_wsg50", "object": "power_drill", "n_ed": 8, "seed": 0}}
+    (run_dir / "difficulty").mkdir()
+    (run_dir / "difficulty" / "difficulty.partial.json").write_text(json.dumps(partial))
+    capsys.readouterr()
+    assert main(base) == 0
+    assert "difficulty: resuming at 4/8 genomes" in capsys.readouterr().out
+    got = json.loads((run_dir / "difficulty" / "difficulty.json").read_text())
+    assert got == expected
+
+
 def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
     run_dir = tmp_path / "d"
     assert main(["difficulty", "--robot", "kuka_wsg50", "--object", "mug", "--n-ed", "12",

@@ -95,6 +95,8 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     with pytest.raises(KeyboardInterrupt):
         replay.run(args, folder, log=lambda *a: None)
     assert not (folder / "grasps.h5").exists()  # nothing that looks finished
+    with h5py.File(folder / stage.PARTIAL, "a") as h5:  # as if killed while writing chunk 2
+        h5.create_group("grasp_00001").create_dataset("joint_positions", data=[0.0])
     monkeypatch.setattr(stage, "make_executor", make_executor)
     lines = []
     out = replay.run(args, folder, log=lines.append)

@@ -103,7 +103,7 @@ def run_generation(state: GenerationState, executor, budget: int, folder: Path, 
                 last_checkpoint = state.evaluations
             if progress is not None:
                 progress(state, len(batch) / max(elapsed, 1e-9))
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, SIGTERM, or a crash: the last generation is consistent
         if snapshot is not None and snapshot[0] > last_checkpoint:
             _save_checkpoint(folder, snapshot[1])
         raise

@@ -123,9 +123,18 @@ def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:
         manifest = read_manifest(run_dir, name)
         if manifest is None:
             return None
-        identity = getattr(importlib.import_module(f"stages.{name}"), "identity", None)
+        identity = getattr(_stage_module(name), "identity", None)
         hashes[name] = identity(run_dir) if identity is not None else manifest["config_hash"]
     return config_hash(hashes)
+
+
+def _stage_module(name: str) -> ModuleType | None:
+    try:
+        return importlib.import_module(f"stages.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"stages.{name}":
+            raise
+        return None  # a stage defined elsewhere (tests): its config hash stands for it
 
 
 def stage_config(config: dict) -> dict:

@@ -73,8 +73,9 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
               or not continues(stage_config(then), stage_config(config), args,
                                stage_dir(run_dir, stage.NAME))):
             was = _was(changed, then, config)
-            raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds a {stage.NAME} run with "
-                            f"another config ({was}); repeat the flags it ran with, pass "
+            article = "an" if stage.NAME[0] in "aeiou" else "a"
+            raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds {article} {stage.NAME} run "
+                            f"with another config ({was}); repeat the flags it ran with, pass "
                             f"--force {stage.NAME} to replace it, or choose another --run-dir")
     folder = stage_dir(run_dir, stage.NAME)
     folder.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,7 @@ stopped early still answers the main questions. Everything resumes: rerun the sa
 Ctrl-C or SIGTERM stops every process after saving its last generation.
 
 Usage: python benchmarks/paper_study.py [--robot kuka_allegro] [--object mug] [--budget 3000]
-       [--seeds 0,1] [--processes 2]
+       [--seeds 0,1] [--processes 2] [--methods serene,ns,...]
 Output: runs/compare/<robot>/<object>/budget<N>/report.md (and report.json, plots), and one log
 per process in that folder (compare_seed<k>.log).
 """
@@ -30,8 +30,9 @@ from pathlib import Path
 from pipeline.cli import main as cli
 from pipeline.paths import REPO_ROOT
 
+# ME-nov-fit right after ME-nov-scs: the paper's ME-fit-vs-ME-scs finding needs both pairs.
 ORDER = ("random", "me_scs", "cma_mae", "me_rand", "nsmbs", "serene", "ns", "me_fit",
-         "me_nov_scs", "cma_me", "me_nov", "me_nov_fit", "cma_es", "nslc", "fit")
+         "me_nov_scs", "me_nov_fit", "cma_me", "me_nov", "cma_es", "nslc", "fit")
 
 
 def main() -> int:
@@ -41,13 +42,21 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=3000)
     parser.add_argument("--seeds", default="0,1")
     parser.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--methods", default=",".join(ORDER),
+                        help="comma-separated subset of the study's methods, run in ORDER "
+                             "(default: all 15)")
     args = parser.parse_args()
+    methods = [m for m in args.methods.split(",") if m]
+    unknown = sorted(set(methods) - set(ORDER))
+    if unknown:
+        parser.error(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(ORDER)}")
+    methods = [m for m in ORDER if m in methods]
     seeds = [s for s in args.seeds.split(",") if s]
     out = (Path("runs") / "compare" / args.robot / Path(args.object).stem
            / f"budget{args.budget}").resolve()
     out.mkdir(parents=True, exist_ok=True)
     shares = [seeds[k::args.processes] for k in range(min(args.processes, len(seeds)))]
-    common = ["--robot", args.robot, "--object", args.object, "--methods", ",".join(ORDER),
+    common = ["--robot", args.robot, "--object", args.object, "--methods", ",".join(methods),
               "--budget", str(args.budget), "--out", str(out)]
     children = []
 

@@ -12,9 +12,11 @@ stopped early still answers the main questions. Everything resumes: rerun the sa
 Ctrl-C or SIGTERM stops every process after saving its last generation.
 
 Usage: python benchmarks/paper_study.py [--robot kuka_allegro] [--object mug] [--budget 3000]
-       [--seeds 0,1] [--processes 2] [--methods serene,ns,...]
-Output: runs/compare/<robot>/<object>/budget<N>/report.md (and report.json, plots), and one log
-per process in that folder (compare_seed<k>.log).
+       [--seeds 0,1] [--processes 2] [--methods serene,ns,...] [--results DIR]
+Output: benchmarks/results/method_comparison/<robot>__<object>__budget<N>/report.md (and
+report.json, plots, and every finished run's summary, metrics and manifest, so the study resumes
+from a fresh clone); run folders and one log per process (compare_seed<k>.log) in
+runs/compare/<robot>/<object>/budget<N>/.
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ def main() -> int:
     parser.add_argument("--methods", default=",".join(ORDER),
                         help="comma-separated subset of the study's methods, run in ORDER "
                              "(default: all 15)")
+    parser.add_argument("--results", type=Path, default=None,
+                        help="where finished runs are kept and the report is written (default "
+                             "benchmarks/results/method_comparison/<robot>__<object>__budget<N>)")
     args = parser.parse_args()
     methods = [m for m in args.methods.split(",") if m]
     unknown = sorted(set(methods) - set(ORDER))
@@ -55,9 +60,13 @@ def main() -> int:
     out = (Path("runs") / "compare" / args.robot / Path(args.object).stem
            / f"budget{args.budget}").resolve()
     out.mkdir(parents=True, exist_ok=True)
+    # Finished runs are kept (and the report written) under version control: run folders
+    # are scratch, and a study spans sessions.
+    results = args.results or (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
+                               / f"{args.robot}__{Path(args.object).stem}__budget{args.budget}")
     shares = [seeds[k::args.processes] for k in range(min(args.processes, len(seeds)))]
     common = ["--robot", args.robot, "--object", args.object, "--methods", ",".join(methods),
-              "--budget", str(args.budget), "--out", str(out)]
+              "--budget", str(args.budget), "--out", str(out), "--results", str(results)]
     children = []
 
     def stop(_signum, _frame) -> None:

@@ -84,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "OUT/<method>/seed<k> (resumable run by run), then report.md, report.json "
                     "and PNG plots in OUT: cvg(A_s) over evaluations (median, quartiles), "
                     "top-10 fitnesses, cvg(A_o), outcome and success ratios, and a Mann–Whitney "
-                    "U test (Holm-corrected) of each method against ME-scs.")
+                    "U test (Holm-corrected) of each method against ME-scs. With --results, "
+                    "finished runs are also kept in that folder and the report goes there.")
     _common(compare, run_dir=False)
     compare.add_argument("--methods", default="all",
                          help="comma-separated method names, or 'all' for the paper's 15")
@@ -93,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
     compare.add_argument("--out", type=Path, default=None,
                          help="study folder (default runs/compare/<robot>/<object>/budget<N>)")
+    compare.add_argument("--results", type=Path, default=None,
+                         help="also keep each finished run's summary, metrics and manifest in "
+                              "this folder (e.g. one under version control) and write the "
+                              "report there; a run kept there counts as finished and is not "
+                              "run again, even once its run directory is gone")
     compare.add_argument("--report-only", action="store_true",
                          help="write the report from the runs finished so far; run nothing")
     compare.add_argument("--extend", action="store_true",
@@ -205,18 +211,28 @@ def cmd_compare(args) -> None:
         raise UserError(f"--budget must be positive, got {args.budget}")
     out = args.out or (Path("runs") / "compare" / args.robot / Path(args.object).stem
                        / f"budget{args.budget}")
-    runs = study_runs(methods, seeds, out, args.budget)
+    runs = study_runs(methods, seeds, out, args.budget, args.results)
 
     def report() -> Path:
-        # While running, every seed of the study found in --out (a second process's share
-        # too); --report-only, exactly the seeds asked for.
-        shown = seeds if args.report_only else sorted({*seeds, *seeds_on_disk(methods, out)})
-        return write_report(study_runs(methods, shown, out, args.budget), out,
-                            robot=args.robot, object_name=args.object, budget=args.budget)
+        # While running, every seed of the study found in --out or --results (a second
+        # process's share too); --report-only, exactly the seeds asked for.
+        shown = seeds if args.report_only else sorted(
+            {*seeds, *seeds_on_disk(methods, out, args.results)})
+        shown_runs = study_runs(methods, shown, out, args.budget, args.results)
+        if args.results is not None:
+            for run in shown_runs:
+                if run.finished_here:
+                    run.keep()
+        return write_report(shown_runs, args.results or out, robot=args.robot,
+                            object_name=args.object, budget=args.budget)
 
     for k, run in enumerate(runs, 1):
         if args.report_only:
             break
+        if run.finished_kept and not run.finished_here:
+            print(f"compare: run {k}/{len(runs)}: {run.method}, seed {run.seed}: kept in "
+                  f"{args.results}; not run again", flush=True)
+            continue
         was_finished = run.finished
         # Finished runs are skipped by the stage runner, which also refuses a run directory
         # holding a different config (e.g. another budget) instead of mixing it in.

@@ -18,11 +18,15 @@ import pandas as pd
 from scipy.stats import mannwhitneyu
 from statsmodels.stats.multitest import multipletests
 
-from pipeline.atomic import write_json, write_text
+from pipeline.atomic import write_bytes, write_json, write_text
 from pipeline.plots import plt, save_png
 
 REFERENCE = "me_scs"
 CURVE_POINTS = 100
+
+
+# What the report needs of a run, kept beside a study's report by ``--results``.
+KEPT_FILES = ("summary.json", "metrics.csv", "manifest.json")
 
 
 @dataclass(frozen=True)
@@ -31,29 +35,64 @@ class StudyRun:
     seed: int
     run_dir: Path
     budget: int
+    # A folder keeping finished runs' files (``<method>_seed<k>_<file>``), e.g. under version
+    # control: the run counts as finished if kept there, even with its run directory gone.
+    results: Path | None = None
 
     @property
-    def finished(self) -> bool:
-        """Finished at the study's budget (a run still to be extended to it is not)."""
+    def finished_here(self) -> bool:
+        """Finished at the study's budget in its run directory (a run still to be extended
+        to it is not)."""
         path = self.run_dir / "generate" / "manifest.json"
         if not path.exists():
             return False
         return json.loads(path.read_text()).get("config", {}).get("budget") == self.budget
 
+    def kept(self, name: str) -> Path:
+        return Path(self.results) / f"{self.method}_seed{self.seed}_{name}"
 
-def study_runs(methods: list[str], seeds: list[int], out: Path, budget: int) -> list[StudyRun]:
+    @property
+    def finished_kept(self) -> bool:
+        if self.results is None or not self.kept("summary.json").exists():
+            return False
+        return json.loads(self.kept("summary.json").read_text()).get("evaluations") == self.budget
+
+    @property
+    def finished(self) -> bool:
+        return self.finished_here or self.finished_kept
+
+    def files(self) -> tuple[Path, Path]:
+        """(summary.json, metrics.csv) of the finished run, the run directory's first."""
+        if self.finished_here:
+            return self.run_dir / "generate" / "summary.json", self.run_dir / "generate" / \
+                "metrics.csv"
+        return self.kept("summary.json"), self.kept("metrics.csv")
+
+    def keep(self) -> None:
+        """Copy the finished run's report files (and its manifest, for provenance) into
+        ``results``."""
+        for name in KEPT_FILES:
+            write_bytes(self.kept(name), (self.run_dir / "generate" / name).read_bytes())
+
+
+def study_runs(methods: list[str], seeds: list[int], out: Path, budget: int,
+               results: Path | None = None) -> list[StudyRun]:
     """The study's runs, method-major: ``out/<method>/seed<k>``."""
-    return [StudyRun(m, s, Path(out) / m / f"seed{s}", budget) for m in methods for s in seeds]
+    return [StudyRun(m, s, Path(out) / m / f"seed{s}", budget, results)
+            for m in methods for s in seeds]
 
 
-def seeds_on_disk(methods: list[str], out: Path) -> list[int]:
-    """Seeds with a run directory under ``out`` for any of ``methods``: another process's share
-    of the same study (one ``compare`` per core) belongs in the report too."""
+def seeds_on_disk(methods: list[str], out: Path, results: Path | None = None) -> list[int]:
+    """Seeds with a run directory under ``out`` (or kept in ``results``) for any of
+    ``methods``: another process's share of the same study (one ``compare`` per core) belongs
+    in the report too."""
     found = set()
     for method in methods:
-        for folder in (Path(out) / method).glob("seed*"):
-            if folder.name[4:].isdigit():
-                found.add(int(folder.name[4:]))
+        names = [f.name[4:] for f in (Path(out) / method).glob("seed*")]
+        if results is not None:
+            names += [f.name[len(method) + 5:-len("_summary.json")]
+                      for f in Path(results).glob(f"{method}_seed*_summary.json")]
+        found.update(int(name) for name in names if name.isdigit())
     return sorted(found)
 
 
@@ -63,10 +102,10 @@ def load_results(runs: list[StudyRun]) -> tuple[pd.DataFrame, dict]:
     for run in runs:
         if not run.finished:
             continue
-        folder = run.run_dir / "generate"
-        summary = json.loads((folder / "summary.json").read_text())
-        finals.append({"method": run.method, "seed": run.seed, **summary})
-        curves[(run.method, run.seed)] = pd.read_csv(folder / "metrics.csv")
+        summary, metrics = run.files()
+        finals.append({"method": run.method, "seed": run.seed,
+                       **json.loads(summary.read_text())})
+        curves[(run.method, run.seed)] = pd.read_csv(metrics)
     return pd.DataFrame(finals), curves
 
 

@@ -134,3 +134,33 @@ def test_a_study_split_over_processes_reports_every_seed_found(tmp_path):
     for folder in ("me_scs/seed0", "ns/seed3", "ns/seedx", "other/seed9"):
         (tmp_path / folder).mkdir(parents=True)
     assert seeds_on_disk(["me_scs", "ns"], tmp_path) == [0, 3]
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    for name in ("ns_seed5_summary.json", "me_nov_scs_seed7_summary.json", "ns_seedx_summary.json"):
+        (kept / name).write_text("{}")
+    assert seeds_on_disk(["me_scs", "ns"], tmp_path, kept) == [0, 3, 5]
+
+
+def test_runs_kept_in_results_survive_their_run_directories(tmp_path, capsys):
+    import shutil
+
+    out, results = tmp_path / "study", tmp_path / "kept"
+    args = ["compare", "--object", "power_drill", "--methods", "random", "--budget", "4",
+            "--seeds", "0", "--executor", "serial", "--out", str(out), "--results", str(results)]
+    assert main(args) == 0
+    for name in ("summary.json", "metrics.csv", "manifest.json"):
+        assert (results / f"random_seed0_{name}").read_bytes() == \
+            (out / "random" / "seed0" / "generate" / name).read_bytes()
+    first = json.loads((results / "report.json").read_text())["summary"]
+    assert not (out / "report.json").exists()  # the report goes to --results
+    shutil.rmtree(out)
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "kept in" in capsys.readouterr().out  # not run again
+    assert not (out / "random").exists()
+    assert json.loads((results / "report.json").read_text())["summary"] == first
+    assert main([*args[:-4], "--seeds", "0,1", "--report-only", "--out", str(out),
+                 "--results", str(results)]) == 0
+    assert json.loads((results / "report.json").read_text())["summary"][0]["runs"] == "1/2"
+    assert main([a if a != "4" else "6" for a in args]) == 0  # another budget: run, not kept
+    assert json.loads((results / "random_seed0_summary.json").read_text())["evaluations"] == 6

@@ -12,7 +12,6 @@ arm_max_velocity: 0.5                       # rad/s (ref)
 ik_link: 6                                  # lbr_iiwa_link_7: IK target and behaviour descriptor (ref)
 ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
                -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
-locked_joints: {7: 0.0}                     # gripper_to_arm is continuous in pybullet_data; fixed in (ref)
 # Finger joints: index -> [open target, closed target] (ref: joint limits of the tuned SDF)
 fingers:
   8: [-0.5, -0.05]

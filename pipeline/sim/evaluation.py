@@ -140,9 +140,6 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
                                      force=f, maxVelocity=cfg.arm_max_velocity,
                                      physicsClientId=c)
 
-    for j, q in robot.held_joints.items():
-        pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=q,
-                                 force=cfg.finger_force, physicsClientId=c)
     command_hand(robot.open_targets)
 
     energy = 0.0

@@ -31,7 +31,6 @@ class Robot:
     hand_joints: list[int]  #: actuated gripper/hand joints
     open_targets: np.ndarray  #: hand joint targets, gripper open
     close_targets: list[np.ndarray]  #: hand joint targets, closed, one row per grasp primitive
-    held_joints: dict[int, float]  #: non-actuated hand joints held at a fixed value
     contact_links: frozenset[int]  #: links whose contact with the object is a touch
     gripper_links: list[int]  #: links of the gripper/hand
     upper_arm_links: frozenset[int]  #: arm links the gripper must never touch
@@ -165,7 +164,6 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
         hand = [int(j) for j in cfg.fingers]
         open_t = np.array([cfg.fingers[j][0] for j in cfg.fingers], float)
         closes = [np.array([cfg.fingers[j][1] for j in cfg.fingers], float)]
-        held: dict[int, float] = {}
         for j, (a, b) in zip(hand, zip(open_t, closes[0], strict=True), strict=True):
             # (ref) tuned SDF: finger joint limits between the open and closed targets.
             pb.changeDynamics(body, j, jointLowerLimit=min(a, b), jointUpperLimit=max(a, b),
@@ -186,7 +184,7 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
         for primitive in cfg.primitives:
             active = {j for f in primitive for j in fingers[f]}
             closes.append(np.array([upper[j] if j in active else lower[j] for j in hand], float))
-        held = {}  # the non-actuated joints are frozen in the model file
+        # The non-actuated joints are frozen in the model file (allegro_model_file).
         palm = joints["flange_to_palm"][0]
         contact = frozenset(j for j in by_index if j >= palm)
         gripper_links = sorted(contact)
@@ -210,7 +208,7 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
         ik_ranges.append(hi - lo)
     # Self-collision: the hand/gripper must not hit the upper arm (links -1..4); the wrist links
     # next to it touch by construction and are not checked.
-    robot = Robot(body, cfg, arm, movable, hand, open_t, closes, held, contact, gripper_links,
+    robot = Robot(body, cfg, arm, movable, hand, open_t, closes, contact, gripper_links,
                   frozenset((-1, 0, 1, 2, 3, 4)),
                   ik_lower, ik_upper, ik_ranges, int(cfg.raw.get("ik_link", -1)))
     if cfg.kind == "allegro":
@@ -220,11 +218,9 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
 
 
 def reset_robot_state(robot: Robot, client: int) -> None:
-    """Initial joint positions (arm pose, gripper open, held joints) with zero velocity."""
+    """Initial joint positions (arm pose, gripper open) with zero velocity."""
     cfg = robot.config
     for j, q in zip(robot.arm_joints, cfg.initial_arm_positions, strict=True):
         pb.resetJointState(robot.body, j, q, 0.0, physicsClientId=client)
     for j, q in zip(robot.hand_joints, robot.open_targets, strict=True):
         pb.resetJointState(robot.body, j, float(q), 0.0, physicsClientId=client)
-    for j, q in robot.held_joints.items():
-        pb.resetJointState(robot.body, j, q, 0.0, physicsClientId=client)

@@ -13,7 +13,8 @@ Ctrl-C or SIGTERM stops every process after saving its last generation.
 
 Usage: python benchmarks/paper_study.py [--robot kuka_allegro] [--object mug] [--budget 3000]
        [--seeds 0,1] [--processes 2] [--methods serene,ns,...] [--results DIR]
-Output: benchmarks/results/method_comparison/<robot>__<object>__budget<N>/report.md (and
+Output (then benchmarks/paper_findings.py's findings.md beside the report):
+benchmarks/results/method_comparison/<robot>__<object>__budget<N>/report.md (and
 report.json, plots, and every finished run's summary, metrics and manifest, so the study resumes
 from a fresh clone); run folders and one log per process (compare_seed<k>.log) in
 runs/compare/<robot>/<object>/budget<N>/.
@@ -28,6 +29,8 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+
+import paper_findings  # benchmarks/, on sys.path when run as a script
 
 from pipeline.cli import main as cli
 from pipeline.paths import REPO_ROOT
@@ -91,7 +94,8 @@ def main() -> int:
         print(f"paper_study: exit codes {codes}; rerun the same command to resume",
               file=sys.stderr)
         return 1
-    return cli(["compare", *common, "--seeds", ",".join(seeds), "--report-only"])
+    status = cli(["compare", *common, "--seeds", ",".join(seeds), "--report-only"])
+    return status or paper_findings.main([str(results / "report.json")])
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 """The paper's findings, checked against a comparison study's report.
 
 Question: which of the paper's five findings (§5) does our reduced study reproduce, on the
-medians over seeds? The verdicts compare medians only; with few seeds per method none of
-them is significant (report.md gives the Mann–Whitney p-values), so read them as the
-direction of the effect, not as evidence.
+medians over seeds (methods whose every seed finished)? The verdicts compare medians only;
+with few seeds per method none of them is significant (report.md gives the Mann–Whitney
+p-values), so read them as the direction of the effect, not as evidence.
 
 Usage: python benchmarks/paper_findings.py [REPORT_JSON]
        (default: benchmarks/results/method_comparison/kuka_allegro__mug__budget3000/report.json)
@@ -18,75 +18,112 @@ from pathlib import Path
 
 from pipeline.atomic import write_text
 from pipeline.paths import REPO_ROOT
+from pipeline.qd.methods import METHODS
 
 DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
                   / "kuka_allegro__mug__budget3000" / "report.json")
 NOT_YET = "not measured yet"
 
 
-def _rank(values: dict[str, float], method: str) -> str:
-    """1 + the number of methods strictly ahead; 'a–b' when tied with others."""
+LARGE_MARGIN = 1.5  #: "by a large margin": at least this times the runner-up's cvg(A_s)
+ALIKE = 2.0  #: "≈": the larger of two cvg(A_s) medians at most this times the smaller
+
+
+def _rank(values: dict[str, float], method: str) -> tuple[int, int]:
+    """(best, worst) rank of ``method``: 1 + the methods strictly ahead, and its ties."""
     ahead = sum(v > values[method] for v in values.values())
     tied = sum(v == values[method] for v in values.values()) - 1
-    return f"{ahead + 1}" if not tied else f"{ahead + 1}–{ahead + 1 + tied}"
+    return ahead + 1, ahead + 1 + tied
+
+
+def _show(rank: tuple[int, int]) -> str:
+    return f"{rank[0]}" if rank[0] == rank[1] else f"{rank[0]}–{rank[1]}"
 
 
 def _verdict(holds: bool, tie: bool = False) -> str:
     return "tie" if tie else ("agrees" if holds else "disagrees")
 
 
+def _complete(row: dict) -> bool:
+    done, _, total = str(row.get("runs", "")).partition("/")
+    return row.get("cvg_success_median") is not None and done == total
+
+
 def findings(report: dict) -> list[tuple[str, str, str]]:
-    """(finding, our numbers, verdict) for each of the paper's findings."""
-    rows = {r["method"]: r for r in report["summary"] if r.get("cvg_success_median") is not None}
+    """(finding, our numbers, verdict) for each of the paper's findings.
+
+    A finding is judged only on methods whose every seed finished; the ranking ones need
+    all 15 methods (the first is given early, marked provisional).
+    """
+    rows = {r["method"]: r for r in report["summary"] if _complete(r)}
+    partial = {r["method"]: r.get("runs", "0") for r in report["summary"]
+               if r["method"] not in rows}
     cvg = {m: r["cvg_success_median"] for m, r in rows.items()}
+    every = all(m in rows for m in METHODS)
     out = []
 
-    def have(*methods: str) -> bool:
-        return all(m in rows for m in methods)
+    def missing(*methods: str) -> str | None:
+        lacking = [f"{m} {partial.get(m, '0')} runs" for m in methods if m not in rows]
+        return f"{NOT_YET} ({', '.join(lacking)})" if lacking else None
 
-    claim = "ME-scs first on cvg(A_s) by a large margin"
-    if have("me_scs") and len(rows) > 1:
-        runner_up = max((v, m) for m, v in cvg.items() if m != "me_scs")
-        margin = cvg["me_scs"] / runner_up[0] if runner_up[0] else float("inf")
-        out.append((claim, f"ME-scs {cvg['me_scs']:.5f}, rank {_rank(cvg, 'me_scs')} of "
-                           f"{len(cvg)}; next {runner_up[1]} {runner_up[0]:.5f} "
-                           f"(×{margin:.1f})",
-                    _verdict(cvg["me_scs"] > runner_up[0], cvg["me_scs"] == runner_up[0])))
+    claim = f"ME-scs first on cvg(A_s) by a large margin (≥ ×{LARGE_MARGIN})"
+    if missing("me_scs") or len(rows) < 2:
+        out.append((claim, "", missing("me_scs") or NOT_YET))
     else:
-        out.append((claim, "", NOT_YET))
+        best, runner_up = cvg["me_scs"], max((v, m) for m, v in cvg.items() if m != "me_scs")
+        margin = best / runner_up[0] if runner_up[0] else float("inf")
+        verdict = _verdict(best > runner_up[0] and margin >= LARGE_MARGIN, best == runner_up[0])
+        if best > runner_up[0] and margin < LARGE_MARGIN:
+            verdict = "first, small margin"
+        if not every:
+            verdict += f" (provisional: {len(rows)} of {len(METHODS)} methods)"
+        out.append((claim, f"ME-scs {best:.5f}, rank {_show(_rank(cvg, 'me_scs'))} of "
+                           f"{len(cvg)}; next {runner_up[1]} {runner_up[0]:.5f} "
+                           f"(×{margin:.1f})", verdict))
 
     claim = "CMA-MAE and ME-rand next (ranks 2–3)"
-    if have("cma_mae", "me_rand") and len(rows) == len(report["summary"]):
-        ranks = {m: _rank(cvg, m) for m in ("cma_mae", "me_rand")}
-        second = sorted(v for m, v in cvg.items() if m != "me_scs")[-2:]
-        holds = all(cvg[m] >= second[0] for m in ranks)
-        out.append((claim, f"CMA-MAE rank {ranks['cma_mae']}, ME-rand rank {ranks['me_rand']} "
-                           f"of {len(cvg)}", _verdict(holds)))
+    if not every:
+        out.append((claim, "", missing("cma_mae", "me_rand") or
+                    f"{NOT_YET} (needs all {len(METHODS)} methods)"))
     else:
-        out.append((claim, "", NOT_YET + " (needs every method)"))
+        ranks = {m: _rank(cvg, m) for m in ("cma_mae", "me_rand")}
+        inside = all(lo >= 2 and hi <= 3 for lo, hi in ranks.values())
+        straddle = not inside and all(lo <= 3 and hi >= 2 for lo, hi in ranks.values())
+        out.append((claim, f"CMA-MAE rank {_show(ranks['cma_mae'])}, ME-rand rank "
+                           f"{_show(ranks['me_rand'])} of {len(cvg)}",
+                    _verdict(inside, straddle)))
 
-    claim = "NSMBS ≈ SERENE > NS on cvg(A_s)"
-    if have("nsmbs", "serene", "ns"):
+    claim = f"NSMBS ≈ SERENE on cvg(A_s) (within ×{ALIKE})"
+    if missing("nsmbs", "serene"):
+        out.append((claim, "", missing("nsmbs", "serene")))
+    else:
+        low, high = sorted((cvg["nsmbs"], cvg["serene"]))
+        alike = high <= ALIKE * low if low else high == 0
+        out.append((claim, f"NSMBS {cvg['nsmbs']:.5f}, SERENE {cvg['serene']:.5f}",
+                    _verdict(alike)))
+
+    claim = "NSMBS and SERENE above NS on cvg(A_s)"
+    if missing("nsmbs", "serene", "ns"):
+        out.append((claim, "", missing("nsmbs", "serene", "ns")))
+    else:
         low = min(cvg["nsmbs"], cvg["serene"])
         out.append((claim, f"NSMBS {cvg['nsmbs']:.5f}, SERENE {cvg['serene']:.5f}, "
                            f"NS {cvg['ns']:.5f}", _verdict(low > cvg["ns"], low == cvg["ns"])))
-    else:
-        out.append((claim, "", NOT_YET))
 
     claim = "NS no better than Random on cvg(A_o)"
-    if have("ns", "random"):
-        ns, rnd = rows["ns"]["cvg_outcome_median"], rows["random"]["cvg_outcome_median"]
-        out.append((claim, f"NS {ns:.5f}, Random {rnd:.5f}", _verdict(ns <= rnd)))
+    if missing("ns", "random"):
+        out.append((claim, "", missing("ns", "random")))
     else:
-        out.append((claim, "", NOT_YET))
+        ns, rnd = rows["ns"]["cvg_outcome_median"], rows["random"]["cvg_outcome_median"]
+        out.append((claim, f"NS {ns:.4f}, Random {rnd:.4f}", _verdict(ns <= rnd)))
 
     for fit, scs in (("me_fit", "me_scs"), ("me_nov_fit", "me_nov_scs")):
         claim = f"{fit} slightly better top-10 fitness than {scs}"
-        if have(fit, scs):
+        if missing(fit, scs):
+            out.append((claim, "", missing(fit, scs)))
+        else:
             a, b = rows[fit]["top10_median"], rows[scs]["top10_median"]
             out.append((claim, f"{fit} {a:.3f}, {scs} {b:.3f}", _verdict(a > b, a == b)))
-        else:
-            out.append((claim, "", NOT_YET))
     return out
 
 

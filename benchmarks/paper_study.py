@@ -33,7 +33,9 @@ from pathlib import Path
 import paper_findings  # benchmarks/, on sys.path when run as a script
 
 from pipeline.cli import main as cli
+from pipeline.errors import UserError
 from pipeline.paths import REPO_ROOT
+from pipeline.qd.methods import method_key
 
 # ME-nov-fit right after ME-nov-scs: the paper's ME-fit-vs-ME-scs finding needs both pairs.
 ORDER = ("random", "me_scs", "cma_mae", "me_rand", "nsmbs", "serene", "ns", "me_fit",
@@ -54,10 +56,10 @@ def main() -> int:
                         help="where finished runs are kept and the report is written (default "
                              "benchmarks/results/method_comparison/<robot>__<object>__budget<N>)")
     args = parser.parse_args()
-    methods = [m for m in args.methods.split(",") if m]
-    unknown = sorted(set(methods) - set(ORDER))
-    if unknown:
-        parser.error(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(ORDER)}")
+    try:
+        methods = {method_key(m) for m in args.methods.split(",") if m}
+    except UserError as error:
+        parser.error(str(error))
     methods = [m for m in ORDER if m in methods]
     seeds = [s for s in args.seeds.split(",") if s]
     out = (Path("runs") / "compare" / args.robot / Path(args.object).stem
@@ -65,11 +67,11 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     # Finished runs are kept (and the report written) under version control: run folders
     # are scratch, and a study spans sessions.
-    results = args.results or (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
-                               / f"{args.robot}__{Path(args.object).stem}__budget{args.budget}")
+    results = (args.results or REPO_ROOT / "benchmarks" / "results" / "method_comparison"
+               / f"{args.robot}__{Path(args.object).stem}__budget{args.budget}").resolve()
     shares = [seeds[k::args.processes] for k in range(min(args.processes, len(seeds)))]
-    common = ["--robot", args.robot, "--object", args.object, "--methods", ",".join(methods),
-              "--budget", str(args.budget), "--out", str(out), "--results", str(results)]
+    common = ["--robot", args.robot, "--object", args.object, "--budget", str(args.budget),
+              "--out", str(out), "--results", str(results)]
     children = []
 
     def stop(_signum, _frame) -> None:
@@ -84,9 +86,9 @@ def main() -> int:
         for share in shares:
             log = logs.enter_context(open(out / f"compare_seed{'_'.join(share)}.log", "a"))
             children.append(subprocess.Popen(
-                [sys.executable, "-m", "pipeline", "compare", *common, "--seeds",
-                 ",".join(share), "--workers", "1"], cwd=REPO_ROOT, stdout=log,
-                stderr=subprocess.STDOUT))
+                [sys.executable, "-m", "pipeline", "compare", *common, "--methods",
+                 ",".join(methods), "--seeds", ",".join(share), "--workers", "1"],
+                cwd=REPO_ROOT, stdout=log, stderr=subprocess.STDOUT))
         print(f"paper_study: {len(children)} processes, seeds {shares}; logs in {out}",
               flush=True)
         codes = [child.wait() for child in children]
@@ -94,7 +96,9 @@ def main() -> int:
         print(f"paper_study: exit codes {codes}; rerun the same command to resume",
               file=sys.stderr)
         return 1
-    status = cli(["compare", *common, "--seeds", ",".join(seeds), "--report-only"])
+    # Every method of the study, also after a --methods subset: the report is the study's.
+    status = cli(["compare", *common, "--methods", ",".join(ORDER), "--seeds", ",".join(seeds),
+                  "--report-only"])
     return status or paper_findings.main([str(results / "report.json")])
 
 

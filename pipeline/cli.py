@@ -97,8 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--results", type=Path, default=None,
                          help="also keep each finished run's summary, metrics and manifest in "
                               "this folder (e.g. one under version control) and write the "
-                              "report there; a run kept there counts as finished and is not "
-                              "run again, even once its run directory is gone")
+                              "report there, over every method kept there too; a run kept "
+                              "there counts as finished and is not run again, even once its "
+                              "run directory is gone. One folder per study: kept runs of "
+                              "other settings (e.g. another --budget) are refused")
     compare.add_argument("--report-only", action="store_true",
                          help="write the report from the runs finished so far; run nothing")
     compare.add_argument("--extend", action="store_true",
@@ -194,8 +196,29 @@ def cmd_dataset(args) -> None:
               file=sys.stderr)
 
 
+def _check_kept(runs: list, generate_flags, results: Path) -> None:
+    """Refuse a --results folder keeping runs of other settings (another budget, batch size,
+    object…): they would be reported as this study's, or overwritten by it."""
+    import stages.generate as generate_stage
+    from pipeline.comparison import kept_mismatch
+
+    parser = build_parser()
+    unchecked = [run for run in runs if run.is_kept and run.kept_config() is None]
+    if unchecked:
+        print(f"note: {len(unchecked)} runs in {results} were kept without their manifest; "
+              f"only their method, seed and budget can be checked", file=sys.stderr)
+    for run in runs:
+        if not run.is_kept:
+            continue
+        expected = generate_stage.config(parser.parse_args(generate_flags(run)))
+        changes = kept_mismatch(run, expected)
+        if changes:
+            raise UserError(f"{results} keeps a {run.method} seed {run.seed} run of other "
+                            f"settings ({changes}); give this study its own --results folder")
+
+
 def cmd_compare(args) -> None:
-    from pipeline.comparison import seeds_on_disk, study_runs, write_report
+    from pipeline.comparison import kept_methods, seeds_on_disk, study_runs, write_report
     from pipeline.qd.methods import METHODS, method_key
 
     _check_robot(args.robot)
@@ -213,18 +236,35 @@ def cmd_compare(args) -> None:
                        / f"budget{args.budget}")
     runs = study_runs(methods, seeds, out, args.budget, args.results)
 
+    def generate_flags(run) -> list[str]:
+        flags = ["generate", "--robot", args.robot, "--object", args.object, "--method",
+                 run.method, "--seed", str(run.seed), "--budget", str(args.budget),
+                 "--checkpoint-every", str(args.checkpoint_every), "--executor", args.executor,
+                 "--run-dir", str(run.run_dir)]
+        for flag in ("workers", "scheduler", "batch_size", "initial_population"):
+            if getattr(args, flag) is not None:
+                flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+        return flags + (["--extend"] if args.extend else [])
+
+    def shown_runs() -> list:
+        # With --results, every method kept there too; while running, every seed found in
+        # --out or --results (a second process's share); --report-only, the seeds asked for.
+        shown = list(dict.fromkeys([*methods, *kept_methods(list(METHODS), args.results)]))
+        shown_seeds = seeds if args.report_only else sorted(
+            {*seeds, *seeds_on_disk(shown, out, args.results)})
+        return study_runs(shown, shown_seeds, out, args.budget, args.results)
+
     def report() -> Path:
-        # While running, every seed of the study found in --out or --results (a second
-        # process's share too); --report-only, exactly the seeds asked for.
-        shown = seeds if args.report_only else sorted(
-            {*seeds, *seeds_on_disk(methods, out, args.results)})
-        shown_runs = study_runs(methods, shown, out, args.budget, args.results)
+        shown = shown_runs()
         if args.results is not None:
-            for run in shown_runs:
+            for run in shown:
                 if run.finished_here:
                     run.keep()
-        return write_report(shown_runs, args.results or out, robot=args.robot,
+        return write_report(shown, args.results or out, robot=args.robot,
                             object_name=args.object, budget=args.budget)
+
+    if args.results is not None:  # before anything runs: kept runs must be of this study
+        _check_kept(shown_runs(), generate_flags, args.results)
 
     for k, run in enumerate(runs, 1):
         if args.report_only:
@@ -237,15 +277,7 @@ def cmd_compare(args) -> None:
         # Finished runs are skipped by the stage runner, which also refuses a run directory
         # holding a different config (e.g. another budget) instead of mixing it in.
         print(f"compare: run {k}/{len(runs)}: {run.method}, seed {run.seed}", flush=True)
-        flags = ["generate", "--robot", args.robot, "--object", args.object, "--method",
-                 run.method, "--seed", str(run.seed), "--budget", str(args.budget),
-                 "--checkpoint-every", str(args.checkpoint_every), "--executor", args.executor,
-                 "--run-dir", str(run.run_dir)]
-        for flag in ("workers", "scheduler", "batch_size", "initial_population"):
-            if getattr(args, flag) is not None:
-                flags += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
-        flags += ["--extend"] if args.extend else []
-        status = main(flags)
+        status = main(generate_flags(run))
         if status == INTERRUPTED:
             raise _ReportedInterrupt  # the run said so already
         if status != 0:

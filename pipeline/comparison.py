@@ -19,14 +19,18 @@ from scipy.stats import mannwhitneyu
 from statsmodels.stats.multitest import multipletests
 
 from pipeline.atomic import write_bytes, write_json, write_text
+from pipeline.errors import UserError
 from pipeline.plots import plt, save_png
+from pipeline.qd.methods import method_key
+from pipeline.runner import UPSTREAM, describe_changes
 
 REFERENCE = "me_scs"
 CURVE_POINTS = 100
 
 
-# What the report needs of a run, kept beside a study's report by ``--results``.
-KEPT_FILES = ("summary.json", "metrics.csv", "manifest.json")
+# What the report needs of a run, kept beside a study's report by ``--results``; the summary
+# last, since it marks the run as kept.
+KEPT_FILES = ("metrics.csv", "manifest.json", "summary.json")
 
 
 @dataclass(frozen=True)
@@ -52,10 +56,20 @@ class StudyRun:
         return Path(self.results) / f"{self.method}_seed{self.seed}_{name}"
 
     @property
+    def is_kept(self) -> bool:
+        """A complete copy of the run is in ``results`` (at whatever budget)."""
+        return self.results is not None and all(
+            self.kept(name).exists() for name in ("summary.json", "metrics.csv"))
+
+    def kept_config(self) -> dict | None:
+        """The kept run's generate config; None for runs kept without their manifest."""
+        path = self.kept("manifest.json")
+        return json.loads(path.read_text()).get("config") if path.exists() else None
+
+    @property
     def finished_kept(self) -> bool:
-        if self.results is None or not self.kept("summary.json").exists():
-            return False
-        return json.loads(self.kept("summary.json").read_text()).get("evaluations") == self.budget
+        return self.is_kept and json.loads(
+            self.kept("summary.json").read_text()).get("evaluations") == self.budget
 
     @property
     def finished(self) -> bool:
@@ -73,6 +87,38 @@ class StudyRun:
         ``results``."""
         for name in KEPT_FILES:
             write_bytes(self.kept(name), (self.run_dir / "generate" / name).read_bytes())
+
+
+def kept_mismatch(run: StudyRun, expected: dict) -> str | None:
+    """How the run kept for ``run`` differs from the generate config ``expected`` (old → new),
+    or None if it matches or nothing is kept. A run kept without its manifest is checked on
+    what its summary holds: method, seed and budget."""
+    if not run.is_kept:
+        return None
+    kept = run.kept_config()
+    if kept is None:
+        summary = json.loads(run.kept("summary.json").read_text())
+        kept = {"method": summary.get("method"), "seed": summary.get("seed"),
+                "budget": summary.get("evaluations")}
+        expected = {k: expected.get(k) for k in kept}
+    # The registry key: older code kept the method as typed ("ME-scs").
+    kept = {k: (_method_key(v) if k == "method" else v) for k, v in kept.items() if k != UPSTREAM}
+    changed = sorted(k for k in kept.keys() | expected.keys() if kept.get(k) != expected.get(k))
+    return describe_changes(changed, kept, expected) if changed else None
+
+
+def _method_key(name):
+    try:
+        return method_key(name)
+    except UserError:
+        return name
+
+
+def kept_methods(methods: list[str], results: Path | None) -> list[str]:
+    """Those of ``methods`` (in their order) with at least one run kept in ``results``."""
+    if results is None:
+        return []
+    return [m for m in methods if any(Path(results).glob(f"{m}_seed*_summary.json"))]
 
 
 def study_runs(methods: list[str], seeds: list[int], out: Path, budget: int,
@@ -189,7 +235,10 @@ def write_report(runs: list[StudyRun], out: Path, *, robot: str, object_name: st
     final, curves = load_results(runs)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    if final.empty:
+    if final.empty:  # report.json too, so nothing reads an older study's numbers
+        write_json(out / "report.json", {"robot": robot, "object": object_name,
+                                         "budget": budget, "seeds": seeds, "summary": [],
+                                         "tests": []})
         text = f"# Method comparison: {robot} / {object_name}\n\nNo run has finished yet.\n"
         write_text(out / "report.md", text)
         return out / "report.md"

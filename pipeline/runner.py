@@ -72,7 +72,7 @@ def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
         elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
               or not continues(stage_config(then), stage_config(config), args,
                                stage_dir(run_dir, stage.NAME))):
-            was = _was(changed, then, config)
+            was = describe_changes(changed, then, config)
             article = "an" if stage.NAME[0] in "aeiou" else "a"
             raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds {article} {stage.NAME} run "
                             f"with another config ({was}); repeat the flags it ran with, pass "
@@ -94,8 +94,9 @@ def _missing_outputs(stage: ModuleType, args, folder: Path) -> list[Path]:
     return [] if outputs is None else [p for p in outputs(args, folder) if not Path(p).exists()]
 
 
-def _was(keys: list[str], previous: dict, config: dict) -> str:
-    """'budget: 20000 → 5000; params.batch_size: 10 → 100' (an input hash only by name)."""
+def describe_changes(keys: list[str], previous: dict, config: dict) -> str:
+    """The changed ``keys``, old → new: 'budget: 20000 → 5000; params.batch_size: 10 → 100'
+    (an input hash only by name)."""
     def short(value) -> str:
         text = json.dumps(value, sort_keys=True, default=str)
         return text if len(text) <= 60 else text[:57] + "..."

@@ -159,8 +159,46 @@ def test_runs_kept_in_results_survive_their_run_directories(tmp_path, capsys):
     assert "kept in" in capsys.readouterr().out  # not run again
     assert not (out / "random").exists()
     assert json.loads((results / "report.json").read_text())["summary"] == first
-    assert main([*args[:-4], "--seeds", "0,1", "--report-only", "--out", str(out),
+    # --report-only: the seeds asked for, and every method kept in --results
+    assert main(["compare", "--object", "power_drill", "--methods", "me_scs", "--budget", "4",
+                 "--seeds", "0,1", "--report-only", "--out", str(out),
                  "--results", str(results)]) == 0
-    assert json.loads((results / "report.json").read_text())["summary"][0]["runs"] == "1/2"
-    assert main([a if a != "4" else "6" for a in args]) == 0  # another budget: run, not kept
-    assert json.loads((results / "random_seed0_summary.json").read_text())["evaluations"] == 6
+    rows = {r["method"]: r["runs"] for r in
+            json.loads((results / "report.json").read_text())["summary"]}
+    assert rows == {"me_scs": "0/2", "random": "1/2"}
+
+
+@pytest.mark.parametrize("change, message", [
+    (["--budget", "6"], "(budget: 4 → 6)"),
+    (["--budget", "6", "--extend"], "(budget: 4 → 6)"),
+    (["--batch-size", "2"], "params.batch_size: 100 → 2"),
+    (["--object", "mug"], "object: \"power_drill\" → \"mug\""),
+])
+def test_a_results_folder_keeping_other_settings_is_refused_before_running(tmp_path, capsys,
+                                                                           change, message):
+    results = tmp_path / "kept"
+    args = ["compare", "--object", "power_drill", "--methods", "random", "--budget", "4",
+            "--seeds", "0", "--executor", "serial", "--out", str(tmp_path / "a"),
+            "--results", str(results)]
+    assert main(args) == 0
+    kept = (results / "random_seed0_summary.json").read_bytes()
+    other = [*args[:-4], "--out", str(tmp_path / "b"), "--results", str(results)]
+    for flag, value in zip(change[::2], change[1::2], strict=False):
+        other = other[:other.index(flag) + 1] + [value] + other[other.index(flag) + 2:] \
+            if flag in other else [*other, flag, value]
+    if "--extend" in change:
+        other.append("--extend")
+    capsys.readouterr()
+    assert main(other) == 2
+    err = capsys.readouterr().err
+    assert "keeps a random seed 0 run of other settings" in err and message in err
+    assert not (tmp_path / "b").exists()  # nothing ran
+    assert (results / "random_seed0_summary.json").read_bytes() == kept
+
+
+def test_a_half_kept_run_does_not_count(tmp_path):
+    (tmp_path / "ns_seed0_summary.json").write_text('{"evaluations": 10}')
+    run = study_runs(["ns"], [0], tmp_path / "out", 10, results=tmp_path)[0]
+    assert not run.is_kept and not run.finished  # the summary is written last
+    (tmp_path / "ns_seed0_metrics.csv").write_text("evaluations\n10\n")
+    assert run.finished_kept and run.finished and run.kept_config() is None

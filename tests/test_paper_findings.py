@@ -1,4 +1,4 @@
-"""benchmarks/paper_findings.py: the paper's five findings read off a comparison report."""
+"""benchmarks/paper_findings.py: the paper's findings read off a comparison report."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import importlib.util
 import json
 
 from pipeline.paths import REPO_ROOT
+from pipeline.qd.methods import METHODS
 
 _spec = importlib.util.spec_from_file_location(
     "paper_findings", REPO_ROOT / "benchmarks" / "paper_findings.py")
@@ -13,35 +14,56 @@ paper_findings = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(paper_findings)
 
 
-def _report(rows: dict[str, tuple[float, float, float]], missing: tuple[str, ...] = ()) -> dict:
-    """rows: method -> (cvg(A_s) median, cvg(A_o) median, top-10 median)."""
-    summary = [{"method": m, "cvg_success_median": s, "cvg_outcome_median": o,
-                "top10_median": t} for m, (s, o, t) in rows.items()]
-    summary += [{"method": m, "runs": "0/2"} for m in missing]
+def _report(rows: dict[str, tuple[float, float, float]], runs: dict[str, str] | None = None
+            ) -> dict:
+    """rows: method -> (cvg(A_s) median, cvg(A_o) median, top-10 median); every method of
+    the paper not in ``rows`` is in the report with no finished run."""
+    runs = runs or {}
+    summary = [{"method": m, "runs": runs.get(m, "2/2"), "cvg_success_median": s,
+                "cvg_outcome_median": o, "top10_median": t} for m, (s, o, t) in rows.items()]
+    summary += [{"method": m, "runs": "0/2"} for m in METHODS if m not in rows]
     return {"robot": "r", "object": "o", "budget": 10, "seeds": [0, 1], "summary": summary}
 
 
-PAPER_LIKE = {"me_scs": (0.05, 0.2, 0.5), "cma_mae": (0.03, 0.2, 0.4), "me_rand": (0.02, 0.3, 0.3),
-              "nsmbs": (0.01, 0.2, 0.2), "serene": (0.01, 0.2, 0.2), "ns": (0.0, 0.1, 0.0),
-              "random": (0.0, 0.1, 0.1), "me_fit": (0.015, 0.2, 0.6),
-              "me_nov_fit": (0.005, 0.2, 0.5), "me_nov_scs": (0.006, 0.2, 0.4)}
+# As in the paper: ME-scs far ahead, CMA-MAE and ME-rand next, NSMBS ≈ SERENE > NS, ...
+PAPER_LIKE = {m: (0.001, 0.2, 0.1) for m in METHODS} | {
+    "me_scs": (0.05, 0.2, 0.5), "cma_mae": (0.03, 0.2, 0.4), "me_rand": (0.02, 0.3, 0.3),
+    "nsmbs": (0.012, 0.2, 0.2), "serene": (0.01, 0.2, 0.2), "ns": (0.0, 0.1, 0.0),
+    "random": (0.0, 0.1, 0.1), "me_fit": (0.015, 0.2, 0.6), "me_nov_fit": (0.005, 0.2, 0.5),
+    "me_nov_scs": (0.006, 0.2, 0.4)}
+
+
+def verdicts(report: dict) -> list[str]:
+    return [verdict for _, _, verdict in paper_findings.findings(report)]
 
 
 def test_a_paper_like_report_agrees_with_every_finding():
     rows = paper_findings.findings(_report(PAPER_LIKE))
-    assert len(rows) == 6
-    assert [verdict for _, _, verdict in rows] == ["agrees"] * 6
-    assert "rank 1 of 10" in rows[0][1] and "cma_mae 0.03000 (×1.7)" in rows[0][1]
+    assert [verdict for _, _, verdict in rows] == ["agrees"] * 7
+    assert "rank 1 of 15" in rows[0][1] and "cma_mae 0.03000 (×1.7)" in rows[0][1]
+    assert rows[1][1] == "CMA-MAE rank 2, ME-rand rank 3 of 15"
 
 
-def test_disagreements_ties_and_missing_methods_are_told_apart():
-    rows = dict(PAPER_LIKE, cma_mae=(0.0, 0.1, 0.0), ns=(0.01, 0.3, 0.0))
-    verdicts = [v for _, _, v in paper_findings.findings(_report(rows))]
-    assert verdicts == ["agrees", "disagrees", "tie", "disagrees", "agrees", "agrees"]
-    partial = {m: rows[m] for m in ("me_scs", "me_rand", "random")}
-    verdicts = [v for _, _, v in paper_findings.findings(_report(partial, ("ns", "cma_mae")))]
-    assert verdicts[0] == "agrees"
-    assert all(v.startswith(paper_findings.NOT_YET) for v in verdicts[1:])
+def test_disagreements_ties_and_small_margins_are_told_apart():
+    rows = dict(PAPER_LIKE, me_scs=(0.025, 0.2, 0.5), cma_mae=(0.0, 0.1, 0.0),
+                ns=(0.01, 0.3, 0.0), serene=(0.001, 0.2, 0.2))
+    assert verdicts(_report(rows)) == ["first, small margin", "disagrees", "disagrees",
+                                       "disagrees", "disagrees", "agrees", "agrees"]
+    # ME-rand tied with another method across the rank-3 boundary; SERENE tied with NS
+    rows = dict(PAPER_LIKE, me_fit=(0.02, 0.2, 0.6), serene=(0.0, 0.2, 0.2))
+    assert verdicts(_report(rows))[1:4] == ["tie", "disagrees", "tie"]
+    # CMA-MAE ahead of ME-scs: not "next"
+    rows = dict(PAPER_LIKE, cma_mae=(0.06, 0.2, 0.4))
+    assert verdicts(_report(rows))[:2] == ["disagrees", "disagrees"]
+
+
+def test_only_methods_with_every_seed_finished_are_judged():
+    rows = {m: PAPER_LIKE[m] for m in ("me_scs", "me_rand", "random", "ns")}
+    found = verdicts(_report(rows, runs={"ns": "1/2"}))
+    assert found[0] == "agrees (provisional: 3 of 15 methods)"
+    assert found[1] == f"{paper_findings.NOT_YET} (cma_mae 0/2 runs)"
+    assert found[4] == f"{paper_findings.NOT_YET} (ns 1/2 runs)"
+    assert all(v.startswith(paper_findings.NOT_YET) for v in found[1:])
 
 
 def test_main_writes_findings_beside_the_report(tmp_path, capsys):

@@ -16,6 +16,10 @@ from pipeline.qd.variation import mutate, uniform_genomes
 #: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
 #: novelty_fitness: ME-nov-fit · novelty_success: ME-nov-scs
 SELECTIONS = ("uniform", "success", "fitness", "novelty", "novelty_fitness", "novelty_success")
+#: Rules that take every successful elite first and fill up uniformly while there are fewer
+#: than λ: ME-scs, and ME-nov-scs / ME-nov-fit, whose novelty pressure applies to successes
+#: only (paper §4.2 "similarly to ME-scs", §5.3; the authors' code fills the same way).
+SUCCESS_FIRST = ("success", "novelty_success", "novelty_fitness")
 
 
 class ParentSelectionEmitter(EmitterBase):
@@ -26,10 +30,12 @@ class ParentSelectionEmitter(EmitterBase):
         selection: ``"uniform"`` (ME-rand: parents uniform among elites); ``"success"``
             (ME-scs: parents uniform among successful elites, filled up with uniformly drawn
             elites when there are fewer successes than ``batch_size``); ``"fitness"``
-            (ME-fit: the fittest elites); ``"novelty"`` (ME-nov: the most novel elites);
-            ``"novelty_fitness"`` (ME-nov-fit: Pareto fronts over novelty and fitness);
-            ``"novelty_success"`` (ME-nov-scs: successes first, each group most novel first).
-            The ranked rules take the top ``batch_size`` elites, cycling when there are fewer.
+            (ME-fit: the fittest elites, ties at random); ``"novelty"`` (ME-nov: the most
+            novel elites); ``"novelty_success"`` (ME-nov-scs) and ``"novelty_fitness"``
+            (ME-nov-fit): as ME-scs while there are fewer successes than ``batch_size``,
+            then the most novel successes, or the successes by Pareto fronts over novelty
+            and fitness. The ranked rules over all elites cycle when there are fewer than
+            ``batch_size``.
         sigma: standard deviation of the Gaussian mutation, e.g. ``0.5``.
         gene_probability: probability that a gene is mutated, e.g. ``0.3``.
         batch_size: λ, offspring per ``ask()``.
@@ -60,30 +66,29 @@ class ParentSelectionEmitter(EmitterBase):
         n = len(data["index"])
         if self.selection == "uniform":
             return self.rng.integers(0, n, size=self.batch_size)
-        if self.selection == "success":
+        if self.selection in SUCCESS_FIRST:
             successes = np.flatnonzero(data["success"])
-            if len(successes) >= self.batch_size:
+            if len(successes) < self.batch_size:
+                fill = self.rng.integers(0, n, size=self.batch_size - len(successes))
+                return np.concatenate([successes, fill])
+            if self.selection == "success":
                 return successes[self.rng.integers(0, len(successes), size=self.batch_size)]
-            fill = self.rng.integers(0, n, size=self.batch_size - len(successes))
-            return np.concatenate([successes, fill])
-        return np.resize(self.ranked_elites(data), self.batch_size)
+            return self.ranked(data, successes)[: self.batch_size]
+        return np.resize(self.ranked(data, np.arange(n)), self.batch_size)
 
-    def ranked_elites(self, data: dict) -> np.ndarray:
-        """All archive rows, best first under the ranked selection rules."""
+    def ranked(self, data: dict, rows: np.ndarray) -> np.ndarray:
+        """``rows`` of the archive, best first under the ranked selection rule (novelty is
+        measured among all elites)."""
         # A random permutation first, then a stable sort: ties (e.g. the many zero fitnesses
         # of failed grasps) are broken at random rather than by archive position.
-        order = self.rng.permutation(len(data["index"]))
+        order = rows[self.rng.permutation(len(rows))]
         fitness = np.asarray(data["fitness"])[order]
         if self.selection == "fitness":
             return order[np.argsort(-fitness, kind="stable")]
-        novelty = novelty_among(np.asarray(data["measures"])[order], K_NEIGHBOURS)
-        if self.selection == "novelty":
-            return order[np.argsort(-novelty, kind="stable")]
-        if self.selection == "novelty_success":
-            success = np.asarray(data["success"])[order]
-            return order[np.lexsort((-novelty, ~success))]
-        return order[pareto_order(novelty, fitness, self.batch_size)]
-
+        novelty = novelty_among(np.asarray(data["measures"]), K_NEIGHBOURS)[order]
+        if self.selection == "novelty_fitness":
+            return order[pareto_order(novelty, fitness, self.batch_size)]
+        return order[np.argsort(-novelty, kind="stable")]
 
     def ask(self) -> np.ndarray:
         if self.asked < self.initial_population or self.archive.empty:

@@ -57,27 +57,43 @@ def test_me_nov_parents_are_the_most_novel_elites():
     assert novelty[parents].min() >= np.sort(novelty)[-100]
 
 
-def test_me_nov_scs_takes_successes_first_most_novel_first():
-    emitter = _filled_emitter("novelty_success")
+@pytest.mark.parametrize("selection", ["novelty_success", "novelty_fitness"])
+def test_me_nov_scs_and_me_nov_fit_act_as_me_scs_while_successes_are_fewer_than_lambda(
+        selection):
+    emitter = _filled_emitter(selection)
     data = emitter.archive.data()
     n_success = int(data["success"].sum())
     assert 0 < n_success < 100
     parents = emitter.select_parents()
-    assert data["success"][parents[:n_success]].all()
-    assert not data["success"][parents[n_success:]].any()
-    novelty = novelty_among(data["measures"])
-    rest = parents[n_success:]
-    assert np.all(np.diff(novelty[rest]) <= 0)  # failures follow, most novel first
+    assert set(parents[:n_success]) == set(np.flatnonzero(data["success"]))
+    # the fill is ME-scs's: uniform over all elites, the same draw for the same seed
+    assert np.array_equal(parents, _filled_emitter("success").select_parents())
 
 
-def test_me_nov_fit_parents_start_with_the_pareto_front():
-    emitter = _filled_emitter("novelty_fitness")
+def test_me_nov_scs_then_takes_the_most_novel_successes():
+    emitter = _filled_emitter("novelty_success", batch_size=10)
     data = emitter.archive.data()
-    novelty, fitness = novelty_among(data["measures"]), data["fitness"]
+    successes = np.flatnonzero(data["success"])
+    assert len(successes) > 10  # more successes than parents: novelty decides
+    novelty = novelty_among(data["measures"])  # among all elites
+    parents = emitter.select_parents()
+    assert set(parents) <= set(successes) and len(set(parents)) == 10
+    assert novelty[parents].min() >= np.sort(novelty[successes])[-10]
+    assert np.all(np.diff(novelty[parents]) <= 0)
+
+
+def test_me_nov_fit_then_takes_successes_by_pareto_fronts():
+    emitter = _filled_emitter("novelty_fitness", batch_size=10)
+    data = emitter.archive.data()
+    successes = np.flatnonzero(data["success"])
+    assert len(successes) > 10
+    novelty, fitness = novelty_among(data["measures"])[successes], data["fitness"][successes]
     dominated = [(novelty > novelty[i]) & (fitness >= fitness[i])
                  | (novelty >= novelty[i]) & (fitness > fitness[i]) for i in range(len(novelty))]
-    front = {i for i, d in enumerate(dominated) if not d.any()}
+    front = {successes[i] for i, d in enumerate(dominated) if not d.any()}
+    assert len(front) < 10
     parents = emitter.select_parents()
+    assert set(parents) <= set(successes)
     assert set(parents[: len(front)].tolist()) == front
 
 

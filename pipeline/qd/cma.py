@@ -1,26 +1,26 @@
 """CMA-ES, CMA-ME and CMA-MAE: pyribs' ``EvolutionStrategyEmitter``s on a soft-threshold grid.
 
-All three are CMA-MAE with a different archive learning rate α (Fontaine & Nikolaidis 2023):
-α = 1 is CMA-ME (a cell's threshold jumps to its elite), α = 0 is CMA-ES (thresholds stay at
-f_min, so the improvement ranking is the objective alone and diversity plays no part), and
-α = 0.01 with f_min = −1 is CMA-MAE. Paper defaults: 15 emitters × 36 solutions (a
-generation is 540 evaluations, whatever ``--batch-size`` says); σ0 = 0.5, the mutation's σ (the
-paper does not give σ0). Every solution, eligible or not, goes back to its emitter; non-eligible
-ones get the paper's sentinel descriptor and objective 0.
+All three are CMA-MAE with a different archive learning rate α (Fontaine & Nikolaidis 2023): α = 1
+is CMA-ME (a cell's threshold jumps to its elite), α = 0 is CMA-ES (thresholds stay at f_min, so the
+improvement ranking is the objective alone and diversity plays no part), and α = 0.01 with f_min =
+−1 is CMA-MAE. Paper defaults: 15 emitters × 36 solutions (a generation is 540 evaluations, whatever
+``--batch-size`` says); σ0 = 0.5 (the paper does not give σ0; the authors' code uses 0.5), one
+starting mean for all emitters. Every solution, eligible or not, goes back to its emitter;
+non-eligible ones get the paper's sentinel descriptor and objective 0.
 
 Consequences of running pyribs as the paper did, kept on purpose:
 
-- pyribs restarts an emitter (from a random archive elite) when a batch's ranking values are
-  all equal. With α = 0 every failure scores the same, so on grasping, where most batches hold
-  no success, CMA-ES restarts almost every generation: in practice it samples 36 genomes around
+- CMA-ES's stopping criteria restart an emitter (from a random archive elite) when a batch's ranking
+  values are all equal. With α = 0 every failure scores the same, so on grasping, where most batches
+  hold no success, CMA-ES restarts almost every generation: in practice it samples 36 genomes around
   a recent solution rather than adapting a covariance.
-- The sentinel (0, 0, 0) occupies a real cell of the method's grid. In CMA-MAE that cell's
-  threshold creeps up from f_min towards 0, so non-touching solutions keep "improving" it.
+- The sentinel (0, 0, 0) occupies a real cell of the method's grid. In CMA-MAE that cell's threshold
+  creeps up from f_min towards 0, so non-touching solutions keep "improving" it.
 
-Genomes are clipped to the box [-1, 1] before evaluation rather than passing bounds to pyribs:
-its ES resamples out-of-box genes until they fit, and once a step size has grown on the
-flat grasping landscape that loop took ~60 ms per genome (minutes per run on the toy problem).
-The ES keeps its unclipped samples; only the evaluated genome is repaired.
+Genomes are clipped to the box [-1, 1] before evaluation rather than passing bounds to pyribs: its
+ES resamples out-of-box genes until they fit, and once a step size has grown on the flat grasping
+landscape that loop took ~60 ms per genome (minutes per run on the toy problem). The ES keeps its
+unclipped samples; only the evaluated genome is repaired.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ LEARNING_RATES = {"cma_es": 0.0, "cma_me": 1.0, "cma_mae": 0.01}
 
 
 class CmaSearch:
-    """A pyribs scheduler of CMA-ES emitters, with starting means drawn uniformly."""
+    """A pyribs scheduler of CMA-ES emitters from one uniformly drawn starting mean."""
 
     def __init__(self, name: str, cfg: RobotConfig, seed: int, *, learning_rate: float,
                  n_emitters: int = N_EMITTERS, emitter_batch: int = EMITTER_BATCH,
@@ -53,13 +53,24 @@ class CmaSearch:
         self.archive = grid_archive(cfg, seed=seed, learning_rate=learning_rate,
                                     threshold_min=threshold_min)
         seeds = np.random.SeedSequence(seed).spawn(n_emitters + 1)
-        starts = uniform_genomes(np.random.default_rng(seeds[0]), n_emitters, cfg.genome_size)
-        # CMA-ME ranks by two-stage improvement (new cell first); CMA-MAE and CMA-ES by
-        # improvement over the cell threshold, as in their papers.
-        ranker = "2imp" if learning_rate == 1.0 else "imp"
-        emitters = [EvolutionStrategyEmitter(self.archive, x0=x0, sigma0=sigma0, ranker=ranker,
-                                             batch_size=emitter_batch, seed=emitter_seed)
-                    for x0, emitter_seed in zip(starts, seeds[1:], strict=True)]
+        # One uniform starting mean shared by every emitter, as in the CMA-ME/CMA-MAE papers
+        # and the authors' code.
+        x0 = uniform_genomes(np.random.default_rng(seeds[0]), 1, cfg.genome_size)[0]
+        if learning_rate == 1.0:
+            # CMA-ME as Fontaine et al. 2020: two-stage improvement (new cell first), the
+            # improving solutions as parents, restart when none improves.
+            rules = {"ranker": "2imp", "selection_rule": "filter",
+                     "restart_rule": "no_improvement"}
+        else:
+            # CMA-MAE as Fontaine & Nikolaidis 2023 (and pyribs' recipe, the authors' code):
+            # improvement over the cell threshold, the better half as parents, CMA-ES's own
+            # stopping criteria. With f_min = -1 nearly every solution "improves", so the
+            # filter rule would make all 36 parents and leave no selection pressure.
+            rules = {"ranker": "imp", "selection_rule": "mu", "restart_rule": "basic"}
+        emitters = [EvolutionStrategyEmitter(self.archive, x0=x0, sigma0=sigma0,
+                                             batch_size=emitter_batch, seed=emitter_seed,
+                                             **rules)
+                    for emitter_seed in seeds[1:]]
         self.scheduler = Scheduler(self.archive, emitters)
         self.asked = 0
 

@@ -269,3 +269,17 @@ def test_every_method_takes_a_first_generation_cut_short_by_the_budget(name):
     genomes = np.array(method.ask()[:2])
     genomes[:, 3] = -1.0  # the toy problem's "no touch"
     method.tell(toy_batch(genomes))
+
+
+@pytest.mark.parametrize("name, rules", [
+    ("cma_mae", ("imp", "mu", "basic")), ("cma_es", ("imp", "mu", "basic")),
+    ("cma_me", ("2imp", "filter", "no_improvement"))])
+def test_cma_emitters_share_one_start_and_follow_their_papers_rules(name, rules):
+    from ribs.emitters.rankers import ImprovementRanker, TwoStageImprovementRanker
+
+    emitters = make_method(name, CFG, seed=0).scheduler.emitters
+    assert len(emitters) == 15
+    assert all(np.array_equal(e.x0, emitters[0].x0) for e in emitters)
+    ranker = {"imp": ImprovementRanker, "2imp": TwoStageImprovementRanker}[rules[0]]
+    assert all(type(e._ranker) is ranker for e in emitters)
+    assert {(e._selection_rule, e._restart_rule) for e in emitters} == {rules[1:]}

@@ -3,9 +3,9 @@
 
 Novelty is the mean distance to the k nearest neighbours (k = 15, paper §4.3.3) among the
 archive and the current pool, the individual itself excluded (Lehman & Stanley). NS-family
-methods keep an unbounded archive; the paper adds 40 randomly chosen offspring to it per
-generation, so the archive's own novelty threshold is 0 (every offered point is stored) and
-the choice of what to offer is the method's. pyribs' ``compute_novelty`` measures against the
+methods keep an unbounded archive and add a fixed number of children to it per generation
+(paper: 40; which ones is the method's choice, see ``population``), so the archive's own novelty
+threshold is 0 (every offered point is stored). pyribs' ``compute_novelty`` measures against the
 archive alone, so an archived survivor would count itself as a neighbour at distance 0; hence
 ``pool_novelty`` below, on the archive's stored measures.
 """

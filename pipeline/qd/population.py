@@ -13,8 +13,8 @@ then μ survivors are chosen from parents and children by the method's rule:
 Methods that need a descriptor for every individual (NS, NSLC) give non-eligible ones the
 paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Fit uses
 no novelty at all. Novelty is measured against the archive (as it stood before this
-generation) and the pool, each individual itself excluded; then 40 random children join the
-archive.
+generation) and the pool, each individual itself excluded; then the 40 most novel children join
+the archive (SERENE's explorer: 5 random ones). Ties in novelty are broken at random.
 """
 
 from __future__ import annotations
@@ -30,6 +30,10 @@ from pipeline.qd.results import Batch
 from pipeline.qd.variation import mutate, uniform_genomes
 
 SURVIVAL_RULES = ("novelty", "fitness", "nslc", "tournament")
+#: Which children join the novelty archive: the most novel (NS, NSLC, NSMBS, as the authors'
+#: code does; the paper gives only their number) or random ones (SERENE's explorer, as in the
+#: official SERENE code).
+ARCHIVE_RULES = ("novelty", "random")
 ARCHIVE_ADDITIONS = 40  #: n_A, children added to the novelty archive per generation
 NSLC_NEIGHBOURS = 50  #: neighbours for NSLC's local quality (paper: sparse task)
 TOURNAMENT_SIZE = 15  #: NSMBS
@@ -41,10 +45,14 @@ class PopulationSearch:
     def __init__(self, name: str, survival: str, genome_size: int, seed: int, *,
                  population_size: int = 100, sigma: float = 0.5, gene_probability: float = 0.3,
                  k_neighbors: int = K_NEIGHBOURS, archive_additions: int = ARCHIVE_ADDITIONS,
-                 nslc_neighbors: int = NSLC_NEIGHBOURS,
+                 archive_rule: str = "novelty", nslc_neighbors: int = NSLC_NEIGHBOURS,
                  tournament_size: int = TOURNAMENT_SIZE) -> None:
         if survival not in SURVIVAL_RULES:
             raise ValueError(f"survival must be one of {SURVIVAL_RULES}, got {survival!r}")
+        if archive_rule not in ARCHIVE_RULES:
+            raise ValueError(f"archive_rule must be one of {ARCHIVE_RULES}, got "
+                             f"{archive_rule!r}")
+        self.archive_rule = archive_rule
         self.name = name
         self.survival = survival
         self.genome_size = genome_size
@@ -71,7 +79,9 @@ class PopulationSearch:
         archived = np.concatenate([self.archived, np.zeros(len(batch), dtype=bool)])
         keep = self._survivors(pool, archived)
         if self.survival != "fitness":  # Fit ranks by fitness alone and keeps no archive
-            archived[len(archived) - len(batch) + self._archive(batch)] = True
+            # Novelty as the survivors saw it: against the archive before this generation.
+            archived[len(archived) - len(batch) + self._archive(pool, archived, len(batch))] \
+                = True
         self.population = _take(pool, keep)
         self.archived = archived[keep]
         self.generations += 1
@@ -90,7 +100,10 @@ class PopulationSearch:
         if self.survival == "tournament":
             return self._tournaments(pool, archived)
         if self.survival == "novelty":
-            return np.argsort(-self.novelty(pool, archived), kind="stable")[:mu]
+            # Ties at random: every non-touching individual has novelty 0 once the sentinel
+            # cluster holds k points, and a stable sort would keep the same old parents.
+            order = self.rng.permutation(len(pool))
+            return order[np.argsort(-self.novelty(pool, archived)[order], kind="stable")][:mu]
         novelty, local = self.novelty(pool, archived, objective=objective,
                                       local_k=self.nslc_neighbors)
         order, _ = NSLCRanker().rank(None, None, {},
@@ -102,22 +115,39 @@ class PopulationSearch:
         if len(eligible) == 0:  # nothing touched yet: keep the children, they are random
             # (fewer than μ when the budget cut the first generation short)
             return np.arange(max(len(pool) - self.population_size, 0), len(pool))
-        # NSMBS archives eligible behaviours only, so its novelty never sees the sentinel.
-        novelty = pool_novelty(pool.descriptors[eligible], archived[eligible], self.archive,
-                               self.k_neighbors)
+        novelty = self._eligible_novelty(pool, archived)[eligible]
         picks = self.rng.integers(0, len(eligible), size=(self.population_size,
                                                           self.tournament_size))
         return eligible[picks[np.arange(len(picks)), np.argmax(novelty[picks], axis=1)]]
 
-    def _archive(self, batch: Batch) -> np.ndarray:
-        """Add ``archive_additions`` random children (eligible ones only for NSMBS); returns
-        their rows in ``batch``."""
+    def _eligible_novelty(self, pool: Batch, archived: np.ndarray) -> np.ndarray:
+        """NSMBS's novelty: eligible rows among eligible behaviours only (it archives no
+        others, so it never sees the sentinel); -inf for the rest."""
+        eligible = np.flatnonzero(pool.eligible)
+        novelty = np.full(len(pool), -np.inf)
+        if len(eligible):
+            novelty[eligible] = pool_novelty(pool.descriptors[eligible], archived[eligible],
+                                             self.archive, self.k_neighbors)
+        return novelty
+
+    def _archive(self, pool: Batch, archived: np.ndarray, n_children: int) -> np.ndarray:
+        """Add ``archive_additions`` of the pool's last ``n_children`` rows (eligible ones
+        only for NSMBS) to the archive, by ``archive_rule``; returns their rows in the
+        children."""
+        children = slice(len(pool) - n_children, len(pool))
+        batch = _take(pool, np.arange(len(pool))[children])
         candidates = (np.flatnonzero(batch.eligible) if self.survival == "tournament"
                       else np.arange(len(batch)))
         if len(candidates) == 0:
             return candidates
         n = min(self.archive_additions, len(candidates))
-        chosen = np.sort(self.rng.choice(candidates, size=n, replace=False))
+        if self.archive_rule == "random":
+            chosen = np.sort(self.rng.choice(candidates, size=n, replace=False))
+        else:
+            novelty = (self._eligible_novelty(pool, archived) if self.survival == "tournament"
+                       else self.novelty(pool, archived))[children][candidates]
+            order = self.rng.permutation(len(candidates))  # ties at random
+            chosen = np.sort(candidates[order[np.argsort(-novelty[order], kind="stable")][:n]])
         self.add_to_archive(batch, chosen)
         return chosen
 

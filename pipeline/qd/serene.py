@@ -1,6 +1,7 @@
 """SERENE (Paolo et al. 2021): Novelty Search exploration, CMA-ES exploitation, in chunks.
 
-The budget is cut into chunks of 1,000 evaluations. Exploration chunks run NS (``population``).
+The budget is cut into chunks of 1,000 evaluations. Exploration chunks run NS (``population``),
+adding 5 random children per generation to the novelty archive.
 Rewarded solutions NS finds (successes here) become candidate emitters. When candidates exist,
 the next chunk exploits them: each emitter is a CMA-ES (pyribs' optimiser, population 6)
 started at a candidate, most novel first, that stops after ``PATIENCE`` generations without
@@ -53,10 +54,13 @@ class Serene:
         self.emitter_population = emitter_population
         self.emitter_additions = emitter_additions
         self.max_emitters = max(1, population_size // emitter_population)
+        # Its NS adds 5 random children per generation, as the official SERENE code does.
         self.explorer = PopulationSearch("ns", "novelty", genome_size, seed,
                                          population_size=population_size, sigma=sigma,
                                          gene_probability=gene_probability,
-                                         k_neighbors=k_neighbors)
+                                         k_neighbors=k_neighbors,
+                                         archive_additions=emitter_additions,
+                                         archive_rule="random")
         self.seeds = np.random.SeedSequence([seed, 1])
         self.rng = np.random.default_rng(self.seeds.spawn(1)[0])
         self.phase = "explore"

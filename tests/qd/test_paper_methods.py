@@ -15,7 +15,13 @@ from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter, pareto_order
 from pipeline.qd.methods import METHODS, make_method
 from pipeline.qd.metrics import Tracker
-from pipeline.qd.novelty import SENTINEL, novelty_among, novelty_archive, pool_novelty
+from pipeline.qd.novelty import (
+    SENTINEL,
+    novelty_among,
+    novelty_archive,
+    pool_novelty,
+    with_sentinel,
+)
 from pipeline.qd.population import PopulationSearch, _concat
 from pipeline.qd.serene import Serene
 from tests.qd.toy import CFG, run, toy_batch
@@ -124,9 +130,40 @@ def test_ns_survivors_are_the_most_novel_of_parents_and_children():
     archived = np.concatenate([method.archived, np.zeros(len(children), dtype=bool)])
     assert method.archived.any()  # some survivors are in the archive
     novelty = method.novelty(pool, archived)
+    archive_before = len(method.archive)
     method.tell(children)
-    expected = np.argsort(-novelty, kind="stable")[:100]
-    assert np.array_equal(method.population.genomes, pool.genomes[expected])
+    of_genome = {g.tobytes(): v for g, v in zip(pool.genomes, novelty, strict=True)}
+    kept = np.sort([of_genome[g.tobytes()] for g in method.population.genomes])
+    assert np.array_equal(kept, np.sort(novelty)[-100:])  # the 100 most novel (ties: any)
+    # the archive took the 40 most novel children
+    child_novelty = novelty[len(method.population.genomes):]
+    added = method.archive.data("measures")[archive_before:]
+    assert len(added) == 40
+    child_of = {tuple(d): v for d, v in zip(
+        with_sentinel(children.descriptors, children.eligible), child_novelty, strict=True)}
+    assert min(child_of[tuple(d)] for d in added) >= np.sort(child_novelty)[-40]
+
+
+def test_ns_breaks_novelty_ties_at_random():
+    """Non-touching individuals all share the sentinel's novelty; a stable sort would keep
+    the same old parents among them forever."""
+    method = make_method("ns", CFG, seed=0)
+    genomes = np.random.default_rng(5).uniform(-1, 1, (100, 18))
+    genomes[:, 3] = -1.0  # nothing touches: every individual has the same novelty
+    method.tell(toy_batch(genomes))
+    children = genomes.copy()
+    children[:, 4] += 0.01  # different genomes, the same (sentinel) behaviour
+    method.tell(toy_batch(children))
+    from_children = np.isin(method.population.genomes[:, 4], children[:, 4]).sum()
+    assert 20 < from_children < 80  # about half, not 0 (parents first) nor 100
+
+
+def test_serene_explorer_archives_5_random_children_per_generation():
+    method = Serene("serene", 18, seed=0)
+    assert method.explorer.archive_additions == 5 and method.explorer.archive_rule == "random"
+    genomes = method.ask()
+    method.tell(toy_batch(genomes))
+    assert len(method.explorer.archive) == 5
 
 
 def test_novelty_excludes_the_individual_itself_but_counts_the_rest_of_the_pool():

@@ -14,6 +14,7 @@ from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
+    CHECKPOINT,
     GenerationState,
     extend,
     load_checkpoint,
@@ -168,6 +169,9 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     digest = config_hash(config(args))
     upstream = upstream_sha256(folder.parent, REQUIRES)
     state = load_checkpoint(folder)
+    if state is None and (folder / CHECKPOINT).exists():
+        log("generate: the checkpoint was written by an older version of the search code; "
+            "starting over")
     if state is not None and state.upstream not in (None, upstream):
         log("generate: the object changed since the checkpoint was written; starting over")
         state = None

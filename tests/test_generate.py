@@ -176,6 +176,33 @@ def test_sigterm_saves_the_last_generation_and_the_rerun_resumes_there(tmp_path,
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
+def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, capsys,
+                                                                    monkeypatch):
+    import pickle
+
+    import stages.generate as generate_stage
+
+    real = generate_stage.run_generation
+
+    def killed_at_20(state, executor, budget, folder, **kw):
+        real(state, executor, 20, folder, **{**kw, "checkpoint_every": 10})
+        raise KeyboardInterrupt
+
+    assert main(_small(tmp_path / "fresh", 30)) == 0
+    monkeypatch.setattr(generate_stage, "run_generation", killed_at_20)
+    assert main(_small(tmp_path / "r", 30)) == 130
+    monkeypatch.setattr(generate_stage, "run_generation", real)
+    path = tmp_path / "r" / "generate" / "checkpoint.pkl"
+    state = pickle.loads(path.read_bytes())
+    state.format = 1  # as pickled before the search code changed
+    path.write_bytes(pickle.dumps(state))
+    capsys.readouterr()
+    assert main(_small(tmp_path / "r", 30)) == 0
+    out = capsys.readouterr().out
+    assert "older version of the search code; starting over" in out and "resuming" not in out
+    assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
+
+
 def test_an_older_checkpoint_extends_but_cannot_vouch_for_exactness(tmp_path):
     import pickle
 

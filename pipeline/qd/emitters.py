@@ -18,7 +18,9 @@ from pipeline.qd.variation import mutate, uniform_genomes
 SELECTIONS = ("uniform", "success", "fitness", "novelty", "novelty_fitness", "novelty_success")
 #: Rules that take every successful elite first and fill up uniformly while there are fewer
 #: than λ: ME-scs, and ME-nov-scs / ME-nov-fit, whose novelty pressure applies to successes
-#: only (paper §4.2 "similarly to ME-scs", §5.3; the authors' code fills the same way).
+#: only (paper §4.2 "similarly to ME-scs", §5.3; the authors' code fills with random elites
+#: too, drawn without replacement, where ours draws with replacement as ME-scs does). With λ
+#: successes, ME-nov-fit cuts its last Pareto front by novelty (the authors: NSGA-II crowding).
 SUCCESS_FIRST = ("success", "novelty_success", "novelty_fitness")
 
 

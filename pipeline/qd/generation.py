@@ -24,7 +24,9 @@ from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
 
 CHECKPOINT = "checkpoint.pkl"
-CHECKPOINT_FORMAT = 1
+# 2: the NS family's archive rule, CMA-MAE/CMA-ES emitter rules and ME-nov-* parents changed;
+# a search pickled before would resume with the old behaviour under the new method's name.
+CHECKPOINT_FORMAT = 2
 
 
 @dataclass

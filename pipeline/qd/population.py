@@ -14,7 +14,9 @@ Methods that need a descriptor for every individual (NS, NSLC) give non-eligible
 paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Fit uses
 no novelty at all. Novelty is measured against the archive (as it stood before this
 generation) and the pool, each individual itself excluded; then the 40 most novel children join
-the archive (SERENE's explorer: 5 random ones). Ties in novelty are broken at random.
+the archive (SERENE's explorer: 5 random ones). Ties in novelty are broken at random in NS
+survival and in the archive additions (NSLC keeps ``NSLCRanker``'s order, an NSMBS tournament
+its first best).
 """
 
 from __future__ import annotations

@@ -28,7 +28,8 @@ from pipeline.qd.results import Batch
 
 CHUNK = 1000
 EMITTER_POPULATION = 6
-EMITTER_ADDITIONS = 5
+EMITTER_ADDITIONS = 5  #: solutions of each emitter generation added to the novelty archive
+EXPLORER_ADDITIONS = 5  #: random children of each NS generation added (official SERENE code)
 EMITTER_SIGMA = 0.1  #: local refinement around a rewarded genome
 PATIENCE = 5  #: emitter generations without improvement before it stops
 
@@ -54,12 +55,11 @@ class Serene:
         self.emitter_population = emitter_population
         self.emitter_additions = emitter_additions
         self.max_emitters = max(1, population_size // emitter_population)
-        # Its NS adds 5 random children per generation, as the official SERENE code does.
         self.explorer = PopulationSearch("ns", "novelty", genome_size, seed,
                                          population_size=population_size, sigma=sigma,
                                          gene_probability=gene_probability,
                                          k_neighbors=k_neighbors,
-                                         archive_additions=emitter_additions,
+                                         archive_additions=EXPLORER_ADDITIONS,
                                          archive_rule="random")
         self.seeds = np.random.SeedSequence([seed, 1])
         self.rng = np.random.default_rng(self.seeds.spawn(1)[0])

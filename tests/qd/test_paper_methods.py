@@ -136,12 +136,33 @@ def test_ns_survivors_are_the_most_novel_of_parents_and_children():
     kept = np.sort([of_genome[g.tobytes()] for g in method.population.genomes])
     assert np.array_equal(kept, np.sort(novelty)[-100:])  # the 100 most novel (ties: any)
     # the archive took the 40 most novel children
-    child_novelty = novelty[len(method.population.genomes):]
+    child_novelty = novelty[len(pool) - len(children):]
     added = method.archive.data("measures")[archive_before:]
     assert len(added) == 40
     child_of = {tuple(d): v for d, v in zip(
         with_sentinel(children.descriptors, children.eligible), child_novelty, strict=True)}
     assert min(child_of[tuple(d)] for d in added) >= np.sort(child_novelty)[-40]
+
+
+@pytest.mark.parametrize("name", ["ns", "nslc", "nsmbs"])
+def test_the_most_novel_children_join_the_archive(name):
+    method = make_method(name, CFG, seed=2)
+    run(method, 3)
+    children = toy_batch(method.ask())
+    pool = _concat(method.population, children)
+    archived = np.concatenate([method.archived, np.zeros(len(children), dtype=bool)])
+    novelty = (method._eligible_novelty(pool, archived) if name == "nsmbs"
+               else method.novelty(pool, archived))[len(pool) - len(children):]
+    descriptors = with_sentinel(children.descriptors, children.eligible)
+    before = len(method.archive)
+    method.tell(children)
+    added = method.archive.data("measures")[before:]
+    candidates = np.flatnonzero(children.eligible) if name == "nsmbs" else np.arange(100)
+    assert len(added) == min(40, len(candidates))
+    of = {tuple(d): v for d, v in zip(descriptors[candidates], novelty[candidates],
+                                      strict=True)}
+    assert all(tuple(d) in of for d in added)  # NSMBS: eligible children only
+    assert min(of[tuple(d)] for d in added) >= np.sort(novelty[candidates])[-len(added)]
 
 
 def test_ns_breaks_novelty_ties_at_random():

@@ -127,15 +127,24 @@ def test_extend_refuses_without_the_finished_runs_checkpoint(tmp_path, capsys):
     assert (tmp_path / "r" / "generate" / "manifest.json").exists()
 
 
+def _killed_after(evaluations: int):
+    """A run_generation that stops at ``evaluations`` (checkpointed) as a kill would."""
+    import stages.generate as generate_stage
+
+    real = generate_stage.run_generation
+
+    def killed(state, executor, budget, folder, **kw):
+        real(state, executor, evaluations, folder, **{**kw, "checkpoint_every": 10})
+        raise KeyboardInterrupt
+    return killed
+
+
 def test_an_extension_killed_midway_is_finished_by_its_own_budget(tmp_path, capsys,
                                                                   monkeypatch):
     import stages.generate as generate_stage
 
     real = generate_stage.run_generation
-
-    def killed_at_20(state, executor, budget, folder, **kw):
-        real(state, executor, 20, folder, **{**kw, "checkpoint_every": 10})
-        raise KeyboardInterrupt
+    killed_at_20 = _killed_after(20)
 
     assert main(_small(tmp_path / "fresh", 30)) == 0
     assert main(_small(tmp_path / "r", 10)) == 0
@@ -183,10 +192,7 @@ def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, cap
     import stages.generate as generate_stage
 
     real = generate_stage.run_generation
-
-    def killed_at_20(state, executor, budget, folder, **kw):
-        real(state, executor, 20, folder, **{**kw, "checkpoint_every": 10})
-        raise KeyboardInterrupt
+    killed_at_20 = _killed_after(20)
 
     assert main(_small(tmp_path / "fresh", 30)) == 0
     monkeypatch.setattr(generate_stage, "run_generation", killed_at_20)

@@ -211,7 +211,7 @@ def _check_kept(runs: list, generate_flags, results: Path) -> None:
         if not run.is_kept:
             continue
         expected = generate_stage.config(parser.parse_args(generate_flags(run)))
-        changes = kept_mismatch(run, expected)
+        changes = kept_mismatch(run, expected, generate_stage.normalize)
         if changes:
             raise UserError(f"{results} keeps a {run.method} seed {run.seed} run of other "
                             f"settings ({changes}); give this study its own --results folder")

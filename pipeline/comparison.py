@@ -10,6 +10,7 @@ U test, Holm-corrected over the methods.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,9 +20,7 @@ from scipy.stats import mannwhitneyu
 from statsmodels.stats.multitest import multipletests
 
 from pipeline.atomic import write_bytes, write_json, write_text
-from pipeline.errors import UserError
 from pipeline.plots import plt, save_png
-from pipeline.qd.methods import method_key
 from pipeline.runner import UPSTREAM, describe_changes
 
 REFERENCE = "me_scs"
@@ -89,10 +88,12 @@ class StudyRun:
             write_bytes(self.kept(name), (self.run_dir / "generate" / name).read_bytes())
 
 
-def kept_mismatch(run: StudyRun, expected: dict) -> str | None:
+def kept_mismatch(run: StudyRun, expected: dict,
+                  normalize: Callable[[dict], dict] = lambda config: config) -> str | None:
     """How the run kept for ``run`` differs from the generate config ``expected`` (old → new),
     or None if it matches or nothing is kept. A run kept without its manifest is checked on
-    what its summary holds: method, seed and budget."""
+    what its summary holds: method, seed and budget. ``normalize`` rewrites a kept config as
+    the current code writes it (the generate stage's ``normalize``)."""
     if not run.is_kept:
         return None
     kept = run.kept_config()
@@ -101,17 +102,9 @@ def kept_mismatch(run: StudyRun, expected: dict) -> str | None:
         kept = {"method": summary.get("method"), "seed": summary.get("seed"),
                 "budget": summary.get("evaluations")}
         expected = {k: expected.get(k) for k in kept}
-    # The registry key: older code kept the method as typed ("ME-scs").
-    kept = {k: (_method_key(v) if k == "method" else v) for k, v in kept.items() if k != UPSTREAM}
+    kept = {k: v for k, v in normalize(kept).items() if k != UPSTREAM}
     changed = sorted(k for k in kept.keys() | expected.keys() if kept.get(k) != expected.get(k))
     return describe_changes(changed, kept, expected) if changed else None
-
-
-def _method_key(name):
-    try:
-        return method_key(name)
-    except UserError:
-        return name
 
 
 def kept_methods(methods: list[str], results: Path | None) -> list[str]:

@@ -82,8 +82,7 @@ class PopulationSearch:
         keep = self._survivors(pool, archived)
         if self.survival != "fitness":  # Fit ranks by fitness alone and keeps no archive
             # Novelty as the survivors saw it: against the archive before this generation.
-            archived[len(archived) - len(batch) + self._archive(pool, archived, len(batch))] \
-                = True
+            archived[len(archived) - len(batch) + self._archive(batch, pool, archived)] = True
         self.population = _take(pool, keep)
         self.archived = archived[keep]
         self.generations += 1
@@ -132,12 +131,11 @@ class PopulationSearch:
                                              self.archive, self.k_neighbors)
         return novelty
 
-    def _archive(self, pool: Batch, archived: np.ndarray, n_children: int) -> np.ndarray:
-        """Add ``archive_additions`` of the pool's last ``n_children`` rows (eligible ones
-        only for NSMBS) to the archive, by ``archive_rule``; returns their rows in the
-        children."""
-        children = slice(len(pool) - n_children, len(pool))
-        batch = _take(pool, np.arange(len(pool))[children])
+    def _archive(self, batch: Batch, pool: Batch, archived: np.ndarray) -> np.ndarray:
+        """Add ``archive_additions`` children of ``batch`` (the last rows of ``pool``;
+        eligible ones only for NSMBS) to the archive, by ``archive_rule``; returns their rows
+        in ``batch``."""
+        children = slice(len(pool) - len(batch), len(pool))
         candidates = (np.flatnonzero(batch.eligible) if self.survival == "tournament"
                       else np.arange(len(batch)))
         if len(candidates) == 0:

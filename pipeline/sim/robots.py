@@ -52,7 +52,9 @@ def wsg50_model_file(cfg: RobotConfig) -> Path:
     """
     data = Path(pybullet_data.getDataPath())
     source = (data / cfg.model).read_text()
-    target = cache_dir() / "robots" / f"{cfg.name}-{_digest(source)}.sdf"
+    # The copy names the meshes by absolute path: a new pybullet install (another venv) needs
+    # its own copy, not one pointing into a deleted environment.
+    target = cache_dir() / "robots" / f"{cfg.name}-{_digest(source, str(data))}.sdf"
     if not target.exists():
         mesh_dir = (data / cfg.model).parent
         text = source.replace("<joint name='gripper_to_arm' type='continuous'>",
@@ -70,7 +72,8 @@ def allegro_model_file(cfg: RobotConfig) -> Path:
     arm_text, hand_text = arm_path.read_text(), hand_path.read_text()
     mount, ee = float(cfg.raw["hand_mount_offset"]), float(cfg.raw["ee_offset"])
     target = cache_dir() / "robots" / (
-        f"{cfg.name}-{_digest(arm_text, hand_text, str(mount), str(ee))}.urdf")
+        f"{cfg.name}-{_digest(arm_text, hand_text, str(mount), str(ee), str(data), str(share))}"
+        ".urdf")
     if target.exists():
         return target
     arm = ET.fromstring(arm_text)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -31,6 +33,29 @@ def test_model_files_come_from_wheels_not_shared(client):
                  allegro_model_file(load_robot_config("kuka_allegro"))):
         text = path.read_text()
         assert "shared" not in text and "package://" not in text
+
+
+def test_model_files_follow_the_pybullet_install_they_point_into(tmp_path, monkeypatch):
+    """A cached model names its meshes by absolute path; another pybullet install (a new venv)
+    must get its own copy, not one pointing into a deleted environment."""
+    import shutil
+
+    import pybullet_data
+
+    real = Path(pybullet_data.getDataPath())
+    monkeypatch.setenv("QDGRASP_CACHE", str(tmp_path / "cache"))
+    cfg = load_robot_config("kuka_wsg50")
+    first = wsg50_model_file(cfg)
+    other = tmp_path / "other_venv"
+    shutil.copytree(real / Path(cfg.model).parent, other / Path(cfg.model).parent)
+    monkeypatch.setattr(pybullet_data, "getDataPath", lambda: str(other))
+    second = wsg50_model_file(cfg)
+    assert second != first and str(other) in second.read_text()
+    allegro = load_robot_config("kuka_allegro")
+    monkeypatch.setattr(pybullet_data, "getDataPath", lambda: str(real))
+    first = allegro_model_file(allegro)
+    monkeypatch.setattr(pybullet_data, "getDataPath", lambda: str(other))
+    assert allegro_model_file(allegro) != first
 
 
 def test_allegro_hand_stays_on_its_mount_under_gravity_and_closing(client):

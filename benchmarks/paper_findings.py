@@ -12,6 +12,7 @@ Output: findings.md beside the report, also printed.
 
 from __future__ import annotations
 
+import csv
 import json
 import sys
 from pathlib import Path
@@ -24,6 +25,11 @@ DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
                   / "kuka_allegro__mug__budget3000" / "report.json")
 NOT_YET = "not measured yet"
 
+
+#: Methods that choose parents as ME-scs does until the archive holds λ successes: with the same
+#: seed their run should repeat ME-scs's exactly (same metrics.csv) while ME-scs stays below λ.
+REPEATS_ME_SCS = ("me_nov_scs", "me_nov_fit")
+LAMBDA = 100  #: offspring per generation (SPEC §4)
 
 LARGE_MARGIN = 1.5  #: "by a large margin": at least this times the runner-up's cvg(A_s)
 ALIKE = 2.0  #: "≈": the larger of two cvg(A_s) medians at most this times the smaller
@@ -127,7 +133,28 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
     return out
 
 
-def markdown(report: dict) -> str:
+def repeat_checks(results: Path, seeds: list[int]) -> list[str]:
+    """One line per (method of ``REPEATS_ME_SCS``, seed) kept in ``results`` beside ME-scs:
+    whether its metrics.csv equals ME-scs's byte for byte, when it is expected to."""
+    lines = []
+    for method in REPEATS_ME_SCS:
+        for seed in seeds:
+            mine = results / f"{method}_seed{seed}_metrics.csv"
+            scs = results / f"me_scs_seed{seed}_metrics.csv"
+            if not (mine.exists() and scs.exists()):
+                continue
+            successes = int(list(csv.DictReader(scs.open()))[-1]["successes"])
+            same = mine.read_bytes() == scs.read_bytes()
+            expected = successes < LAMBDA
+            status = ("identical, as expected" if same and expected else
+                      "DIFFERS though ME-scs stayed below λ: a bug" if expected else
+                      "identical" if same else "differs (ME-scs reached λ successes)")
+            lines.append(f"- {method} seed {seed} vs me_scs seed {seed} ({successes} "
+                         f"successes, λ = {LAMBDA}): metrics.csv {status}")
+    return lines
+
+
+def markdown(report: dict, results: Path | None = None) -> str:
     lines = [f"# The paper's findings on {report['robot']} / {report['object']}", "",
              f"{report['budget']} evaluations per run, seeds "
              f"{', '.join(map(str, report['seeds']))}; medians over seeds from report.md. "
@@ -135,6 +162,11 @@ def markdown(report: dict) -> str:
              "(see the p-values in report.md).", "",
              "| paper's finding | ours | verdict |", "|---|---|---|"]
     lines += [f"| {claim} | {ours} | {verdict} |" for claim, ours, verdict in findings(report)]
+    checks = repeat_checks(results, report["seeds"]) if results else []
+    if checks:
+        lines += ["", f"{' and '.join(REPEATS_ME_SCS)} choose parents as ME-scs does until "
+                  f"the archive holds λ successes, so with the same seed they must repeat "
+                  f"ME-scs's run exactly while it has fewer:", ""] + checks
     return "\n".join(lines) + "\n"
 
 
@@ -145,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"paper_findings: no report at {path}; run benchmarks/paper_study.py first",
               file=sys.stderr)
         return 2
-    text = markdown(json.loads(path.read_text()))
+    text = markdown(json.loads(path.read_text()), path.parent)
     write_text(path.parent / "findings.md", text)
     print(text, end="")
     return 0

@@ -73,3 +73,20 @@ def test_main_writes_findings_beside_the_report(tmp_path, capsys):
     text = (tmp_path / "findings.md").read_text()
     assert text == capsys.readouterr().out and "| ME-scs first" in text
     assert paper_findings.main([str(tmp_path / "missing.json")]) == 2
+
+
+def test_methods_that_repeat_me_scs_are_checked_byte_for_byte(tmp_path):
+    header = "evaluations,successes\n"
+    (tmp_path / "me_scs_seed0_metrics.csv").write_text(header + "100,3\n")
+    (tmp_path / "me_nov_scs_seed0_metrics.csv").write_text(header + "100,3\n")
+    (tmp_path / "me_nov_fit_seed0_metrics.csv").write_text(header + "100,4\n")
+    (tmp_path / "me_scs_seed1_metrics.csv").write_text(header + "100,120\n")
+    (tmp_path / "me_nov_scs_seed1_metrics.csv").write_text(header + "100,110\n")
+    lines = paper_findings.repeat_checks(tmp_path, [0, 1])
+    assert len(lines) == 3
+    assert lines[0].startswith("- me_nov_scs seed 0") and "identical, as expected" in lines[0]
+    assert "differs (ME-scs reached λ successes)" in lines[1]
+    assert lines[2].startswith("- me_nov_fit seed 0") and "DIFFERS" in lines[2]
+    text = paper_findings.markdown(_report(PAPER_LIKE), tmp_path)
+    assert "must repeat ME-scs's run exactly" in text and lines[2] in text
+    assert "must repeat" not in paper_findings.markdown(_report(PAPER_LIKE))

@@ -63,7 +63,16 @@ def load_checkpoint(folder: Path) -> GenerationState | None:
         return None
     with open(path, "rb") as handle:
         state = pickle.load(handle)
-    return state if getattr(state, "format", None) == CHECKPOINT_FORMAT else None
+    if getattr(state, "format", None) != CHECKPOINT_FORMAT or not _current(state.method):
+        return None
+    return state
+
+
+def _current(method) -> bool:
+    """Whether ``method`` was pickled by the current implementation of its class. A method
+    class whose search changes raises its ``STATE_VERSION`` (its instances record theirs as
+    ``state_version``), so only its own older checkpoints start over, not every method's."""
+    return getattr(method, "state_version", 1) == getattr(type(method), "STATE_VERSION", 1)
 
 
 def extend(state: GenerationState, config_hash: str) -> None:

@@ -80,3 +80,16 @@ def novelty_among(points: np.ndarray, k: int = K_NEIGHBOURS) -> np.ndarray:
     k = min(k, len(points) - 1)
     distances, _ = KDTree(points).query(points, k=k + 1)
     return distances[:, 1:].mean(axis=1)
+
+
+def novelty_against(points: np.ndarray, reference: np.ndarray,
+                    k: int = K_NEIGHBOURS) -> np.ndarray:
+    """Mean distance of each point to its ``k`` nearest rows of ``reference`` (a point that is
+    itself in ``reference`` counts its own copy, as SERENE's novelty does)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    reference = np.asarray(reference, dtype=float).reshape(-1, 3)
+    if len(reference) == 0 or len(points) == 0:
+        return np.zeros(len(points))
+    k = min(k, len(reference))
+    distances, _ = KDTree(reference).query(points, k=k)
+    return np.asarray(distances, dtype=float).reshape(len(points), k).mean(axis=1)

@@ -1,131 +1,260 @@
-"""SERENE (Paolo et al. 2021): Novelty Search exploration, CMA-ES exploitation, in chunks.
+"""SERENE (Paolo et al. 2021) as the paper's authors ran it on grasping.
 
-The budget is cut into chunks of 1,000 evaluations. Exploration chunks run NS (``population``),
-adding 5 random children per generation to the novelty archive.
-Rewarded solutions NS finds (successes here) become candidate emitters. When candidates exist,
-the next chunk exploits them: each emitter is a CMA-ES (pyribs' optimiser, population 6)
-started at a candidate, most novel first, that stops after ``PATIENCE`` generations without
-improving its best objective. Each emitter generation adds 5 random solutions to the shared
-novelty archive. An emitter still running when its chunk ends carries on in the next
-exploitation chunk.
+The budget is cut into chunks of 1,000 evaluations. Exploration and exploitation alternate:
 
-Simplifications, kept deliberately small: up to λ / 6 emitters run side by side (so one ask
-still fills the workers) instead of strictly one after another, and promise is judged by
-improvement of the objective alone (SERENE's novelty-based emitter ranking is not used).
+- **Exploration**: Novelty Search (``PopulationSearch``; 5 random children per generation join
+  the novelty archive). Every rewarded individual (fitness > 0) it finds becomes a *candidate
+  emitter*, and its descriptor joins the reward archive.
+- **Exploitation**, only when candidates or emitters exist. First the candidates, most novel
+  against the reward archive first, are tried while more than a third of the chunk is left: 6
+  mutants of the rewarded genome, then 5 generations. A candidate whose population improved
+  (mean fitness of its last 3 generations above its first 3) becomes an emitter; the others are
+  dropped. Then emitters run one at a time until the chunk is spent or the running one
+  stagnates. Each is drawn at random from the Pareto front of novelty (of its rewarded genome,
+  against the reward archive) and improvement.
+
+An emitter is the authors' "fitness emitter", an elitist (6 + 12) evolution strategy. It
+mutates every gene by N(0, σ²), σ being a third of the distance from the rewarded genome to its
+nearest neighbour in the NS population and offspring. Emitter members more novel than the
+emitter's best so far are kept as archive candidates; when an emitter stops, 5 random ones join
+the novelty archive.
+
+The paper gives only the chunk (1,000), the emitter population (6) and the additions (5); the
+rest follows the authors' code (their SERENE for grasping, with the "custom" stagnation test).
+On grasping most candidates show no improvement in 5 generations, so the method mostly falls
+back to NS (paper §5.2). Exploitation asks for 6 or 12 genomes at a time, so it keeps at most
+12 workers busy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from ribs.emitters.opt import CMAEvolutionStrategy
 
-from pipeline.qd.archives import archive_objective
-from pipeline.qd.novelty import K_NEIGHBOURS
-from pipeline.qd.population import PopulationSearch
+from pipeline.qd.novelty import K_NEIGHBOURS, novelty_against, with_sentinel
+from pipeline.qd.population import PopulationSearch, _concat, _take
 from pipeline.qd.results import Batch
 
 CHUNK = 1000
 EMITTER_POPULATION = 6
-EMITTER_ADDITIONS = 5  #: solutions of each emitter generation added to the novelty archive
+EMITTER_ADDITIONS = 5  #: archive candidates of a finished emitter that join the novelty archive
 EXPLORER_ADDITIONS = 5  #: random children of each NS generation added (official SERENE code)
-EMITTER_SIGMA = 0.1  #: local refinement around a rewarded genome
-PATIENCE = 5  #: emitter generations without improvement before it stops
+CANDIDATE_GENERATIONS = 5  #: generations a candidate emitter gets to show an improvement
+IMPROVEMENT_WINDOW = 3  #: generations averaged at each end of the improvement estimate
+SIGMA_DIVISOR = 3  #: σ = nearest-neighbour distance / 3 (three standard deviations)
 
 
-@dataclass
+@dataclass(eq=False)  # compared by identity: emitters hold arrays
 class _Emitter:
-    es: CMAEvolutionStrategy
-    best: float
-    stalled: int = 0
+    """An elitist (μ + 2μ) evolution strategy started around a rewarded genome."""
+
+    ancestor: np.ndarray
+    descriptor: np.ndarray  #: the rewarded genome's behaviour
+    sigma: float
+    population: Batch | None = None  #: None until its first 6 genomes are evaluated
+    values: list[np.ndarray] = field(default_factory=list)  #: fitnesses after each generation
+    first_values: list[np.ndarray] | None = None
+    improvement: float = 0.0
+    steps: int = 0
+    most_novel: float = 0.0  #: novelty of its most novel member so far
+    beaten: bool = False  #: a member more novel than the ancestor was found
+    archive_candidates: Batch | None = None
+
+    def ask(self, rng: np.random.Generator) -> np.ndarray:
+        parents = (self.ancestor[None].repeat(EMITTER_POPULATION, axis=0)
+                   if self.population is None else self.population.genomes.repeat(2, axis=0))
+        return np.clip(parents + rng.normal(0.0, self.sigma, size=parents.shape), -1.0, 1.0)
+
+    def tell(self, batch: Batch) -> None:
+        if self.population is None:
+            self.population = batch
+            return
+        pool = _concat(self.population, batch)
+        best = np.argsort(-pool.fitness, kind="stable")[:EMITTER_POPULATION]  # parents win ties
+        self.population = _take(pool, best)
+        self.values.append(self.population.fitness)
+        self.steps += 1
+
+    def estimate_improvement(self) -> None:
+        if self.first_values is None:
+            self.first_values = self.values[:IMPROVEMENT_WINDOW]
+        gain = np.mean(self.values[-IMPROVEMENT_WINDOW:]) - np.mean(self.first_values)
+        self.improvement = max(float(gain), 0.0)
+
+    def stagnated(self, genome_size: int) -> bool:
+        """The authors' "custom" stagnation test (needs well over 100 generations)."""
+        window = int(20 * genome_size / EMITTER_POPULATION + 120)
+        if self.steps <= window:
+            return False
+        values = np.array(self.values[-window:])
+        early, late = values[:20], values[-20:]
+        return bool(np.median(early) >= np.median(late) or early.max() >= late.max())
 
 
 class Serene:
-    """Alternating NS exploration and CMA-ES emitter exploitation chunks."""
+    """Alternating NS exploration and emitter exploitation chunks (see the module doc)."""
+
+    #: 2: the authors' candidate trial, fitness emitters and one-at-a-time emitter runs
+    #: (1 ran every candidate as a CMA-ES emitter, side by side)
+    STATE_VERSION = 2
 
     def __init__(self, name: str, genome_size: int, seed: int, *, population_size: int = 100,
                  sigma: float = 0.5, gene_probability: float = 0.3,
-                 k_neighbors: int = K_NEIGHBOURS, chunk: int = CHUNK,
-                 emitter_population: int = EMITTER_POPULATION,
-                 emitter_additions: int = EMITTER_ADDITIONS) -> None:
+                 k_neighbors: int = K_NEIGHBOURS, chunk: int = CHUNK) -> None:
         self.name = name
+        self.state_version = self.STATE_VERSION
         self.genome_size = genome_size
         self.chunk = chunk
-        self.emitter_population = emitter_population
-        self.emitter_additions = emitter_additions
-        self.max_emitters = max(1, population_size // emitter_population)
+        self.sigma = sigma
+        self.k_neighbors = k_neighbors
         self.explorer = PopulationSearch("ns", "novelty", genome_size, seed,
                                          population_size=population_size, sigma=sigma,
                                          gene_probability=gene_probability,
                                          k_neighbors=k_neighbors,
                                          archive_additions=EXPLORER_ADDITIONS,
                                          archive_rule="random")
-        self.seeds = np.random.SeedSequence([seed, 1])
-        self.rng = np.random.default_rng(self.seeds.spawn(1)[0])
+        self.rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
         self.phase = "explore"
-        self.phase_evaluations = 0
-        self.candidates: list[tuple[float, np.ndarray, float]] = []  #: (novelty, genome, obj)
+        self.explored = 0  #: evaluations of the current exploration chunk
+        self.budget_left = 0  #: evaluations left in the current exploitation chunk
+        self.candidates: list[_Emitter] = []
+        self.trying: _Emitter | None = None  #: the candidate being tried
         self.emitters: list[_Emitter] = []
+        self.running: _Emitter | None = None  #: the emitter being run
+        self.finished: list[_Emitter] = []  #: stopped this chunk, archive candidates pending
+        self.rewarded = np.zeros((0, 3))  #: the reward archive's behaviours
+        self.flagged: set[bytes] = set()  #: rewarded genomes already made candidates
+        self.offspring: Batch | None = None  #: NS's last children
+        self.reference = np.zeros((0, 3))  #: behaviours emitter novelty is measured against
+        self.asked = 0
         self.phases: list[str] = []  #: the phase of every ask, for inspection
+
+    # -- ask/tell --------------------------------------------------------------------------
 
     def ask(self) -> np.ndarray:
         self.phases.append(self.phase)
         if self.phase == "explore":
-            return self.explorer.ask()
-        while len(self.emitters) < self.max_emitters and self.candidates:
-            _, genome, objective = self.candidates.pop(0)
-            es = CMAEvolutionStrategy(EMITTER_SIGMA, self.genome_size,
-                                      batch_size=self.emitter_population,
-                                      seed=self.seeds.spawn(1)[0])
-            es.reset(genome)
-            self.emitters.append(_Emitter(es, objective))
-        # Clipped like the CMA methods' genomes (see pipeline.qd.cma).
-        return np.clip(np.concatenate([e.es.ask() for e in self.emitters]), -1.0, 1.0)
+            genomes = self.explorer.ask()
+        else:
+            genomes = (self.trying or self.running).ask(self.rng)
+        self.asked = len(genomes)
+        return genomes
 
     def tell(self, batch: Batch) -> None:
         if self.phase == "explore":
-            self._collect_candidates(batch)  # before the explorer archives some of them
-            self.explorer.tell(batch)
-        else:
-            self._tell_emitters(batch)
-        self.phase_evaluations += len(batch)
-        exhausted = self.phase == "exploit" and not (self.emitters or self.candidates)
-        if self.phase_evaluations >= self.chunk or exhausted:
-            exploit = self.phase == "explore" and bool(self.candidates or self.emitters)
-            self.phase = "exploit" if exploit else "explore"
-            self.phase_evaluations = 0
-
-    def _collect_candidates(self, batch: Batch) -> None:
-        rewarded = np.flatnonzero(batch.success)
-        if len(rewarded) == 0:
-            return
-        novelty = self.explorer.novelty(batch, np.zeros(len(batch), dtype=bool))[rewarded]
-        objective = archive_objective(batch.success, batch.fitness)
-        for i, nov in zip(rewarded, novelty, strict=True):
-            self.candidates.append((float(nov), batch.genomes[i], float(objective[i])))
-        self.candidates.sort(key=lambda c: -c[0])  # most novel first (stable)
-
-    def _tell_emitters(self, batch: Batch) -> None:
-        objective = archive_objective(batch.success, batch.fitness)
-        n = self.emitter_population
-        if len(batch) < n * len(self.emitters):
-            return  # the budget cut the last generation short; nothing is asked after it
-        survivors = []
-        for k, emitter in enumerate(self.emitters):
-            rows = np.arange(k * n, (k + 1) * n)
-            values = objective[rows]
-            order = np.argsort(-values, kind="stable")
-            emitter.es.tell(order, values[order], num_parents=n // 2)
-            if values.max() > emitter.best:
-                emitter.best, emitter.stalled = float(values.max()), 0
+            self._tell_explorer(batch)
+        elif len(batch) == self.asked:  # else the budget cut it short: nothing follows
+            self.budget_left -= len(batch)
+            if self.trying is not None:
+                self._tell_candidate(batch)
             else:
-                emitter.stalled += 1
-            added = np.sort(self.rng.choice(rows, size=min(self.emitter_additions, n),
-                                            replace=False))
-            self.explorer.add_to_archive(batch, added)
-            # Patience only: CMA-ES's own "flat fitness" stop would end every emitter whose
-            # six children all fail, which is most of them on grasping.
-            if emitter.stalled < PATIENCE:
-                survivors.append(emitter)
-        self.emitters = survivors
+                self._tell_running(batch)
+
+    # -- exploration -----------------------------------------------------------------------
+
+    def _tell_explorer(self, batch: Batch) -> None:
+        if self.explorer.population is not None:  # the authors look at parents + children
+            self._collect_candidates(_concat(self.explorer.population, batch))
+        self.explorer.tell(batch)
+        self.offspring = batch
+        self.explored += len(batch)
+        if self.explored >= self.chunk:
+            self.explored = 0
+            if self.candidates or self.emitters:
+                self._start_exploitation()
+
+    def _collect_candidates(self, pool: Batch) -> None:
+        for i in np.flatnonzero(pool.fitness > 0):
+            key = pool.genomes[i].tobytes()
+            if key in self.flagged:
+                continue
+            self.flagged.add(key)
+            others = np.delete(pool.genomes, i, axis=0)
+            nearest = np.linalg.norm(others - pool.genomes[i], axis=1).min()
+            sigma = nearest / SIGMA_DIVISOR if nearest > 0 else self.sigma
+            descriptor = with_sentinel(pool.descriptors[i:i + 1], pool.eligible[i:i + 1])
+            self.candidates.append(_Emitter(pool.genomes[i], descriptor[0], float(sigma)))
+            self.rewarded = np.vstack([self.rewarded, descriptor])
+
+    # -- exploitation ----------------------------------------------------------------------
+
+    def _start_exploitation(self) -> None:
+        self.phase, self.budget_left = "exploit", self.chunk
+        if self.candidates:  # most novel against the reward archive first (stable)
+            novelty = novelty_against([c.descriptor for c in self.candidates], self.rewarded,
+                                      self.k_neighbors)
+            self.candidates = [self.candidates[i]
+                               for i in np.argsort(-novelty, kind="stable")]
+        self._next_candidate()
+
+    def _next_candidate(self) -> None:
+        if self.candidates and self.budget_left > self.chunk / 3:
+            self.trying = self.candidates.pop(0)
+            return
+        self.trying = None
+        self.reference = np.vstack([
+            with_sentinel(self.explorer.population.descriptors,
+                          self.explorer.population.eligible),
+            with_sentinel(self.offspring.descriptors, self.offspring.eligible),
+            self.explorer.archive.data("measures").reshape(-1, 3), self.rewarded])
+        self._next_emitter()
+
+    def _tell_candidate(self, batch: Batch) -> None:
+        candidate = self.trying
+        candidate.tell(batch)
+        if candidate.steps == CANDIDATE_GENERATIONS:
+            candidate.estimate_improvement()
+            if candidate.improvement > 0:
+                self.emitters.append(candidate)
+            self._next_candidate()
+
+    def _next_emitter(self) -> None:
+        if not self.emitters or self.budget_left <= 0:
+            self._end_exploitation()
+            return
+        novelty = novelty_against([e.descriptor for e in self.emitters], self.rewarded,
+                                  self.k_neighbors)
+        improvement = np.array([e.improvement for e in self.emitters])
+        self.running = self.emitters[self.rng.choice(_first_front(novelty, improvement))]
+        if not self.running.beaten:  # the ancestor is its most novel member: as of now
+            self.running.most_novel = float(
+                novelty_against(self.running.descriptor, self.reference, self.k_neighbors)[0])
+
+    def _tell_running(self, batch: Batch) -> None:
+        emitter = self.running
+        emitter.tell(batch)
+        members = emitter.population
+        novelty = novelty_against(with_sentinel(members.descriptors, members.eligible),
+                                  self.reference, self.k_neighbors)
+        more_novel = np.flatnonzero(novelty > emitter.most_novel)
+        if len(more_novel):
+            found = _take(members, more_novel)
+            emitter.archive_candidates = (found if emitter.archive_candidates is None
+                                          else _concat(emitter.archive_candidates, found))
+            emitter.most_novel, emitter.beaten = float(novelty.max()), True
+        if emitter.stagnated(self.genome_size):
+            self.emitters.remove(emitter)
+            self.finished.append(emitter)
+            self.rewarded = np.vstack([self.rewarded, emitter.descriptor])
+            self.running = None
+            self._next_emitter()
+        elif self.budget_left <= 0:
+            emitter.estimate_improvement()
+            self._end_exploitation()
+
+    def _end_exploitation(self) -> None:
+        for emitter in self.finished:
+            found = emitter.archive_candidates
+            if found is not None:
+                rows = self.rng.permutation(len(found))[:EMITTER_ADDITIONS]
+                self.explorer.add_to_archive(found, np.sort(rows))
+        self.finished, self.running, self.trying = [], None, None
+        self.phase = "explore"
+
+
+def _first_front(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows no other row dominates on two higher-is-better scores."""
+    at_least = (a[None, :] >= a[:, None]) & (b[None, :] >= b[:, None])
+    better = (a[None, :] > a[:, None]) | (b[None, :] > b[:, None])
+    return np.flatnonzero(~(at_least & better).any(axis=1))

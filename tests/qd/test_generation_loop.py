@@ -44,3 +44,18 @@ def test_an_interrupt_in_the_first_generation_leaves_the_older_checkpoint(tmp_pa
     with pytest.raises(KeyboardInterrupt):
         run_generation(state, ToyExecutor(interrupt_on=1), 100, tmp_path, checkpoint_every=20)
     assert (tmp_path / CHECKPOINT).read_bytes() == before
+
+
+def test_a_method_pickled_by_an_older_version_of_its_class_is_not_resumed(tmp_path):
+    import pickle
+
+    state = new_state("h", make_method("serene", CFG, seed=0), CFG, seed=0)
+    (tmp_path / CHECKPOINT).write_bytes(pickle.dumps(state))
+    assert load_checkpoint(tmp_path) is not None
+    del state.method.state_version  # as pickled before Serene.STATE_VERSION existed
+    (tmp_path / CHECKPOINT).write_bytes(pickle.dumps(state))
+    assert load_checkpoint(tmp_path) is None
+    # methods that never changed carry no version and still resume
+    state = new_state("h", make_method("me_scs", CFG, seed=0), CFG, seed=0)
+    (tmp_path / CHECKPOINT).write_bytes(pickle.dumps(state))
+    assert load_checkpoint(tmp_path) is not None

@@ -11,6 +11,7 @@ import pickle
 import numpy as np
 import pytest
 
+from pipeline.qd import serene as serene_module
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter, pareto_order
 from pipeline.qd.methods import METHODS, make_method
@@ -266,11 +267,21 @@ def test_cma_methods_ask_15_emitters_of_36_and_accept_a_cut_last_generation():
     assert all(e.itrs == 0 for e in method.scheduler.emitters) and len(method.archive) == 0
 
 
+def _explore_until_exploitation(method: Serene) -> list[np.ndarray]:
+    """Run NS chunks until the first exploitation ask; returns the rewarded genomes seen."""
+    rewarded = []
+    while method.phase != "exploit":
+        batch = toy_batch(method.ask())
+        rewarded += list(batch.genomes[batch.fitness > 0])
+        method.tell(batch)
+    return rewarded
+
+
 def test_serene_alternates_exploration_and_exploitation_chunks():
     method = Serene("serene", 18, seed=0, chunk=300)
     sizes = []
     tracker = Tracker(grid_archive(CFG, seed=0))
-    for _ in range(40):
+    for _ in range(120):
         genomes = method.ask()
         sizes.append(len(genomes))
         batch = toy_batch(genomes)
@@ -278,28 +289,89 @@ def test_serene_alternates_exploration_and_exploitation_chunks():
         tracker.add(batch)
     phases = method.phases
     assert phases[:3] == ["explore"] * 3  # 300 evaluations of NS first
-    assert "exploit" in phases
     switches = [i for i in range(1, len(phases)) if phases[i] != phases[i - 1]]
     assert len(switches) >= 2  # back to exploration after an exploitation chunk
-    exploit_sizes = [s for s, p in zip(sizes, phases, strict=True) if p == "exploit"]
-    assert all(s % 6 == 0 and s <= 96 for s in exploit_sizes)  # emitters of population 6
+    exploit = [s for s, p in zip(sizes, phases, strict=True) if p == "exploit"]
+    assert set(exploit) == {6, 12}  # 6 mutants of a rewarded genome, then 2 children each
+    # an exploitation chunk spends at most its 300 evaluations (+ one generation of 12)
+    spent, chunks = 0, []
+    for size, phase in zip(sizes, phases, strict=True):
+        if phase == "exploit":
+            spent += size
+        elif spent:
+            chunks.append(spent)
+            spent = 0
+    assert chunks and max(chunks) <= 300 + 12
     assert tracker.successes > 0
 
 
-def test_serene_emitters_start_at_rewarded_genomes_and_survive_a_checkpoint():
+def test_serene_candidates_start_at_rewarded_genomes_and_must_improve_to_become_emitters():
     method = Serene("serene", 18, seed=1, chunk=300)
-    rewarded = []
-    while method.phase != "exploit":
-        batch = toy_batch(method.ask())
-        rewarded += list(batch.genomes[batch.success])
-        method.tell(batch)
-    asked = method.ask()
-    starts = np.array([e.es.mean for e in method.emitters])
-    assert any(np.array_equal(start, r) for start in starts for r in rewarded)
-    assert all(any(np.array_equal(start, r) for r in rewarded) for start in starts)
-    method.tell(toy_batch(asked))
+    rewarded = _explore_until_exploitation(method)
+    tried = method.trying
+    assert any(np.array_equal(tried.ancestor, r) for r in rewarded)
+    assert len(method.rewarded) == len(method.candidates) + 1  # every candidate's behaviour
+    # σ: a third of the distance to the nearest other genome of NS's parents and children
+    assert 0 < tried.sigma < 2 * np.sqrt(18) / 3
+    sizes = []
+    while method.trying is tried:
+        genomes = method.ask()
+        sizes.append(len(genomes))
+        method.tell(toy_batch(genomes))
+    assert sizes == [6] + [12] * 5  # its population, then 5 generations
+    assert tried.steps == 5 and len(tried.values) == 5
+    assert (tried in method.emitters) == (tried.improvement > 0)
+    assert tried not in method.candidates
+    # elitist: the population's fitnesses never get worse
+    assert all(np.all(b >= a) for a, b in zip(tried.values[:-1], tried.values[1:], strict=True))
+
+
+def test_serene_emitter_improvement_compares_its_last_and_first_three_generations():
+    emitter = serene_module._Emitter(np.zeros(18), np.zeros(3), 0.1)
+    emitter.values = [np.full(6, v) for v in (0.0, 0.0, 0.0, 0.3, 0.3)]
+    emitter.estimate_improvement()
+    assert emitter.improvement == pytest.approx(0.2)  # mean(0, .3, .3) - mean(0, 0, 0)
+    emitter.values = [np.full(6, 0.5)] * 5
+    emitter.first_values = None
+    emitter.estimate_improvement()
+    assert emitter.improvement == 0.0  # no improvement: never negative
+
+
+def test_serene_emitters_stop_only_after_a_long_stagnation():
+    emitter = serene_module._Emitter(np.zeros(18), np.zeros(3), 0.1)
+    window = int(20 * 18 / 6 + 120)  # the authors' "custom" test: 180 generations
+    emitter.values = [np.full(6, 0.5)] * (window + 1)
+    emitter.steps = window
+    assert not emitter.stagnated(18)  # too young
+    emitter.steps = window + 1
+    assert emitter.stagnated(18)  # flat over the window
+    emitter.values = [np.full(6, v) for v in np.linspace(0, 1, window + 1)]
+    assert not emitter.stagnated(18)  # still improving
+
+
+def test_serene_runs_an_emitter_from_the_pareto_front_of_novelty_and_improvement():
+    front = serene_module._first_front(np.array([1.0, 2.0, 0.5, 2.0]),
+                                       np.array([1.0, 0.5, 0.5, 0.5]))
+    assert front.tolist() == [0, 1, 3]  # row 2 is dominated by row 0; 1 and 3 are equal
+    method = Serene("serene", 18, seed=3, chunk=300)
+    for _ in range(200):
+        method.tell(toy_batch(method.ask()))
+        if method.running is not None:
+            break
+    running = method.running
+    assert running in method.emitters and running.improvement > 0
+    genomes = method.ask()
+    assert genomes.shape == (12, 18)  # two children of each of its six members
+    method.tell(toy_batch(genomes))
+    assert running.steps >= 6 and running.most_novel > 0
+
+
+def test_serene_survives_a_checkpoint_in_the_middle_of_exploitation():
+    method = Serene("serene", 18, seed=1, chunk=300)
+    _explore_until_exploitation(method)
+    method.tell(toy_batch(method.ask()))
     restored = pickle.loads(pickle.dumps(method))
-    for x, y in zip(run(restored, 8), run(method, 8), strict=True):
+    for x, y in zip(run(restored, 30), run(method, 30), strict=True):
         assert np.array_equal(x, y)
 
 

@@ -29,7 +29,7 @@ import numpy as np
 from ribs.emitters import EvolutionStrategyEmitter
 from ribs.schedulers import Scheduler
 
-from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.archives import grid_archive
 from pipeline.qd.novelty import with_sentinel
 from pipeline.qd.results import Batch
 from pipeline.qd.variation import uniform_genomes
@@ -37,36 +37,34 @@ from pipeline.sim.robot_config import RobotConfig
 
 N_EMITTERS = 15
 EMITTER_BATCH = 36
-THRESHOLD_MIN = -1.0  #: f_min; objectives (success + fitness) lie in [0, 2]
+THRESHOLD_MIN = -1.0  #: f_min; objectives (fitness, 0 unless success) lie in [0, 1]
 LEARNING_RATES = {"cma_es": 0.0, "cma_me": 1.0, "cma_mae": 0.01}
 
 
 class CmaSearch:
     """A pyribs scheduler of CMA-ES emitters from one uniformly drawn starting mean."""
 
+    #: 2: the authors' objective (fitness, 0 unless success) and, for CMA-ME, their rules
+    #: (1 ranked success + fitness, and ran CMA-ME as Fontaine et al. 2020 did)
+    STATE_VERSION = 2
+
     def __init__(self, name: str, cfg: RobotConfig, seed: int, *, learning_rate: float,
                  n_emitters: int = N_EMITTERS, emitter_batch: int = EMITTER_BATCH,
                  sigma0: float = 0.5) -> None:
         self.name = name
         self.learning_rate = learning_rate
-        threshold_min = -np.inf if learning_rate == 1.0 else THRESHOLD_MIN
+        self.state_version = self.STATE_VERSION
         self.archive = grid_archive(cfg, seed=seed, learning_rate=learning_rate,
-                                    threshold_min=threshold_min)
+                                    threshold_min=THRESHOLD_MIN)
         seeds = np.random.SeedSequence(seed).spawn(n_emitters + 1)
         # One uniform starting mean shared by every emitter, as in the CMA-ME/CMA-MAE papers
         # and the authors' code.
         x0 = uniform_genomes(np.random.default_rng(seeds[0]), 1, cfg.genome_size)[0]
-        if learning_rate == 1.0:
-            # CMA-ME as Fontaine et al. 2020: two-stage improvement (new cell first), the
-            # improving solutions as parents, restart when none improves.
-            rules = {"ranker": "2imp", "selection_rule": "filter",
-                     "restart_rule": "no_improvement"}
-        else:
-            # CMA-MAE as Fontaine & Nikolaidis 2023 (and pyribs' recipe, the authors' code):
-            # improvement over the cell threshold, the better half as parents, CMA-ES's own
-            # stopping criteria. With f_min = -1 nearly every solution "improves", so the
-            # filter rule would make all 36 parents and leave no selection pressure.
-            rules = {"ranker": "imp", "selection_rule": "mu", "restart_rule": "basic"}
+        # The authors' rules for all three (their pyribs interface, as pyribs' CMA-MAE
+        # recipe): improvement over the cell threshold, the better half as parents, CMA-ES's own
+        # stopping criteria. With f_min = -1 nearly every solution "improves", so pyribs'
+        # "filter" rule would make all 36 parents and leave no selection pressure.
+        rules = {"ranker": "imp", "selection_rule": "mu", "restart_rule": "basic"}
         emitters = [EvolutionStrategyEmitter(self.archive, x0=x0, sigma0=sigma0,
                                              batch_size=emitter_batch, seed=emitter_seed,
                                              **rules)
@@ -84,6 +82,9 @@ class CmaSearch:
             # The budget cut the last generation short; an ES cannot take a partial
             # generation, and nothing is asked after it.
             return
-        self.scheduler.tell(archive_objective(batch.success, batch.fitness),
+        # The authors' objective: the fitness, 0 unless success (not our archives' success +
+        # fitness). The scale matters once α > 0: an empty cell's threshold is f_min = -1, so
+        # a failure in a new cell improves by 1, more than any success in a failure's cell.
+        self.scheduler.tell(batch.fitness,
                             with_sentinel(batch.descriptors, batch.eligible),
                             success=batch.success, fitness=batch.fitness)

@@ -401,15 +401,33 @@ def test_every_method_takes_a_first_generation_cut_short_by_the_budget(name):
     method.tell(toy_batch(genomes))
 
 
-@pytest.mark.parametrize("name, rules", [
-    ("cma_mae", ("imp", "mu", "basic")), ("cma_es", ("imp", "mu", "basic")),
-    ("cma_me", ("2imp", "filter", "no_improvement"))])
-def test_cma_emitters_share_one_start_and_follow_their_papers_rules(name, rules):
-    from ribs.emitters.rankers import ImprovementRanker, TwoStageImprovementRanker
+@pytest.mark.parametrize("name", ["cma_es", "cma_me", "cma_mae"])
+def test_cma_emitters_share_one_start_and_follow_the_authors_rules(name):
+    from ribs.emitters.rankers import ImprovementRanker
 
-    emitters = make_method(name, CFG, seed=0).scheduler.emitters
+    method = make_method(name, CFG, seed=0)
+    emitters = method.scheduler.emitters
     assert len(emitters) == 15
     assert all(np.array_equal(e.x0, emitters[0].x0) for e in emitters)
-    ranker = {"imp": ImprovementRanker, "2imp": TwoStageImprovementRanker}[rules[0]]
-    assert all(type(e._ranker) is ranker for e in emitters)
-    assert {(e._selection_rule, e._restart_rule) for e in emitters} == {rules[1:]}
+    # the authors' pyribs interface: the same emitters for all three, only α differs
+    assert all(type(e._ranker) is ImprovementRanker for e in emitters)
+    assert {(e._selection_rule, e._restart_rule) for e in emitters} == {("mu", "basic")}
+    assert method.archive.threshold_min == -1.0
+
+
+def test_cma_methods_rank_by_the_authors_objective_the_fitness_alone():
+    method = make_method("cma_me", CFG, seed=0)
+    for _ in range(10):
+        method.tell(toy_batch(method.ask()))
+    elites = method.archive.data()
+    assert elites["success"].any() and not elites["success"].all()
+    assert np.array_equal(elites["objective"], elites["fitness"])  # not success + fitness
+    # Why the scale matters once α > 0: a failure opening a new cell improves by 1 over
+    # f_min = -1, more than a success of fitness 0.5 in a cell a failure holds (with
+    # success + fitness, 1.5, the success would rank first).
+    archive = make_method("cma_me", CFG, seed=0).archive
+    here, there = np.array([[0.0, 0.1, 0.0]]), np.array([[0.3, 0.1, 0.0]])
+    archive.add(np.zeros((1, 18)), [0.0], here, success=[False], fitness=[0.0])
+    info = archive.add(np.zeros((2, 18)), [0.5, 0.0], np.vstack([here, there]),
+                       success=[True, False], fitness=[0.5, 0.0])
+    assert info["value"].tolist() == pytest.approx([0.5, 1.0])

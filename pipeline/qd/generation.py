@@ -62,7 +62,10 @@ def load_checkpoint(folder: Path) -> GenerationState | None:
     if not path.exists():
         return None
     with open(path, "rb") as handle:
-        state = pickle.load(handle)
+        try:
+            state = pickle.load(handle)
+        except (AttributeError, ModuleNotFoundError):  # a class the current code no longer has
+            return None
     if getattr(state, "format", None) != CHECKPOINT_FORMAT or not _current(state.method):
         return None
     return state

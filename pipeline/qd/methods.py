@@ -32,23 +32,6 @@ class MethodParams:
     gene_probability: float = 0.3
 
 
-class RandomSearch:
-    """Uniform random genomes (the paper's *Random* baseline)."""
-
-    name = "random"
-
-    def __init__(self, cfg: RobotConfig, seed: int, params: MethodParams) -> None:
-        self.rng = np.random.default_rng(seed)
-        self.size = cfg.genome_size
-        self.batch_size = params.batch_size
-
-    def ask(self) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, size=(self.batch_size, self.size))
-
-    def tell(self, batch: Batch) -> None:
-        pass
-
-
 class MapElites:
     """MAP-Elites on the 24 × 25 × 25 grid with a parent-selection rule (ME-rand, ME-scs)."""
 
@@ -93,7 +76,7 @@ def _serene(cfg: RobotConfig, seed: int, p: MethodParams) -> Serene:
 
 
 METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], object]] = {
-    "random": RandomSearch,
+    "random": _population("random", "random"),
     "fit": _population("fit", "fitness"),
     "ns": _population("ns", "novelty"),
     "nslc": _population("nslc", "nslc"),

@@ -1,8 +1,11 @@
-"""Population-based searches with an unbounded novelty archive: NS, Fit, NSLC, NSMBS (§4.2).
+"""Population-based searches: Random, Fit, NS, NSLC, NSMBS (§4.2; all but Random and Fit with
+an unbounded novelty archive).
 
 One (μ + λ) loop: each of the μ = 100 individuals of the population gets one mutated child,
 then μ survivors are chosen from parents and children by the method's rule:
 
+- ``random`` (Random): μ drawn at random, "randomly generate a new population for the next
+  generation" (paper §4.3.3; the authors' code samples μ of parents + children);
 - ``novelty`` (NS): most novel first;
 - ``fitness`` (Fit): fittest first (success + fitness, ties broken at random);
 - ``nslc`` (NSLC): NSGA-II fronts over novelty and local competition (pyribs' ``NSLCRanker``);
@@ -11,8 +14,8 @@ then μ survivors are chosen from parents and children by the method's rule:
   only, the most novel wins.
 
 Methods that need a descriptor for every individual (NS, NSLC) give non-eligible ones the
-paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Fit uses
-no novelty at all. Novelty is measured against the archive (as it stood before this
+paper's sentinel; NSMBS never ranks them and never archives them, so it needs none. Random and
+Fit use no novelty at all. Novelty is measured against the archive (as it stood before this
 generation) and the pool, each individual itself excluded; then the 40 most novel children join
 the archive (SERENE's explorer: 5 random ones). Ties in novelty are broken at random in NS
 survival and in the archive additions (NSLC keeps ``NSLCRanker``'s order, an NSMBS tournament
@@ -31,7 +34,8 @@ from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, pool_novelty, wit
 from pipeline.qd.results import Batch
 from pipeline.qd.variation import mutate, uniform_genomes
 
-SURVIVAL_RULES = ("novelty", "fitness", "nslc", "tournament")
+SURVIVAL_RULES = ("random", "novelty", "fitness", "nslc", "tournament")
+WITHOUT_NOVELTY = ("random", "fitness")  #: rules that keep no novelty archive
 #: Which children join the novelty archive: the most novel (NS, NSLC, NSMBS, as the authors'
 #: code does; the paper gives only their number) or random ones (SERENE's explorer, as in the
 #: official SERENE code).
@@ -80,7 +84,7 @@ class PopulationSearch:
         pool = batch if self.population is None else _concat(self.population, batch)
         archived = np.concatenate([self.archived, np.zeros(len(batch), dtype=bool)])
         keep = self._survivors(pool, archived)
-        if self.survival != "fitness":  # Fit ranks by fitness alone and keeps no archive
+        if self.survival not in WITHOUT_NOVELTY:
             # Novelty as the survivors saw it: against the archive before this generation.
             archived[len(archived) - len(batch) + self._archive(batch, pool, archived)] = True
         self.population = _take(pool, keep)
@@ -94,6 +98,8 @@ class PopulationSearch:
 
     def _survivors(self, pool: Batch, archived: np.ndarray) -> np.ndarray:
         mu = self.population_size
+        if self.survival == "random":
+            return np.sort(self.rng.choice(len(pool), size=min(mu, len(pool)), replace=False))
         objective = archive_objective(pool.success, pool.fitness)
         if self.survival == "fitness":
             order = self.rng.permutation(len(pool))

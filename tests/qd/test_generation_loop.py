@@ -59,3 +59,21 @@ def test_a_method_pickled_by_an_older_version_of_its_class_is_not_resumed(tmp_pa
     state = new_state("h", make_method("me_scs", CFG, seed=0), CFG, seed=0)
     (tmp_path / CHECKPOINT).write_bytes(pickle.dumps(state))
     assert load_checkpoint(tmp_path) is not None
+
+
+def test_a_checkpoint_of_a_class_the_code_no_longer_has_is_not_resumed(tmp_path):
+    import pickle
+
+    import pipeline.qd.methods as methods
+
+    class RandomSearch:  # a method class removed since the checkpoint was written
+        pass
+
+    RandomSearch.__module__, RandomSearch.__qualname__ = methods.__name__, "RandomSearch"
+    methods.RandomSearch = RandomSearch
+    try:
+        state = new_state("h", RandomSearch(), CFG, seed=0)
+        (tmp_path / CHECKPOINT).write_bytes(pickle.dumps(state))
+    finally:
+        del methods.RandomSearch
+    assert load_checkpoint(tmp_path) is None

@@ -180,6 +180,20 @@ def test_ns_breaks_novelty_ties_at_random():
     assert 20 < from_children < 80  # about half, not 0 (parents first) nor 100
 
 
+def test_random_mutates_its_population_and_keeps_a_random_half_of_parents_and_children():
+    method = make_method("random", CFG, seed=0)
+    parents = method.ask()
+    assert parents.shape == (100, 18)
+    method.tell(toy_batch(parents))
+    children = method.ask()
+    changed = children != method.population.genomes  # one mutated copy of each member
+    assert 0.2 < changed.mean() < 0.4  # genes mutated with probability 0.3
+    method.tell(toy_batch(children))
+    from_children = np.isin(method.population.genomes, children).all(axis=1).sum()
+    assert 30 < from_children < 70  # not the best, not the newest: a random μ of the 200
+    assert len(method.archive) == 0  # no novelty
+
+
 def test_serene_explorer_archives_5_random_children_per_generation():
     method = Serene("serene", 18, seed=0)
     assert method.explorer.archive_additions == 5 and method.explorer.archive_rule == "random"

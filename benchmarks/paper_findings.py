@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import sys
 from pathlib import Path
 
 from pipeline.atomic import write_text
 from pipeline.paths import REPO_ROOT
+from pipeline.qd.archives import GRID_DIMS
 from pipeline.qd.methods import METHODS
 
 DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
@@ -26,8 +28,8 @@ DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
 NOT_YET = "not measured yet"
 
 
-#: Methods that choose parents as ME-scs does until the archive holds λ successes: with the same
-#: seed their run should repeat ME-scs's exactly (same metrics.csv) while ME-scs stays below λ.
+#: Methods that choose parents as ME-scs does until the archive holds λ successful elites: with
+#: the same seed their run should repeat ME-scs's exactly (same metrics.csv) while it has fewer.
 REPEATS_ME_SCS = ("me_nov_scs", "me_nov_fit")
 LAMBDA = 100  #: offspring per generation (SPEC §4)
 
@@ -35,10 +37,24 @@ LARGE_MARGIN = 1.5  #: "by a large margin": at least this times the runner-up's 
 ALIKE = 2.0  #: "≈": the larger of two cvg(A_s) medians at most this times the smaller
 
 
+def _same(a: float, b: float) -> bool:
+    """Equal up to float rounding: medians are cell counts / 15,000, so an exact ×1.5 or ×2
+    between two of them (9 cells against 6) can miss by one ulp."""
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def _above(a: float, b: float) -> bool:
+    return a > b and not _same(a, b)
+
+
+def _at_least(a: float, b: float) -> bool:
+    return a > b or _same(a, b)
+
+
 def _rank(values: dict[str, float], method: str) -> tuple[int, int]:
     """(best, worst) rank of ``method``: 1 + the methods strictly ahead, and its ties."""
-    ahead = sum(v > values[method] for v in values.values())
-    tied = sum(v == values[method] for v in values.values()) - 1
+    ahead = sum(_above(v, values[method]) for v in values.values())
+    tied = sum(_same(v, values[method]) for v in values.values()) - 1
     return ahead + 1, ahead + 1 + tied
 
 
@@ -78,8 +94,9 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
     else:
         best, runner_up = cvg["me_scs"], max((v, m) for m, v in cvg.items() if m != "me_scs")
         margin = best / runner_up[0] if runner_up[0] else float("inf")
-        verdict = _verdict(best > runner_up[0] and margin >= LARGE_MARGIN, best == runner_up[0])
-        if best > runner_up[0] and margin < LARGE_MARGIN:
+        large = _at_least(best, LARGE_MARGIN * runner_up[0])
+        verdict = _verdict(_above(best, runner_up[0]) and large, _same(best, runner_up[0]))
+        if _above(best, runner_up[0]) and not large:
             verdict = "first, small margin"
         if not every:
             verdict += f" (provisional: {len(rows)} of {len(METHODS)} methods)"
@@ -104,7 +121,7 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
         out.append((claim, "", missing("nsmbs", "serene")))
     else:
         low, high = sorted((cvg["nsmbs"], cvg["serene"]))
-        alike = high <= ALIKE * low if low else high == 0
+        alike = _at_least(ALIKE * low, high)
         out.append((claim, f"NSMBS {cvg['nsmbs']:.5f}, SERENE {cvg['serene']:.5f}",
                     _verdict(alike)))
 
@@ -114,14 +131,15 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
     else:
         low = min(cvg["nsmbs"], cvg["serene"])
         out.append((claim, f"NSMBS {cvg['nsmbs']:.5f}, SERENE {cvg['serene']:.5f}, "
-                           f"NS {cvg['ns']:.5f}", _verdict(low > cvg["ns"], low == cvg["ns"])))
+                           f"NS {cvg['ns']:.5f}",
+                    _verdict(_above(low, cvg["ns"]), _same(low, cvg["ns"]))))
 
     claim = "NS no better than Random on cvg(A_o)"
     if missing("ns", "random"):
         out.append((claim, "", missing("ns", "random")))
     else:
         ns, rnd = rows["ns"]["cvg_outcome_median"], rows["random"]["cvg_outcome_median"]
-        out.append((claim, f"NS {ns:.4f}, Random {rnd:.4f}", _verdict(ns <= rnd)))
+        out.append((claim, f"NS {ns:.4f}, Random {rnd:.4f}", _verdict(_at_least(rnd, ns))))
 
     for fit, scs in (("me_fit", "me_scs"), ("me_nov_fit", "me_nov_scs")):
         claim = f"{fit} slightly better top-10 fitness than {scs}"
@@ -129,7 +147,8 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
             out.append((claim, "", missing(fit, scs)))
         else:
             a, b = rows[fit]["top10_median"], rows[scs]["top10_median"]
-            out.append((claim, f"{fit} {a:.3f}, {scs} {b:.3f}", _verdict(a > b, a == b)))
+            out.append((claim, f"{fit} {a:.3f}, {scs} {b:.3f}",
+                        _verdict(_above(a, b), _same(a, b))))
     return out
 
 
@@ -143,14 +162,16 @@ def repeat_checks(results: Path, seeds: list[int]) -> list[str]:
             scs = results / f"me_scs_seed{seed}_metrics.csv"
             if not (mine.exists() and scs.exists()):
                 continue
-            successes = int(list(csv.DictReader(scs.open()))[-1]["successes"])
+            # ME-scs's archive and A_s hold the same successful cells (same grid and rule).
+            cvg = float(list(csv.DictReader(scs.open()))[-1]["cvg_success"])
+            cells = round(cvg * math.prod(GRID_DIMS))
             same = mine.read_bytes() == scs.read_bytes()
-            expected = successes < LAMBDA
+            expected = cells < LAMBDA
             status = ("identical, as expected" if same and expected else
                       "DIFFERS though ME-scs stayed below λ: a bug" if expected else
-                      "identical" if same else "differs (ME-scs reached λ successes)")
-            lines.append(f"- {method} seed {seed} vs me_scs seed {seed} ({successes} "
-                         f"successes, λ = {LAMBDA}): metrics.csv {status}")
+                      "identical" if same else "differs (ME-scs reached λ successful cells)")
+            lines.append(f"- {method} seed {seed} vs me_scs seed {seed} ({cells} successful "
+                         f"cells, λ = {LAMBDA}): metrics.csv {status}")
     return lines
 
 
@@ -165,8 +186,8 @@ def markdown(report: dict, results: Path | None = None) -> str:
     checks = repeat_checks(results, report["seeds"]) if results else []
     if checks:
         lines += ["", f"{' and '.join(REPEATS_ME_SCS)} choose parents as ME-scs does until "
-                  f"the archive holds λ successes, so with the same seed they must repeat "
-                  f"ME-scs's run exactly while it has fewer:", ""] + checks
+                  f"the archive holds λ successful elites, so with the same seed they must "
+                  f"repeat ME-scs's run exactly while it has fewer:", ""] + checks
     return "\n".join(lines) + "\n"
 
 

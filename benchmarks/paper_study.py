@@ -37,8 +37,8 @@ from pipeline.errors import UserError
 from pipeline.paths import REPO_ROOT
 from pipeline.qd.methods import method_key
 
-# ME-nov-scs and ME-nov-fit last: while a run holds fewer than λ = 100 successes they draw
-# exactly ME-scs's parents (same seed, same fill), so at small budgets they repeat ME-scs.
+# ME-nov-scs and ME-nov-fit last: while a run holds fewer than λ = 100 successful elites they
+# draw exactly ME-scs's parents (same seed, same fill), so at small budgets they repeat ME-scs.
 ORDER = ("random", "me_scs", "cma_mae", "me_rand", "nsmbs", "serene", "ns", "me_fit",
          "cma_me", "me_nov", "cma_es", "nslc", "fit", "me_nov_scs", "me_nov_fit")
 

@@ -25,6 +25,7 @@ from pipeline.runner import UPSTREAM, describe_changes
 
 REFERENCE = "me_scs"
 CURVE_POINTS = 100
+EXACT_UP_TO = 10  #: seeds per method up to which the Mann–Whitney p-value is exact
 
 
 # What the report needs of a run, kept beside a study's report by ``--results``; the summary
@@ -154,9 +155,12 @@ def _top10_cells(final: pd.DataFrame, method: str) -> list[list[float]]:
     return [[float(v) for v in str(cell).split(";") if v] for cell in cells]
 
 
-def top10(final: pd.DataFrame, method: str) -> np.ndarray:
-    """The ten best fitnesses of every seed of ``method``, pooled (for plots)."""
-    return np.array([v for cell in _top10_cells(final, method) for v in cell])
+def top10(final: pd.DataFrame, method: str, padded: bool = False) -> np.ndarray:
+    """The ten best fitnesses of every seed of ``method``, pooled (for plots); ``padded``:
+    a seed's missing ones count 0, as in ``top10_per_seed``, so a seed with one success does
+    not plot as well as one with ten."""
+    return np.array([v for cell in _top10_cells(final, method)
+                     for v in (cell + [0.0] * (10 - len(cell)) if padded else cell)])
 
 
 def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
@@ -183,16 +187,26 @@ def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:
         ours = final[final["method"] == method]
         row = {"method": method, "p_cvg_success": np.nan, "p_top10": np.nan}
         if len(ours) and len(reference):
-            row["p_cvg_success"] = mannwhitneyu(ours["cvg_success"], reference["cvg_success"],
-                                                alternative="two-sided").pvalue
-            row["p_top10"] = mannwhitneyu(top10_per_seed(final, method),
-                                          top10_per_seed(final, REFERENCE),
-                                          alternative="two-sided").pvalue
+            row["p_cvg_success"] = mann_whitney(ours["cvg_success"], reference["cvg_success"])
+            row["p_top10"] = mann_whitney(top10_per_seed(final, method),
+                                          top10_per_seed(final, REFERENCE))
         rows.append(row)
     table = pd.DataFrame(rows, columns=["method", "p_cvg_success", "p_top10"])
     for column in ("p_cvg_success", "p_top10"):
         table[f"{column}_holm"] = _holm(table[column].to_numpy(dtype=float))
     return table
+
+
+def mann_whitney(a, b) -> float:
+    """Two-sided Mann–Whitney U p-value, exact for study-sized samples.
+
+    scipy's default falls back to the normal approximation whenever values tie, and ties are
+    common here (equal cell counts, zero fitnesses); with few seeds that approximation gives
+    p below the smallest exact one (3 seeds against 3: 0.047 instead of 0.1).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    method = "exact" if max(len(a), len(b)) <= EXACT_UP_TO else "asymptotic"
+    return float(mannwhitneyu(a, b, alternative="two-sided", method=method).pvalue)
 
 
 def _holm(p: np.ndarray) -> np.ndarray:
@@ -204,16 +218,20 @@ def _holm(p: np.ndarray) -> np.ndarray:
 
 
 def curve_quartiles(curves: dict, method: str, column: str, budget: int) -> pd.DataFrame:
-    """Quartiles over seeds of ``column`` on a common evaluation grid (last value so far)."""
+    """Quartiles over seeds of ``column`` on a common evaluation grid.
+
+    Runs log after each batch (100 evaluations for most methods, 540 for the CMA family), so
+    each run's curve is interpolated linearly from (0, 0) through its logged points: holding
+    the last logged value would draw the rarely-logging methods late.
+    """
     grid = np.linspace(budget / CURVE_POINTS, budget, CURVE_POINTS)
     values = []
     for (m, _seed), table in curves.items():
         if m != method:
             continue
-        evaluations = table["evaluations"].to_numpy()
-        rows = np.searchsorted(evaluations, grid, side="right") - 1
-        series = table[column].to_numpy(dtype=float)
-        values.append(np.where(rows >= 0, series[np.clip(rows, 0, None)], 0.0))
+        evaluations = np.concatenate([[0.0], table["evaluations"].to_numpy(dtype=float)])
+        series = np.concatenate([[0.0], table[column].to_numpy(dtype=float)])
+        values.append(np.interp(grid, evaluations, series))
     if not values:
         return pd.DataFrame(columns=["evaluations", "q25", "median", "q75"])
     q25, median, q75 = np.percentile(np.array(values), [25, 50, 75], axis=0)
@@ -297,8 +315,9 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
              "mean of a seed's ten best fitnesses, a missing one counting 0; first success = "
              "evaluations until the first success (none: the median seed never succeeded). "
              "p: two-sided "
-             "Mann–Whitney U against ME-scs over seeds, Holm-corrected over the "
-             f"{_count(max(len(summary) - 1, 1), 'comparison')}. With "
+             "Mann–Whitney U (exact) against ME-scs over seeds, Holm-corrected over the "
+             f"{_count(int(np.isfinite(tests['p_cvg_success']).sum()), 'comparison')} "
+             "with finished runs. With "
              f"{_count(len(seeds), 'seed')} per method the "
              f"smallest attainable p is {_min_p(len(seeds))} before the correction, so only "
              "studies with enough seeds (the paper used 10) can show significance.", "",
@@ -330,7 +349,7 @@ def _markdown(summary: pd.DataFrame, tests: pd.DataFrame, robot: str, object_nam
 def _min_p(n: int) -> str:
     if n < 1:
         return "undefined"
-    return f"{mannwhitneyu(np.arange(n), np.arange(n) + n, alternative='two-sided').pvalue:.3g}"
+    return f"{mann_whitney(np.arange(n), np.arange(n) + n):.3g}"
 
 
 def _plots(final: pd.DataFrame, curves: dict, methods: list[str], budget: int,
@@ -352,7 +371,7 @@ def _plots(final: pd.DataFrame, curves: dict, methods: list[str], budget: int,
     figure, axis = plt.subplots(figsize=(8, 4.5))
     present = [m for m in methods if len(top10(final, m))]
     if present:
-        axis.boxplot([top10(final, m) for m in present], tick_labels=present)
+        axis.boxplot([top10(final, m, padded=True) for m in present], tick_labels=present)
     axis.set_ylabel("top-10 fitness")
     axis.tick_params(axis="x", rotation=45)
     save_png(figure, out / "top10_fitness.png")

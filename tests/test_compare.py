@@ -110,9 +110,44 @@ def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
     summary = _summary_table(final, ["me_scs", "ns"], [0, 1, 2]).set_index("method")
     assert summary.loc["me_scs", "first_success_median"] == 90
     assert np.isinf(summary.loc["ns", "first_success_median"])
-    tests = pd.DataFrame({"method": ["ns"]})
+    tests = significance(final, ["me_scs", "ns"])
     markdown = _markdown(summary.reset_index(), tests, "r", "o", 100, [0, 1, 2])
     assert "| 0 | 90 |" in markdown and "| 0 | none |" in markdown
+    # the correction is over the comparisons made, not the methods listed
+    assert "Holm-corrected over the 1 comparison with finished runs" in markdown
+    assert "smallest attainable p is 0.1 " in markdown
+
+
+def test_tied_values_get_the_exact_p_value_not_the_normal_approximation():
+    from pipeline.comparison import mann_whitney
+
+    # 3 seeds against 3 with ties (equal cell counts are common): exact p = 0.1, the smallest
+    # attainable; scipy's default approximation would say 0.072
+    assert mann_whitney([1, 1, 2], [3, 3, 4]) == pytest.approx(0.1)
+    assert mann_whitney([0, 0], [0, 0]) == 1.0
+
+
+def test_curves_interpolate_between_logged_batches():
+    from pipeline.comparison import curve_quartiles
+
+    # a CMA run logs after each 540-evaluation batch; a ME run every 100
+    cma = pd.DataFrame({"evaluations": [540, 1080], "cvg_success": [0.0, 0.0054]})
+    me = pd.DataFrame({"evaluations": np.arange(100, 1100, 100),
+                       "cvg_success": np.arange(1, 11) * 1e-4})
+    curves = {("cma_mae", 0): cma, ("me_scs", 0): me}
+    q = curve_quartiles(curves, "cma_mae", "cvg_success", 1000).set_index("evaluations")
+    assert q.loc[1000.0, "median"] == pytest.approx(0.0054 * 460 / 540)  # not 0.0 (at 540)
+    q = curve_quartiles(curves, "me_scs", "cvg_success", 1000).set_index("evaluations")
+    assert q.loc[50.0, "median"] == pytest.approx(0.5e-4)  # from (0, 0)
+    assert q.loc[1000.0, "median"] == pytest.approx(1e-3)
+
+
+def test_the_top10_plot_counts_missing_fitnesses_as_zero():
+    from pipeline.comparison import top10
+
+    final = pd.DataFrame([{"method": "ns", "top10": "0.9"}, {"method": "ns", "top10": None}])
+    assert list(top10(final, "ns")) == [0.9]
+    assert sorted(top10(final, "ns", padded=True)) == [0.0] * 19 + [0.9]
 
 
 def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):

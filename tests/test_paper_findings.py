@@ -75,17 +75,30 @@ def test_main_writes_findings_beside_the_report(tmp_path, capsys):
     assert paper_findings.main([str(tmp_path / "missing.json")]) == 2
 
 
+def test_verdicts_at_exact_thresholds_survive_float_rounding():
+    # 9 cells against 6 is exactly ×1.5, but 9/15000 / (6/15000) == 1.4999999999999998
+    rows = {m: (1 / 15000, 0.2, 0.1) for m in METHODS} | {
+        "me_scs": (9 / 15000, 0.2, 0.5), "cma_mae": (6 / 15000, 0.2, 0.4)}
+    assert verdicts(_report(rows))[0] == "agrees"
+    # 0.1 + 0.2 against 0.3: a tie, not a win
+    rows = dict(PAPER_LIKE, me_nov_fit=(0.005, 0.2, 0.1 + 0.2), me_nov_scs=(0.006, 0.2, 0.3))
+    assert verdicts(_report(rows))[6] == "tie"
+
+
 def test_methods_that_repeat_me_scs_are_checked_byte_for_byte(tmp_path):
-    header = "evaluations,successes\n"
-    (tmp_path / "me_scs_seed0_metrics.csv").write_text(header + "100,3\n")
-    (tmp_path / "me_nov_scs_seed0_metrics.csv").write_text(header + "100,3\n")
-    (tmp_path / "me_nov_fit_seed0_metrics.csv").write_text(header + "100,4\n")
-    (tmp_path / "me_scs_seed1_metrics.csv").write_text(header + "100,120\n")
-    (tmp_path / "me_nov_scs_seed1_metrics.csv").write_text(header + "100,110\n")
+    header = "evaluations,successes,cvg_success\n"
+    # ME-scs seed 0 ends with 3 successful cells, seed 1 with 120 (150 successes): at λ = 100
+    # successful elites the repeats may part ways
+    (tmp_path / "me_scs_seed0_metrics.csv").write_text(header + "100,3,0.0002\n")
+    (tmp_path / "me_nov_scs_seed0_metrics.csv").write_text(header + "100,3,0.0002\n")
+    (tmp_path / "me_nov_fit_seed0_metrics.csv").write_text(header + "100,4,0.0002\n")
+    (tmp_path / "me_scs_seed1_metrics.csv").write_text(header + "100,150,0.008\n")
+    (tmp_path / "me_nov_scs_seed1_metrics.csv").write_text(header + "100,140,0.0075\n")
     lines = paper_findings.repeat_checks(tmp_path, [0, 1])
     assert len(lines) == 3
     assert lines[0].startswith("- me_nov_scs seed 0") and "identical, as expected" in lines[0]
-    assert "differs (ME-scs reached λ successes)" in lines[1]
+    assert "(3 successful cells" in lines[0]
+    assert "differs (ME-scs reached λ successful cells)" in lines[1]
     assert lines[2].startswith("- me_nov_fit seed 0") and "DIFFERS" in lines[2]
     text = paper_findings.markdown(_report(PAPER_LIKE), tmp_path)
     assert "must repeat ME-scs's run exactly" in text and lines[2] in text

@@ -63,6 +63,9 @@ class Tracker:
             "successes": self.successes,
             "invalid": self.invalid,
             "first_success_at": self.first_success_at,
+            # Mean of the (at most ten) successes found so far. The study's top-10 fitness
+            # counts missing ones as 0 instead and computes it from "top10"; this column
+            # stays as it is so runs kept by earlier versions remain comparable byte for byte.
             "top10_mean": float(np.mean(top)) if top else 0.0,
             "top10": ";".join(f"{f:.6f}" for f in top),
         }

@@ -101,7 +101,7 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
         if not every:
             verdict += f" (provisional: {len(rows)} of {len(METHODS)} methods)"
         out.append((claim, f"ME-scs {best:.5f}, rank {_show(_rank(cvg, 'me_scs'))} of "
-                           f"{len(cvg)}; next {runner_up[1]} {runner_up[0]:.5f} "
+                           f"{len(cvg)}; best other {runner_up[1]} {runner_up[0]:.5f} "
                            f"(×{margin:.1f})", verdict))
 
     claim = "CMA-MAE and ME-rand next (ranks 2–3)"

@@ -21,6 +21,7 @@ from statsmodels.stats.multitest import multipletests
 
 from pipeline.atomic import write_bytes, write_json, write_text
 from pipeline.plots import plt, save_png
+from pipeline.qd.metrics import TOP_N
 from pipeline.runner import UPSTREAM, describe_changes
 
 REFERENCE = "me_scs"
@@ -160,7 +161,7 @@ def top10(final: pd.DataFrame, method: str, padded: bool = False) -> np.ndarray:
     a seed's missing ones count 0, as in ``top10_per_seed``, so a seed with one success does
     not plot as well as one with ten."""
     return np.array([v for cell in _top10_cells(final, method)
-                     for v in (cell + [0.0] * (10 - len(cell)) if padded else cell)])
+                     for v in (cell + [0.0] * (TOP_N - len(cell)) if padded else cell)])
 
 
 def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
@@ -169,7 +170,7 @@ def top10_per_seed(final: pd.DataFrame, method: str) -> np.ndarray:
     A seed with fewer than ten successes must not look better than one with ten, and the ten
     values of one seed are not independent samples, so the tests use this, not the pool.
     """
-    return np.array([sum(cell) / 10 for cell in _top10_cells(final, method)])
+    return np.array([sum(cell) / TOP_N for cell in _top10_cells(final, method)])
 
 
 def significance(final: pd.DataFrame, methods: list[str]) -> pd.DataFrame:

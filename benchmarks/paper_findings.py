@@ -1,7 +1,8 @@
 """The paper's findings, checked against a comparison study's report.
 
-Question: which of the paper's five findings (§5) does our reduced study reproduce, on the
-medians over seeds (methods whose every seed finished)? The verdicts compare medians only;
+Question: which of the paper's findings (§5.2, the 11 methods of its 100k study; §5.3, its
+400k study of the ME variants) does our reduced study reproduce, on the medians over seeds
+(methods whose every seed finished)? The verdicts compare medians only;
 with few seeds per method none of them is significant (report.md gives the Mann–Whitney
 p-values), so read them as the direction of the effect, not as evidence.
 
@@ -16,12 +17,12 @@ import csv
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from pipeline.atomic import write_text
 from pipeline.paths import REPO_ROOT
 from pipeline.qd.archives import GRID_DIMS
-from pipeline.qd.methods import METHODS
 
 DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
                   / "kuka_allegro__mug__budget3000" / "report.json")
@@ -32,6 +33,15 @@ NOT_YET = "not measured yet"
 #: the same seed their run should repeat ME-scs's exactly (same metrics.csv) while it has fewer.
 REPEATS_ME_SCS = ("me_nov_scs", "me_nov_fit")
 LAMBDA = 100  #: offspring per generation (SPEC §4)
+
+#: The methods of the paper's first study (§4.3.4, §5.2), where its "ME-scs first, CMA-MAE and
+#: ME-rand next" ranking was measured. The 400k study (§5.3) added ME-fit, ME-nov, ME-nov-fit
+#: and ME-nov-scs and found ME-nov-scs on a par with ME-scs and both fitness-first variants
+#: ahead of CMA-MAE, so ranking the first study's findings among all 15 would contradict the
+#: paper itself.
+FIRST_STUDY = ("random", "ns", "fit", "me_rand", "me_scs", "nslc", "nsmbs", "serene",
+               "cma_es", "cma_me", "cma_mae")
+SUCCESS_OR_FITNESS_FIRST = ("me_scs", "me_nov_scs", "me_fit", "me_nov_fit")
 
 LARGE_MARGIN = 1.5  #: "by a large margin": at least this times the runner-up's cvg(A_s)
 ALIKE = 2.0  #: "≈": the larger of two cvg(A_s) medians at most this times the smaller
@@ -72,16 +82,20 @@ def _complete(row: dict) -> bool:
 
 
 def findings(report: dict) -> list[tuple[str, str, str]]:
-    """(finding, our numbers, verdict) for each of the paper's findings.
+    """(finding, our numbers, verdict) for each of the paper's findings: §5.2's first, then
+    §5.3's.
 
-    A finding is judged only on methods whose every seed finished; the ranking ones need
-    all 15 methods (the first is given early, marked provisional).
+    A finding is judged only on methods whose every seed finished; the two rankings of
+    §5.2 are among the methods of ``FIRST_STUDY`` and need all of them (the first is given
+    early, marked provisional).
     """
     rows = {r["method"]: r for r in report["summary"] if _complete(r)}
     partial = {r["method"]: r.get("runs", "0") for r in report["summary"]
                if r["method"] not in rows}
     cvg = {m: r["cvg_success_median"] for m, r in rows.items()}
-    every = all(m in rows for m in METHODS)
+    top10 = {m: r["top10_median"] for m, r in rows.items()}
+    first = {m: v for m, v in cvg.items() if m in FIRST_STUDY}
+    every = all(m in rows for m in FIRST_STUDY)
     out = []
 
     def missing(*methods: str) -> str | None:
@@ -89,31 +103,31 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
         return f"{NOT_YET} ({', '.join(lacking)})" if lacking else None
 
     claim = f"ME-scs first on cvg(A_s) by a large margin (≥ ×{LARGE_MARGIN})"
-    if missing("me_scs") or len(rows) < 2:
+    if missing("me_scs") or len(first) < 2:
         out.append((claim, "", missing("me_scs") or NOT_YET))
     else:
-        best, runner_up = cvg["me_scs"], max((v, m) for m, v in cvg.items() if m != "me_scs")
+        best, runner_up = cvg["me_scs"], max((v, m) for m, v in first.items() if m != "me_scs")
         margin = best / runner_up[0] if runner_up[0] else float("inf")
         large = _at_least(best, LARGE_MARGIN * runner_up[0])
         verdict = _verdict(_above(best, runner_up[0]) and large, _same(best, runner_up[0]))
         if _above(best, runner_up[0]) and not large:
             verdict = "first, small margin"
         if not every:
-            verdict += f" (provisional: {len(rows)} of {len(METHODS)} methods)"
-        out.append((claim, f"ME-scs {best:.5f}, rank {_show(_rank(cvg, 'me_scs'))} of "
-                           f"{len(cvg)}; best other {runner_up[1]} {runner_up[0]:.5f} "
+            verdict += f" (provisional: {len(first)} of {len(FIRST_STUDY)} methods)"
+        out.append((claim, f"ME-scs {best:.5f}, rank {_show(_rank(first, 'me_scs'))} of "
+                           f"{len(first)}; best other {runner_up[1]} {runner_up[0]:.5f} "
                            f"(×{margin:.1f})", verdict))
 
     claim = "CMA-MAE and ME-rand next (ranks 2–3)"
     if not every:
         out.append((claim, "", missing("cma_mae", "me_rand") or
-                    f"{NOT_YET} (needs all {len(METHODS)} methods)"))
+                    f"{NOT_YET} (needs all {len(FIRST_STUDY)} methods of the first study)"))
     else:
-        ranks = {m: _rank(cvg, m) for m in ("cma_mae", "me_rand")}
+        ranks = {m: _rank(first, m) for m in ("cma_mae", "me_rand")}
         inside = all(lo >= 2 and hi <= 3 for lo, hi in ranks.values())
         straddle = not inside and all(lo <= 3 and hi >= 2 for lo, hi in ranks.values())
         out.append((claim, f"CMA-MAE rank {_show(ranks['cma_mae'])}, ME-rand rank "
-                           f"{_show(ranks['me_rand'])} of {len(cvg)}",
+                           f"{_show(ranks['me_rand'])} of {len(first)}",
                     _verdict(inside, straddle)))
 
     claim = f"NSMBS ≈ SERENE on cvg(A_s) (within ×{ALIKE})"
@@ -141,14 +155,67 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
         ns, rnd = rows["ns"]["cvg_outcome_median"], rows["random"]["cvg_outcome_median"]
         out.append((claim, f"NS {ns:.4f}, Random {rnd:.4f}", _verdict(_at_least(rnd, ns))))
 
-    for fit, scs in (("me_fit", "me_scs"), ("me_nov_fit", "me_nov_scs")):
-        claim = f"{fit} slightly better top-10 fitness than {scs}"
+    claim = "Fit no better than Random on top-10 fitness"
+    if missing("fit", "random"):
+        out.append((claim, "", missing("fit", "random")))
+    else:
+        out.append((claim, f"Fit {top10['fit']:.3f}, Random {top10['random']:.3f}",
+                    _verdict(_at_least(top10["random"], top10["fit"]))))
+    return out + _selection_findings(cvg, top10, missing)
+
+
+def _selection_findings(cvg: dict[str, float], top10: dict[str, float],
+                        missing: Callable[..., str | None]) -> list[tuple[str, str, str]]:
+    """The findings of §5.3, the selection operator among the ME variants (400k)."""
+    out = []
+
+    def show(values: dict[str, float], methods: tuple[str, ...], digits: int) -> str:
+        return ", ".join(f"{m} {values[m]:.{digits}f}" for m in methods)
+
+    for fit, scs, names in (("me_fit", "me_scs", ("ME-fit", "ME-scs")),
+                            ("me_nov_fit", "me_nov_scs", ("ME-nov-fit", "ME-nov-scs"))):
+        claim = f"{names[0]} slightly better top-10 fitness than {names[1]}"
         if missing(fit, scs):
             out.append((claim, "", missing(fit, scs)))
         else:
-            a, b = rows[fit]["top10_median"], rows[scs]["top10_median"]
-            out.append((claim, f"{fit} {a:.3f}, {scs} {b:.3f}",
+            a, b = top10[fit], top10[scs]
+            out.append((claim, show(top10, (fit, scs), 3),
                         _verdict(_above(a, b), _same(a, b))))
+
+    claim = f"ME-scs ≈ ME-nov-scs on cvg(A_s) (within ×{ALIKE})"
+    if missing("me_scs", "me_nov_scs"):
+        out.append((claim, "", missing("me_scs", "me_nov_scs")))
+    else:
+        low, high = sorted((cvg["me_scs"], cvg["me_nov_scs"]))
+        out.append((claim, show(cvg, ("me_scs", "me_nov_scs"), 5),
+                    _verdict(_at_least(ALIKE * low, high))))
+
+    claim = "ME-fit and ME-nov-fit above ME-rand and ME-nov on cvg(A_s)"
+    methods = ("me_fit", "me_nov_fit", "me_rand", "me_nov")
+    if missing(*methods):
+        out.append((claim, "", missing(*methods)))
+    else:
+        low, high = min(cvg["me_fit"], cvg["me_nov_fit"]), max(cvg["me_rand"], cvg["me_nov"])
+        out.append((claim, show(cvg, methods, 5),
+                    _verdict(_above(low, high), _same(low, high))))
+
+    # ME-nov: "poor performances on both cvg(A_s) and top-10". CMA-MAE: "outperformed by all
+    # success or fitness-guided ME variants", judged on cvg(A_s) as the caption of the §5.3
+    # coverage figure puts it ("all ME variants that select non-null fitness solution in
+    # priority outperform other methods").
+    for low, metric, values, digits in (("me_nov", "cvg(A_s)", cvg, 5),
+                                        ("me_nov", "top-10 fitness", top10, 3),
+                                        ("cma_mae", "cvg(A_s)", cvg, 5)):
+        name = {"me_nov": "ME-nov", "cma_mae": "CMA-MAE"}[low]
+        claim = f"{name} below ME-scs, ME-nov-scs, ME-fit and ME-nov-fit on {metric}"
+        methods = (low, *SUCCESS_OR_FITNESS_FIRST)
+        if missing(*methods):
+            out.append((claim, "", missing(*methods)))
+        else:
+            high = min(values[m] for m in SUCCESS_OR_FITNESS_FIRST)
+            out.append((claim, show(values, methods, digits),
+                        _verdict(_above(high, values[low]), _same(high, values[low]))))
+
     return out
 
 
@@ -180,7 +247,10 @@ def markdown(report: dict, results: Path | None = None) -> str:
              f"{report['budget']} evaluations per run, seeds "
              f"{', '.join(map(str, report['seeds']))}; medians over seeds from report.md. "
              "A verdict compares medians only; with this few seeds none is significant "
-             "(see the p-values in report.md).", "",
+             "(see the p-values in report.md). The first six rows are the paper's first "
+             f"study (§5.2: {len(FIRST_STUDY)} methods, 100k evaluations; its rankings are "
+             "among those methods), the rest its study of the selection operator (§5.3: the "
+             "ME variants, 400k).", "",
              "| paper's finding | ours | verdict |", "|---|---|---|"]
     lines += [f"| {claim} | {ours} | {verdict} |" for claim, ours, verdict in findings(report)]
     checks = repeat_checks(results, report["seeds"]) if results else []

@@ -34,7 +34,7 @@ NOT_YET = "not measured yet"
 REPEATS_ME_SCS = ("me_nov_scs", "me_nov_fit")
 LAMBDA = 100  #: offspring per generation (SPEC §4)
 
-#: The methods of the paper's first study (§4.3.4, §5.2), where its "ME-scs first, CMA-MAE and
+#: The methods of the paper's first study (§4.2, §5.2), where its "ME-scs first, CMA-MAE and
 #: ME-rand next" ranking was measured. The 400k study (§5.3) added ME-fit, ME-nov, ME-nov-fit
 #: and ME-nov-scs and found ME-nov-scs on a par with ME-scs and both fitness-first variants
 #: ahead of CMA-MAE, so ranking the first study's findings among all 15 would contradict the

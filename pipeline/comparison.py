@@ -21,6 +21,7 @@ from statsmodels.stats.multitest import multipletests
 
 from pipeline.atomic import write_bytes, write_json, write_text
 from pipeline.plots import plt, save_png
+from pipeline.qd.methods import METHODS
 from pipeline.qd.metrics import TOP_N
 from pipeline.runner import UPSTREAM, describe_changes
 
@@ -353,6 +354,18 @@ def _min_p(n: int) -> str:
     return f"{mann_whitney(np.arange(n), np.arange(n) + n):.3g}"
 
 
+def method_style(method: str) -> dict:
+    """Line colour and style of ``method`` in every study plot: one of tab20's colours per
+    method in registry order (matplotlib's default cycle repeats after 10, which drew Random
+    and ME-scs alike), dashes for the population methods and SERENE, dots for the CMA ones, and
+    ME-scs, the method the others are tested against, thicker."""
+    keys = list(METHODS)
+    index = keys.index(method) if method in keys else len(keys)
+    dash = "-" if method.startswith("me_") else ":" if method.startswith("cma_") else "--"
+    return {"color": plt.get_cmap("tab20")(index % 20), "linestyle": dash,
+            "linewidth": 2.2 if method == "me_scs" else 1.3}
+
+
 def _plots(final: pd.DataFrame, curves: dict, methods: list[str], budget: int,
            out: Path) -> None:
     for column, name, label in [("cvg_success", "cvg_success.png", "cvg(A_s)"),
@@ -362,9 +375,10 @@ def _plots(final: pd.DataFrame, curves: dict, methods: list[str], budget: int,
             q = curve_quartiles(curves, method, column, budget)
             if q.empty:
                 continue
-            line, = axis.plot(q["evaluations"], q["median"], label=method)
-            axis.fill_between(q["evaluations"], q["q25"], q["q75"], alpha=0.2,
-                              color=line.get_color())
+            style = method_style(method)
+            axis.plot(q["evaluations"], q["median"], label=method, **style)
+            axis.fill_between(q["evaluations"], q["q25"], q["q75"], alpha=0.15,
+                              color=style["color"])
         axis.set_xlabel("evaluations")
         axis.set_ylabel(label)
         axis.legend(fontsize=7, ncol=3)

@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from pipeline.cli import main
-from pipeline.comparison import significance, study_runs, top10_per_seed
+from pipeline.comparison import method_style, significance, study_runs, top10_per_seed
 from pipeline.qd.methods import METHODS
 
 
@@ -148,6 +148,14 @@ def test_the_top10_plot_counts_missing_fitnesses_as_zero():
     final = pd.DataFrame([{"method": "ns", "top10": "0.9"}, {"method": "ns", "top10": None}])
     assert list(top10(final, "ns")) == [0.9]
     assert sorted(top10(final, "ns", padded=True)) == [0.0] * 19 + [0.9]
+
+
+def test_every_method_is_drawn_in_its_own_colour():
+    styles = {m: method_style(m) for m in METHODS}
+    assert len({s["color"] for s in styles.values()}) == len(METHODS)
+    assert styles["me_scs"]["linewidth"] > styles["me_rand"]["linewidth"]
+    assert styles["cma_mae"]["linestyle"] != styles["ns"]["linestyle"] != styles["me_fit"][
+        "linestyle"]
 
 
 def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):

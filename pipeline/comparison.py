@@ -359,10 +359,8 @@ def method_style(method: str) -> dict:
     method in registry order (matplotlib's default cycle repeats after 10, which drew Random
     and ME-scs alike), dashes for the population methods and SERENE, dots for the CMA ones, and
     ME-scs, the method the others are tested against, thicker."""
-    keys = list(METHODS)
-    index = keys.index(method) if method in keys else len(keys)
     dash = "-" if method.startswith("me_") else ":" if method.startswith("cma_") else "--"
-    return {"color": plt.get_cmap("tab20")(index % 20), "linestyle": dash,
+    return {"color": plt.get_cmap("tab20")(list(METHODS).index(method)), "linestyle": dash,
             "linewidth": 2.2 if method == "me_scs" else 1.3}
 
 

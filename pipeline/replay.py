@@ -13,7 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.executors import WorldTask
+from pipeline.sim import checks, motors
+from pipeline.sim.bullet import pb
 from pipeline.sim.evaluation import evaluate
+from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import Perturbation
 
 # Thresholds of a "clean" grasp: the object barely moved before the gripper closed (SPEC §10:
@@ -93,29 +96,20 @@ def play_actions(world, actions: np.ndarray, primitive: int, *, reset: bool = Tr
 
     Returns the object's final pose and whether the robot still holds it off the table: the
     check a downstream user runs to see that a demonstration's actions reproduce its grasp.
-    Only motor commands and stepping happen per step (the speed benchmark's "bare physics").
+    Only motor commands (the same ``pipeline.sim.motors`` calls as the search) and stepping
+    happen per step (the speed benchmark's "bare physics").
     """
-    from pipeline.sim.bullet import pb
-    from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL
-
     if reset:
         world.reset()
-    robot, cfg, c = world.robot, world.robot_config, world.client
+    robot = world.robot
     for arm, closed in zip(actions[:, :7], actions[:, 7], strict=True):
-        for j, q, force in zip(robot.arm_joints, arm, cfg.arm_forces, strict=True):
-            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=force, maxVelocity=cfg.arm_max_velocity,
-                                     physicsClientId=c)
-        hand = robot.close_targets[primitive] if closed > 0.5 else robot.open_targets
-        for j, q in zip(robot.hand_joints, hand, strict=True):
-            pb.setJointMotorControl2(robot.body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=cfg.finger_force, maxVelocity=cfg.finger_max_velocity,
-                                     physicsClientId=c)
-        for _ in range(SIM_STEPS_PER_CONTROL):
-            pb.stepSimulation(physicsClientId=c)
+        motors.command_arm(world, arm)
+        motors.command_hand(world, robot.close_targets[primitive] if closed > 0.5
+                            else robot.open_targets)
+        motors.step(world, SIM_STEPS_PER_CONTROL)
+    c = world.client
     position, orientation = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
     held = (bool(pb.getContactPoints(robot.body, world.object, physicsClientId=c))
-            and not pb.getContactPoints(world.object, world.table, physicsClientId=c)
-            and not pb.getContactPoints(world.object, world.plane, physicsClientId=c))
+            and not checks.object_on_table(world) and not checks.object_on_floor(world))
     return {"held": held, "object_position": position, "object_orientation": orientation,
             "lifted_by": float(position[2] - world.object_rest_position[2])}

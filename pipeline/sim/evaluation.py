@@ -1,47 +1,32 @@
 """Evaluate one genome: roll out the controller, detect the first touch, judge the grasp.
 
 One code path serves search (``evaluate``) and replay/export (``evaluate(..., record=True)``
-returns the full per-control-step trajectory as well).
+returns the full per-control-step trajectory as well). A rollout is a loop over control steps:
+aim the arm (``Rollout.arm_targets``), simulate with the palmar reflex (``Rollout.simulate``),
+judge the step (``Rollout.judge``), record it, and stop as soon as the outcome is decided
+(``Rollout.decided``, the one place where a rollout ends early).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from pipeline.sim import checks, motors
 from pipeline.sim.bullet import pb
-from pipeline.sim.cameras import render
+from pipeline.sim.checks import PlausibilityLimits
 from pipeline.sim.controller import Plan, decode
+from pipeline.sim.fitness import GraspStability, energy_score, fitness
+from pipeline.sim.recording import Recorder
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
-from pipeline.sim.scene import TABLE_CENTRE_XY, Perturbation, World
+from pipeline.sim.scene import Perturbation, World
+
+__all__ = ["EvalResult", "PlausibilityLimits", "Rollout", "evaluate"]
 
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
-PENETRATION_TOLERANCE = 0.005  #: m (ref)
-#: m. The collision shapes are convex hulls of the link meshes, a little fatter than the links:
-#: at the wrist's joint limits the gripper's hull grazes the forearm's by a fraction of a
-#: millimetre, which flagged 38 % of random kuka_wsg50 rollouts. A real self-collision (the
-#: gripper driven into the arm, which pybullet does not resolve) goes deeper within steps.
-SELF_COLLISION_TOLERANCE = 0.005
 CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold after closing starts
-
-
-@dataclass(frozen=True)
-class PlausibilityLimits:
-    """Speeds no real rollout reaches with 0.5 rad/s joints; beyond them physics has blown up.
-
-    SPEC §10: a prototype counted a 'success' where the mug jumped 0.5 m; such rollouts are
-    invalid, never successes. Falling off the table (≈ 4 m/s at the floor) stays plausible, so
-    the object's speed limit applies upwards and while it touches the robot.
-    """
-
-    object_up_speed: float = 1.5  #: m/s
-    object_speed_in_contact: float = 2.0  #: m/s
-    object_spin: float = 60.0  #: rad/s
-    joint_speed_factor: float = 4.0  #: × the arm's velocity limit
-    scene_radius: float = 3.0  #: m from the table centre
 
 
 @dataclass
@@ -76,19 +61,15 @@ class EvalResult:
         return out
 
 
-class _Recorder:
-    """Collects per-control-step arrays for replay and export."""
+@dataclass(frozen=True)
+class Touch:
+    """The first touch: when, where (the descriptor), and how the object stood then."""
 
-    def __init__(self) -> None:
-        self.rows: dict[str, list] = {}
-
-    def add(self, **values) -> None:
-        for key, value in values.items():
-            self.rows.setdefault(key, []).append(np.asarray(value, dtype=float))
-
-    def arrays(self) -> dict:
-        return {key: np.stack(value) for key, value in self.rows.items()}
-
+    step: int  #: control step
+    descriptor: np.ndarray  #: end-effector position
+    object_shift: float  #: m the object had moved since the start
+    object_tilt: float  #: degrees it had tilted
+    object_on_table: bool
 
 
 def _tilt_degrees(q0, q1) -> float:
@@ -97,9 +78,129 @@ def _tilt_degrees(q0, q1) -> float:
     return float(np.degrees(np.arccos(np.clip(z0 @ z1, -1.0, 1.0))))
 
 
-def _world_to_local(point, frame_pos, frame_quat) -> np.ndarray:
-    inv_pos, inv_quat = pb.invertTransform(frame_pos, frame_quat)
-    return np.array(pb.multiplyTransforms(inv_pos, inv_quat, point, [0, 0, 0, 1])[0])
+class Rollout:
+    """One rollout of a genome in a freshly reset world, advanced one control step at a time."""
+
+    def __init__(self, world: World, genome: np.ndarray, schedule: str,
+                 limits: PlausibilityLimits) -> None:
+        self.world, self.limits = world, limits
+        cfg, robot, c = world.robot_config, world.robot, world.client
+        self.waypoints = decode(genome, cfg)
+        self.n_ctrl = cfg.control_steps
+        self.total_steps = self.n_ctrl + HOLD_CONTROL_STEPS
+        ee0 = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
+                              physicsClientId=c)
+        self.plan = Plan(self.waypoints, np.array(ee0[4]), np.array(ee0[5]), self.n_ctrl, cfg,
+                         schedule)
+        self.object_pos0, self.object_quat0 = pb.getBasePositionAndOrientation(
+            world.object, physicsClientId=c)
+        self.energy = 0.0
+        self.touch: Touch | None = None
+        self.closed = False
+        self.hold_until = -1  #: last control step of the arm's hold around the touch
+        self.hold_targets: list[float] | None = None
+        self.schedule_step = 0  #: steps of the plan consumed (the plan pauses during the hold)
+        self.window_ok: list[bool] = []
+        self.invalid_reason: str | None = None
+        self.auto_collision = False
+        self.sim_steps = 0
+        self.stability = GraspStability()
+        motors.command_hand(world, robot.open_targets)
+
+    def arm_targets(self, step: int) -> list[float]:
+        """The arm's targets for control step ``step``: the plan through IK, or a hold."""
+        if step >= self.n_ctrl:  # the final 1 s hold: the arm keeps its pose, the hand shut
+            if step == self.n_ctrl:
+                self.hold_targets = motors.arm_positions(self.world)
+            return self.hold_targets
+        if step <= self.hold_until:
+            return self.hold_targets
+        position, quaternion = self.plan.target(self.schedule_step)
+        self.schedule_step += 1
+        return motors.arm_ik(self.world, position, quaternion)
+
+    def simulate(self, step: int, arm_targets: list[float]) -> list[float]:
+        """One control step of physics with the palmar reflex; returns the arm targets in force
+        at its end (the hold, if the reflex fired)."""
+        for _ in range(SIM_STEPS_PER_CONTROL):
+            pb.stepSimulation(physicsClientId=self.world.client)
+            self.sim_steps += 1
+            if self.touch is None and step < self.n_ctrl and checks.gripper_touches(self.world):
+                arm_targets = self._palmar_reflex(step)
+        return arm_targets
+
+    def _palmar_reflex(self, step: int) -> list[float]:
+        """First touch: record it, close the hand, hold the arm still around the touch."""
+        world, c = self.world, self.world.client
+        ee = pb.getLinkState(world.robot.body, world.robot.ik_link,
+                             computeForwardKinematics=True, physicsClientId=c)
+        pos, quat = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
+        self.touch = Touch(step, np.array(ee[4]),
+                           float(np.linalg.norm(np.subtract(pos, self.object_pos0))),
+                           _tilt_degrees(self.object_quat0, quat), checks.object_on_table(world))
+        motors.command_hand(world, world.robot.close_targets[self.waypoints.primitive])
+        self.closed = True
+        self.hold_until = step + world.robot_config.hold_control_steps
+        self.hold_targets = motors.arm_positions(world)
+        motors.command_arm(world, self.hold_targets)
+        return self.hold_targets
+
+    def judge(self, step: int) -> tuple[bool, list]:
+        """Account for control step ``step``: energy, validity, grasp stability and the success
+        window. Returns (grasp holds, gripper–object contacts)."""
+        world = self.world
+        in_episode = step < self.n_ctrl
+        if in_episode:
+            robot = world.robot
+            torques = pb.getJointStates(robot.body, robot.arm_joints + robot.hand_joints,
+                                        physicsClientId=world.client)
+            self.energy += float(sum(abs(s[3]) for s in torques))
+        touch = checks.gripper_touches(world)
+        ok = checks.grasp_holds(world, touch, self.object_pos0[2])
+        self.invalid_reason = checks.implausibility(world, self.limits)
+        if self.invalid_reason is None and checks.self_collision(world):
+            self.auto_collision, self.invalid_reason = True, "auto-collision"
+        if self.invalid_reason is not None:
+            return ok, touch
+        if self.touch is not None and in_episode:
+            self.stability.observe(world, step, self.touch.step, touch)
+        # The success window: the episode's last N_g steps, then the end of the 1 s hold.
+        if (in_episode and step >= self.n_ctrl - SUCCESS_WINDOW) or step == self.total_steps - 1:
+            self.window_ok.append(ok)
+        return ok, touch
+
+    @property
+    def valid(self) -> bool:
+        return self.invalid_reason is None
+
+    def decided(self, step: int) -> bool:
+        """Whether the outcome can no longer change after control step ``step``."""
+        if self.touch is not None and checks.object_on_floor(self.world):
+            return True  # the object is on the floor: the grasp is lost
+        # No grasp at the end of the episode: the 1 s hold cannot change that.
+        return step == self.n_ctrl - 1 and not (len(self.window_ok) == SUCCESS_WINDOW
+                                                and all(self.window_ok))
+
+    def result(self, trajectory: dict | None = None) -> EvalResult:
+        cfg, touch = self.world.robot_config, self.touch
+        back = self.stability.back_in_contact_step
+        success = (self.valid and touch is not None and touch.object_on_table
+                   and len(self.window_ok) == SUCCESS_WINDOW + 1 and all(self.window_ok)
+                   and back is not None
+                   and back - touch.step < CLOSE_TOUCH_FACTOR * cfg.hold_control_steps)
+        f_energy = energy_score(self.energy, cfg.energy_bounds)
+        f_stability = self.stability.score(self.n_ctrl) if success else 0.0
+        return EvalResult(
+            descriptor=None if touch is None else touch.descriptor, success=bool(success),
+            fitness=float(fitness(success, f_energy, f_stability)), energy=self.energy,
+            fitness_energy=f_energy if success else 0.0, fitness_stability=f_stability,
+            valid=self.valid, invalid_reason=self.invalid_reason,
+            auto_collision=self.auto_collision, sim_steps=self.sim_steps,
+            touch_step=None if touch is None else touch.step,
+            primitive=self.waypoints.primitive,
+            object_shift_at_touch=None if touch is None else touch.object_shift,
+            object_tilt_at_touch=None if touch is None else touch.object_tilt,
+            trajectory=trajectory)
 
 
 def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
@@ -110,233 +211,22 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
 
     With ``record``, the result carries the trajectory at the control rate, plus one RGB image
     per step for each of ``cameras`` (rendering does not touch the physics).
+
+    Raises:
+        ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``.
     """
     world.reset(perturbation)
-    c, robot, cfg = world.client, world.robot, world.robot_config
-    body, obj, table, plane = robot.body, world.object, world.table, world.plane
-    waypoints = decode(genome, cfg)
-    close_targets = robot.close_targets[waypoints.primitive]
-    n_ctrl = cfg.control_steps
-    ee0 = pb.getLinkState(body, robot.ik_link, computeForwardKinematics=True, physicsClientId=c)
-    plan = Plan(waypoints, np.array(ee0[4]), np.array(ee0[5]), n_ctrl, cfg, schedule)
-    obj_pos0, obj_quat0 = pb.getBasePositionAndOrientation(obj, physicsClientId=c)
-    rest_z = obj_pos0[2]
-    controlled = robot.arm_joints + robot.hand_joints
-    arm_idx = [robot.movable_joints.index(j) for j in robot.arm_joints]
-    ik_rest = list(cfg.ik_rest_pose)
-    max_joint_speed = limits.joint_speed_factor * cfg.arm_max_velocity
-    table_centre = TABLE_CENTRE_XY
-    rec = _Recorder() if record else None
-
-    def command_hand(targets) -> None:
-        for j, q in zip(robot.hand_joints, targets, strict=True):
-            pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=cfg.finger_force, maxVelocity=cfg.finger_max_velocity,
-                                     physicsClientId=c)
-
-    def command_arm(targets) -> None:
-        for j, q, f in zip(robot.arm_joints, targets, cfg.arm_forces, strict=True):
-            pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=float(q),
-                                     force=f, maxVelocity=cfg.arm_max_velocity,
-                                     physicsClientId=c)
-
-    command_hand(robot.open_targets)
-
-    energy = 0.0
-    touch_step: int | None = None
-    descriptor = None
-    shift = tilt = None
-    closed = False
-    hold_until = -1
-    hold_targets = None
-    schedule_step = 0
-    object_on_table_at_touch = False
-    back_in_contact_step: int | None = None
-    # grasp-stability bookkeeping (paper appendix B)
-    contact_steps = 0
-    continuous = True
-    n_continuous = 0
-    disc_steps = 0
-    robot_pts: list[np.ndarray] = []
-    object_pts: list[np.ndarray] = []
-    window_ok: list[bool] = []
-    invalid_reason: str | None = None
-    auto_collision = False
-    sim_steps = 0
-
-    def grasp_state() -> tuple[bool, list]:
-        """The per-step success conditions (ref ``_get_reward``) and the robot–object contacts."""
-        touch = [p for p in pb.getContactPoints(body, obj, physicsClientId=c)
-                 if p[3] in robot.contact_links]
-        ok = (bool(touch)
-              and not pb.getContactPoints(obj, table, physicsClientId=c)
-              and not pb.getContactPoints(obj, plane, physicsClientId=c)
-              and not pb.getContactPoints(body, table, physicsClientId=c)
-              and min(p[8] for p in touch) > -PENETRATION_TOLERANCE
-              and pb.getBasePositionAndOrientation(obj, physicsClientId=c)[0][2] > rest_z)
-        return ok, touch
-
-    def self_collision() -> bool:
-        # One broadphase query around the gripper, then exact checks only for the upper-arm links
-        # it returns (most control steps stop at the query).
-        boxes = [pb.getAABB(body, link, physicsClientId=c) for link in robot.gripper_links]
-        low = [min(b[0][k] for b in boxes) for k in range(3)]
-        high = [max(b[1][k] for b in boxes) for k in range(3)]
-        near = pb.getOverlappingObjects(low, high, physicsClientId=c) or ()
-        for a in {link for b, link in near if b == body and link in robot.upper_arm_links}:
-            amin, amax = pb.getAABB(body, a, physicsClientId=c)
-            for g, (gmin, gmax) in zip(robot.gripper_links, boxes, strict=True):
-                if not all(amin[k] <= gmax[k] and gmin[k] <= amax[k] for k in range(3)):
-                    continue
-                if any(p[8] < -SELF_COLLISION_TOLERANCE for p in pb.getClosestPoints(
-                        body, body, 0.0, linkIndexA=g, linkIndexB=a, physicsClientId=c)):
-                    return True
-        return False
-
-    def implausible() -> str | None:
-        lin, ang = pb.getBaseVelocity(obj, physicsClientId=c)
-        pos = pb.getBasePositionAndOrientation(obj, physicsClientId=c)[0]
-        if not all(math.isfinite(v) for v in (*pos, *lin)):
-            return "non-finite object state"
-        if lin[2] > limits.object_up_speed:
-            return f"object flung upwards at {lin[2]:.2f} m/s"
-        spin, speed = math.hypot(*ang), math.hypot(*lin)
-        if spin > limits.object_spin:
-            return f"object spinning at {spin:.1f} rad/s"
-        if speed > limits.object_speed_in_contact and pb.getContactPoints(body, obj,
-                                                                          physicsClientId=c):
-            return f"object pushed at {speed:.2f} m/s"
-        if math.hypot(pos[0] - table_centre[0], pos[1] - table_centre[1]) > limits.scene_radius:
-            return "object left the scene"
-        fastest = max(abs(s[1]) for s in pb.getJointStates(body, robot.arm_joints,
-                                                           physicsClientId=c))
-        if fastest > max_joint_speed:
-            return f"arm joint at {fastest:.2f} rad/s (limit {cfg.arm_max_velocity})"
-        return None
-
-    total_ctrl = n_ctrl + HOLD_CONTROL_STEPS
-    for step in range(total_ctrl):
-        in_final_hold = step >= n_ctrl
-        if in_final_hold:
-            if step == n_ctrl:  # the 1 s hold: the arm keeps its pose, the gripper stays shut
-                hold_targets = [s[0] for s in pb.getJointStates(body, robot.arm_joints,
-                                                                physicsClientId=c)]
-            arm_targets = hold_targets
-        elif step <= hold_until:
-            arm_targets = hold_targets
-        else:
-            target_pos, target_quat = plan.target(schedule_step)
-            schedule_step += 1
-            # Rest pose for the arm (ref), current positions for the fingers; IK ignores the
-            # lists unless they cover every movable joint (SPEC §10).
-            rest_full = [s[0] for s in pb.getJointStates(body, robot.movable_joints,
-                                                         physicsClientId=c)]
-            for k, i in enumerate(arm_idx):
-                rest_full[i] = ik_rest[k]
-            solution = pb.calculateInverseKinematics(
-                body, robot.ik_link, target_pos.tolist(), target_quat.tolist(),
-                lowerLimits=robot.ik_lower, upperLimits=robot.ik_upper,
-                jointRanges=robot.ik_ranges, restPoses=rest_full, physicsClientId=c)
-            arm_targets = [solution[i] for i in arm_idx]
-        command_arm(arm_targets)
-
-        for _ in range(SIM_STEPS_PER_CONTROL):
-            pb.stepSimulation(physicsClientId=c)
-            sim_steps += 1
-            if touch_step is None and not in_final_hold:
-                touching = [p for p in pb.getContactPoints(body, obj, physicsClientId=c)
-                            if p[3] in robot.contact_links]
-                if touching:
-                    # Palmar reflex: close now, hold the arm still around the touch.
-                    touch_step = step
-                    ee = pb.getLinkState(body, robot.ik_link, computeForwardKinematics=True,
-                                         physicsClientId=c)
-                    descriptor = np.array(ee[4])
-                    pos, quat = pb.getBasePositionAndOrientation(obj, physicsClientId=c)
-                    shift = float(np.linalg.norm(np.subtract(pos, obj_pos0)))
-                    tilt = _tilt_degrees(obj_quat0, quat)
-                    object_on_table_at_touch = bool(
-                        pb.getContactPoints(obj, table, physicsClientId=c))
-                    command_hand(close_targets)
-                    closed = True
-                    hold_until = step + cfg.hold_control_steps
-                    hold_targets = [s[0] for s in pb.getJointStates(
-                        body, robot.arm_joints, physicsClientId=c)]
-                    arm_targets = hold_targets
-                    command_arm(hold_targets)
-
-        torques = pb.getJointStates(body, controlled, physicsClientId=c)
-        if not in_final_hold:
-            energy += float(sum(abs(s[3]) for s in torques))
-        ok, touch = grasp_state()
-        reason = implausible()
-        if reason is not None:
-            invalid_reason = reason
+    rollout = Rollout(world, genome, schedule, limits)
+    recorder = Recorder(cameras, image_size) if record else None
+    for step in range(rollout.total_steps):
+        arm_targets = rollout.arm_targets(step)
+        motors.command_arm(world, arm_targets)
+        arm_targets = rollout.simulate(step, arm_targets)
+        ok, touch = rollout.judge(step)
+        if not rollout.valid:
             break
-        if self_collision():
-            auto_collision = True
-            invalid_reason = "auto-collision"
+        if recorder is not None:
+            recorder.record_step(world, step, arm_targets, rollout.closed, ok, touch)
+        if rollout.decided(step):
             break
-        if touch_step is not None and not in_final_hold:
-            if touch:
-                contact_steps += 1
-                if step > touch_step and back_in_contact_step is None:
-                    back_in_contact_step = step
-            if continuous and touch:
-                n_continuous += 1
-                ee = pb.getLinkState(body, robot.ik_link, physicsClientId=c)
-                opos, oquat = pb.getBasePositionAndOrientation(obj, physicsClientId=c)
-                robot_pts.append(np.mean([_world_to_local(p[5], ee[4], ee[5]) for p in touch], 0))
-                object_pts.append(np.mean([_world_to_local(p[6], opos, oquat) for p in touch], 0))
-            elif touch_step is not None and not touch:
-                continuous = False
-            if not continuous:
-                disc_steps += 1
-        if not in_final_hold and step >= n_ctrl - SUCCESS_WINDOW:
-            window_ok.append(ok)
-        if rec is not None:
-            _record_step(rec, world, arm_targets, closed, ok, touch, step)
-            for name in cameras:
-                rec.rows.setdefault(f"image_{name}", []).append(render(world, name, image_size))
-        if pb.getContactPoints(obj, plane, physicsClientId=c) and touch_step is not None:
-            break  # the object is on the floor: the grasp is lost, stop simulating
-        if step == n_ctrl - 1 and not (len(window_ok) == SUCCESS_WINDOW and all(window_ok)):
-            break  # no grasp at the end of the episode: the 1 s hold cannot change that
-        if in_final_hold and step == total_ctrl - 1:
-            window_ok.append(ok)
-
-    valid = invalid_reason is None
-    success = (valid and touch_step is not None and object_on_table_at_touch
-               and len(window_ok) == SUCCESS_WINDOW + 1 and all(window_ok)
-               and back_in_contact_step is not None
-               and back_in_contact_step - touch_step
-               < CLOSE_TOUCH_FACTOR * cfg.hold_control_steps)
-    lo, hi = cfg.energy_bounds
-    f_energy = (float(np.clip(-energy, lo, hi)) - lo) / (hi - lo)
-    f_stability = 0.0
-    if success and n_continuous > 0:
-        spread = float(np.var(np.array(robot_pts), axis=0).sum()
-                       + np.var(np.array(object_pts), axis=0).sum())
-        stability = -(spread / (contact_steps * n_continuous) + disc_steps)
-        f_stability = (float(np.clip(stability, -n_ctrl, 0.0)) + n_ctrl) / n_ctrl
-    fitness = 0.5 * f_energy + 0.5 * f_stability if success else 0.0
-    return EvalResult(
-        descriptor=descriptor, success=bool(success), fitness=float(fitness),
-        energy=energy, fitness_energy=f_energy if success else 0.0,
-        fitness_stability=f_stability, valid=valid, invalid_reason=invalid_reason,
-        auto_collision=auto_collision, sim_steps=sim_steps, touch_step=touch_step,
-        primitive=waypoints.primitive, object_shift_at_touch=shift, object_tilt_at_touch=tilt,
-        trajectory=rec.arrays() if rec is not None else None)
-
-
-def _record_step(rec: _Recorder, world: World, arm_targets, closed: bool, ok: bool, touch,
-                 step: int) -> None:
-    c, robot = world.client, world.robot
-    states = pb.getJointStates(robot.body, robot.movable_joints, physicsClientId=c)
-    ee = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
-                         physicsClientId=c)
-    opos, oquat = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
-    rec.add(control_step=step, joint_positions=[s[0] for s in states],
-            joint_velocities=[s[1] for s in states], arm_targets=arm_targets,
-            gripper_closed=float(closed), ee_pose=[*ee[4], *ee[5]], object_pose=[*opos, *oquat],
-            n_contacts=len(touch), grasp_ok=float(ok))
+    return rollout.result(None if recorder is None else recorder.arrays())

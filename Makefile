@@ -19,7 +19,7 @@ ifneq ($(wildcard ../shared/assets),)
 export QDGRASP_ASSETS ?= $(abspath ../shared/assets)
 endif
 
-.PHONY: setup test lint dataset nightly nightly-tiny bench difficulty-sanity clean
+.PHONY: setup test test-fast lint dataset nightly nightly-tiny bench difficulty-sanity clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The inner loop: everything but the real-physics end-to-end tests (marked slow), about a minute.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -14,11 +14,14 @@ import argparse
 import json
 from pathlib import Path
 
+from pipeline.rundir import RunDir
+
 STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 
 
 def cost(run_dir: Path) -> dict:
-    manifests = {s: json.loads((run_dir / s / "manifest.json").read_text()) for s in STAGES}
+    run = RunDir(run_dir)
+    manifests = {s: json.loads(run.stage(s).manifest.read_text()) for s in STAGES}
     wall = {s: manifests[s]["wall_seconds"] for s in STAGES}
     replay = manifests["replay"]
     trials = replay["config"]["robustness"]["trials"]

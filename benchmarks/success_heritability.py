@@ -22,6 +22,7 @@ import pandas as pd
 
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.variation import mutate
+from pipeline.rundir import RunDir
 from pipeline.stats import wilson_interval
 
 
@@ -41,10 +42,11 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    generate = json.loads((args.run_dir / "generate" / "manifest.json").read_text())
+    run = RunDir(args.run_dir)
+    generate = json.loads(run.generate.manifest.read_text())
     robot = args.robot or generate["config"]["robot"]
-    obj = json.loads((args.run_dir / "ingest" / "object.json").read_text())
-    genes, success = genomes(args.run_dir / "generate" / "outcome_archive.csv")
+    obj = json.loads(run.ingest.object.read_text())
+    genes, success = genomes(run.generate.outcome_archive)
     rng = np.random.default_rng(args.seed)
     winners = genes[success][rng.permutation(int(success.sum()))[: args.max_parents]]
     losers = genes[~success][rng.permutation(int((~success).sum()))[: len(winners)]]

@@ -4,22 +4,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pipeline.rundir import RunDir
+
 PLOTS = ("coverage.png", "success_heatmap.png", "touch_points.png", "trajectories.png")
 
 
-def write_plots(run_dir: Path, staging: Path) -> None:
-    """The card's PNGs from the generate and replay artifacts of ``run_dir``."""
+def write_plots(run: RunDir, staging: Path) -> None:
+    """The card's PNGs from the generate and replay artifacts of ``run``."""
     import pandas as pd
 
     from pipeline import plots
     from pipeline.qd.archives import GRID_DIMS
 
-    generate = run_dir / "generate"
-    plots.coverage_curves(pd.read_csv(generate / "metrics.csv"), staging / PLOTS[0])
-    plots.success_heatmap(pd.read_csv(generate / "success_archive.csv"), GRID_DIMS,
-                          staging / PLOTS[1])
-    plots.touch_points(pd.read_csv(generate / "outcome_archive.csv"), staging / PLOTS[2])
-    plots.trajectories(run_dir / "replay" / "grasps.h5", staging / PLOTS[3])
+    generate = run.generate
+    plots.coverage_curves(pd.read_csv(generate.metrics), staging / PLOTS[0])
+    plots.success_heatmap(pd.read_csv(generate.success_archive), GRID_DIMS, staging / PLOTS[1])
+    plots.touch_points(pd.read_csv(generate.outcome_archive), staging / PLOTS[2])
+    plots.trajectories(run.replay.grasps, staging / PLOTS[3])
 
 
 def card_text(info: dict, manifest: dict) -> str:

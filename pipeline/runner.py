@@ -4,94 +4,97 @@
 provenance (code and package versions) and timings. A stage whose manifest matches the current
 config is skipped; ``force`` (``--force STAGE`` on the command line) reruns it. A stage whose
 inputs alone changed (an upstream stage reran) reruns; any other change is refused unless the
-stage can continue the old run (``generate --extend``). Only the CLI and this module know the
-stages.
+stage can continue the old run (``generate --extend``). The runner knows stages only through
+``pipeline.stage.Stage``; which stages exist is the command line's business.
 """
 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Mapping
 from pathlib import Path
-from types import ModuleType
+from typing import Any
 
 from pipeline.atomic import write_json
 from pipeline.errors import UserError
 from pipeline.provenance import provenance
+from pipeline.rundir import RunDir
+from pipeline.stage import Stage, StageContext
 
-MANIFEST = "manifest.json"
 # Config keys that hash a stage's input files, not user choices.
 INPUT_SUFFIX = "_sha256"
-UPSTREAM = "upstream_sha256"  #: added to every stage's config: its REQUIRES stages' configs
+UPSTREAM = "upstream_sha256"  #: added to every stage's config: its required stages' configs
 
 
 def config_hash(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def stage_dir(run_dir: Path, name: str) -> Path:
-    return Path(run_dir) / name
-
-
-def read_manifest(run_dir: Path, name: str) -> dict | None:
-    path = stage_dir(run_dir, name) / MANIFEST
+def read_manifest(run: RunDir | Path, name: str) -> dict | None:
+    path = _run(run).stage(name).manifest
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def run_stage(stage: ModuleType, args, run_dir: Path, *, force: bool = False,
-              log: Callable[[str], None] = print) -> dict:
-    """Run ``stage`` (a module of ``stages/``) unless its outputs are current."""
-    own = stage.config(args)
-    # Upstream stages by config hash: when one reran with other settings (another mass, an
-    # edited mesh), this stage's outputs were made from stale inputs.
-    required = getattr(stage, "REQUIRES", ())
-    config = {**own, UPSTREAM: upstream_sha256(run_dir, required)} if required else own
-    # As JSON stores it (tuples become lists), so it compares equal to a reloaded manifest.
-    config = json.loads(json.dumps(config, sort_keys=True, default=str))
-    digest = config_hash(config)
-    previous = read_manifest(run_dir, stage.NAME)
-    if previous is not None and not force:
-        # As the stage writes its config today (e.g. a method name older code kept as typed).
-        then = getattr(stage, "normalize", lambda c: c)(previous.get("config", {}))
-        changed = _changed(then, config)
-        missing = _missing_outputs(stage, args, stage_dir(run_dir, stage.NAME))
+def _run(run: RunDir | Path) -> RunDir:
+    return run if isinstance(run, RunDir) else RunDir(run)
+
+
+def recorded_settings(stage: Stage, config: Any, context: StageContext) -> dict:
+    """The settings the manifest records: the stage's, plus its upstream stages' hash, as JSON
+    stores them (tuples become lists), so they compare equal to a reloaded manifest."""
+    own = stage.settings(config, context.run)
+    if stage.requires:
+        own = {**own, UPSTREAM: upstream_sha256(context.run, stage.requires, context.stages)}
+    return json.loads(json.dumps(own, sort_keys=True, default=str))
+
+
+def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
+    """Run ``stage`` unless its outputs are current; returns its manifest.
+
+    Raises:
+        UserError: the folder holds a run of other settings that cannot be continued.
+    """
+    settings = recorded_settings(stage, config, context)
+    folder = stage.folder(context.run)
+    previous = read_manifest(context.run, stage.name)
+    if previous is not None and not context.forced(stage.name):
+        then = stage.normalize(previous.get("config", {}))
+        changed = _changed(then, settings)
+        missing = _missing_outputs(stage, config, context.run)
+        log = context.log
         if not changed and not missing:
-            log(f"{stage.NAME}: up to date ({stage_dir(run_dir, stage.NAME)}), skipped")
+            log(f"{stage.name}: up to date ({folder.path}), skipped")
             return previous
-        continues = getattr(stage, "continues", None)  # e.g. generate --extend
         if not changed:
             # Deleted by hand (a dataset, the asset cache): make them again. generate rebuilds
             # its files from its checkpoint without searching again.
-            log(f"{stage.NAME}: {missing[0]} is missing, rerunning")
+            log(f"{stage.name}: {missing[0]} is missing, rerunning")
         elif all(key.endswith(INPUT_SUFFIX) for key in changed):
             # Only an input changed (an upstream stage reran): these outputs are stale.
-            log(f"{stage.NAME}: its inputs changed ({', '.join(changed)}), rerunning")
-        elif (continues is None or any(key.endswith(INPUT_SUFFIX) for key in changed)
-              or not continues(stage_config(then), stage_config(config), args,
-                               stage_dir(run_dir, stage.NAME))):
-            was = describe_changes(changed, then, config)
-            article = "an" if stage.NAME[0] in "aeiou" else "a"
-            raise UserError(f"{stage_dir(run_dir, stage.NAME)} holds {article} {stage.NAME} run "
-                            f"with another config ({was}); repeat the flags it ran with, pass "
-                            f"--force {stage.NAME} to replace it, or choose another --run-dir")
-    folder = stage_dir(run_dir, stage.NAME)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / MANIFEST).unlink(missing_ok=True)  # outputs are about to change
+            log(f"{stage.name}: its inputs changed ({', '.join(changed)}), rerunning")
+        elif (any(key.endswith(INPUT_SUFFIX) for key in changed)
+              or not stage.continues(stage_config(then), stage_config(settings), config,
+                                     context)):
+            was = describe_changes(changed, then, settings)
+            article = "an" if stage.name[0] in "aeiou" else "a"
+            raise UserError(f"{folder.path} holds {article} {stage.name} run with another "
+                            f"config ({was}); repeat the flags it ran with, pass --force "
+                            f"{stage.name} to replace it, or choose another --run-dir")
+    folder.path.mkdir(parents=True, exist_ok=True)
+    folder.manifest.unlink(missing_ok=True)  # outputs are about to change
     started = time.time()
-    outputs = stage.run(args, folder, log)
-    manifest = {"stage": stage.NAME, "config": config, "config_hash": digest,
+    outputs = stage.run(config, context)
+    manifest = {"stage": stage.name, "config": settings, "config_hash": config_hash(settings),
                 "outputs": outputs, "started": started,
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
-    write_json(folder / MANIFEST, manifest)
+    write_json(folder.manifest, manifest)
     return manifest
 
 
-def _missing_outputs(stage: ModuleType, args, folder: Path) -> list[Path]:
-    outputs = getattr(stage, "outputs", None)  # stage.outputs(args, folder) -> paths
-    return [] if outputs is None else [p for p in outputs(args, folder) if not Path(p).exists()]
+def _missing_outputs(stage: Stage, config: Any, run: RunDir) -> list[Path]:
+    return [p for p in stage.outputs(config, run) if not Path(p).exists()]
 
 
 def describe_changes(keys: list[str], previous: dict, config: dict) -> str:
@@ -113,30 +116,23 @@ def describe_changes(keys: list[str], previous: dict, config: dict) -> str:
     return "; ".join(parts)
 
 
-def upstream_sha256(run_dir: Path, names: tuple[str, ...]) -> str | None:
+def upstream_sha256(run: RunDir | Path, names: tuple[str, ...],
+                    stages: Mapping[str, Stage] | None = None) -> str | None:
     """Hash of what the named stages made; None when one has not run.
 
-    A stage is represented by its ``identity(run_dir)`` when it has one (ingest: the asset's
+    A stage is represented by its ``identity(run)`` when it has one (ingest: the asset's
     contents, so that rebuilding a deleted cache or adding a config key changes nothing),
     otherwise by its config hash.
     """
-    hashes = {}
+    run, hashes = _run(run), {}
     for name in names:
-        manifest = read_manifest(run_dir, name)
+        manifest = read_manifest(run, name)
         if manifest is None:
             return None
-        identity = getattr(_stage_module(name), "identity", None)
-        hashes[name] = identity(run_dir) if identity is not None else manifest["config_hash"]
+        stage = (stages or {}).get(name)
+        identity = None if stage is None else stage.identity(run)
+        hashes[name] = identity if identity is not None else manifest["config_hash"]
     return config_hash(hashes)
-
-
-def _stage_module(name: str) -> ModuleType | None:
-    try:
-        return importlib.import_module(f"stages.{name}")
-    except ModuleNotFoundError as exc:
-        if exc.name != f"stages.{name}":
-            raise
-        return None  # a stage defined elsewhere (tests): its config hash stands for it
 
 
 def stage_config(config: dict) -> dict:

@@ -17,6 +17,7 @@ import yaml
 
 from pipeline.atomic import write_json
 from pipeline.cli import main as cli
+from pipeline.rundir import RunDir
 
 
 def main() -> int:
@@ -47,7 +48,7 @@ def main() -> int:
                     "--seed", str(spec["seed"]), "--workers", str(args.workers),
                     "--robustness-trials", str(spec["robustness_trials"]),
                     "--run-dir", str(run_dir), "--dataset-dir", str(dataset_dir), "--force"])
-        replay = json.loads((run_dir / "replay" / "summary.json").read_text()) if code == 0 \
+        replay = json.loads(RunDir(run_dir).replay.summary.read_text()) if code == 0 \
             else {}
         grasps = replay.get("reproduced", 0)
         rate = replay.get("reproduction_rate")

@@ -1,13 +1,15 @@
-"""Arguments and helpers shared by the stages that evaluate genomes (difficulty, generate)."""
+"""Arguments and helpers shared by the stages that evaluate genomes (difficulty, generate,
+replay). Not a stage itself."""
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from pipeline.errors import UserError
 from pipeline.executors import EXECUTORS
+from pipeline.rundir import RunDir
+from pipeline.stage import Execution
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,9 +23,17 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
                             "LocalCluster on this machine)")
 
 
-def ingested_object(folder: Path) -> dict:
-    """The ingest stage's output in the same run directory."""
-    path = Path(folder).parent / "ingest" / "object.json"
+def execution(args: argparse.Namespace) -> Execution:
+    return Execution(args.executor, args.workers, args.scheduler)
+
+
+def ingested_object(run: RunDir) -> dict:
+    """The ingest stage's output in the same run directory.
+
+    Raises:
+        UserError: ingest has not run there.
+    """
+    path = run.ingest.object
     if not path.exists():
         raise UserError(f"no ingested object in {path.parent}; run the ingest stage first")
     return json.loads(path.read_text())

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import argparse
 import io
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 from tqdm import tqdm
 
+from pipeline import compat
 from pipeline.atomic import write_json, write_text
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
-    CHECKPOINT,
     GenerationState,
     extend,
     load_checkpoint,
@@ -22,128 +23,201 @@ from pipeline.qd.generation import (
     run_generation,
 )
 from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
+from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
-from stages.common import add_executor_arguments, ingested_object
-
-NAME = "generate"
-HELP = "run Quality-Diversity search and write the outcome and success archives"
-REQUIRES = ("ingest",)
-METRICS, SUMMARY = "metrics.csv", "summary.json"
-OUTCOME_ARCHIVE, SUCCESS_ARCHIVE = "outcome_archive.csv", "success_archive.csv"
-OUTPUTS = (METRICS, OUTCOME_ARCHIVE, SUCCESS_ARCHIVE, SUMMARY)
+from pipeline.stage import Execution, Stage, StageContext
+from stages.common import add_executor_arguments, execution, ingested_object
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("generate")
-    group.add_argument("--method", default="me_scs",
-                       help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
-    group.add_argument("--budget", type=int, default=5000,
-                       help="number of evaluations (default %(default)s)")
-    group.add_argument("--seed", type=int, default=0, help="random seed (default %(default)s)")
-    group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,
-                       help="λ: offspring per generation (default %(default)s, the paper's)")
-    group.add_argument("--initial-population", type=int,
-                       default=MethodParams.initial_population,
-                       help="uniform random genomes first (default %(default)s)")
-    group.add_argument("--checkpoint-every", type=int, default=500,
-                       help="evaluations between checkpoints (default %(default)s)")
-    group.add_argument("--extend", action="store_true",
-                       help="continue the finished run in --run-dir to a larger --budget, keeping "
-                            "its evaluations; the result equals a run started with that budget "
-                            "when the old budget ended on a generation boundary")
-    add_executor_arguments(parser)
+@dataclass(frozen=True)
+class GenerateConfig:
+    robot: str
+    object: str
+    method: str = "me_scs"  #: registry key (``method_key``)
+    budget: int = 5000
+    seed: int = 0
+    params: MethodParams = MethodParams()
+    checkpoint_every: int = 500
+    extend: bool = False  #: continue a finished run to a larger budget
+    execution: Execution = field(default=Execution(), compare=False)
 
 
-def config(args: argparse.Namespace) -> dict:
-    """The stage's settings; raises UserError for bad ones (checked before any stage runs)."""
-    if args.budget <= 0:
-        raise UserError(f"--budget must be positive, got {args.budget}")
-    # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
-    return {"robot": args.robot, "object": args.object, "method": method_key(args.method),
-            "budget": args.budget, "seed": args.seed, "params": vars(_params(args))}
+def generate_config(robot: str, object_spec: str, method: str, budget: int, seed: int,
+                    batch_size: int = MethodParams.batch_size,
+                    initial_population: int = MethodParams.initial_population,
+                    **options) -> GenerateConfig:
+    """A validated config.
 
-
-def normalize(previous: dict) -> dict:
-    """A manifest's config as this code writes it: older code kept the method as typed."""
-    try:
-        return {**previous, "method": method_key(previous["method"])}
-    except (KeyError, UserError):
-        return previous
-
-
-def _same(digest: str, ours: dict, args: argparse.Namespace) -> bool:
-    """Whether a checkpoint's config hash is that of ``ours``, also as older code hashed it
-    (with the method spelled as on the command line, e.g. "CMA-MAE")."""
-    return digest in (config_hash(ours), config_hash({**ours, "method": args.method}))
-
-
-def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Path) -> bool:
-    """Whether the finished run ``previous`` may be continued instead of replaced (--extend).
-
-    Checked before the runner touches the folder: extending needs the finished run's checkpoint.
+    Raises:
+        UserError: unknown method, or a budget, batch size or initial population ≤ 0.
     """
-    old_budget = previous.get("budget", 0)
-    if {**previous, "budget": config["budget"]} != config or old_budget >= config["budget"]:
-        return False
-    if not args.extend:
-        raise _finished_run(folder, old_budget, config["budget"])
-    state = load_checkpoint(folder)
-    if (state is None or state.evaluations != old_budget
-            or not _same(state.config_hash, previous, args)):
-        raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
-                        f"from an older format); pass --force generate to start over")
-    return True
+    if budget <= 0:
+        raise UserError(f"--budget must be positive, got {budget}")
+    for flag, value in (("batch-size", batch_size), ("initial-population", initial_population)):
+        if value <= 0:
+            raise UserError(f"--{flag} must be positive, got {value}")
+    params = MethodParams(batch_size=batch_size, initial_population=initial_population)
+    # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
+    return GenerateConfig(robot, object_spec, method_key(method), budget, seed, params, **options)
 
 
-def _finished_run(folder: Path, done: int, budget: int) -> UserError:
-    return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
-                     f"--extend to continue it to {budget}, --force generate to replace it, "
-                     f"or choose another --run-dir")
+def _settings(config: GenerateConfig) -> dict:
+    """What the manifest records: the search's settings, not how or where it ran."""
+    return {"robot": config.robot, "object": config.object, "method": config.method,
+            "budget": config.budget, "seed": config.seed, "params": vars(config.params)}
 
 
-def _params(args: argparse.Namespace) -> MethodParams:
-    for flag in ("batch_size", "initial_population"):
-        if getattr(args, flag) <= 0:
-            name = flag.replace("_", "-")
-            raise UserError(f"--{name} must be positive, got {getattr(args, flag)}")
-    return MethodParams(batch_size=args.batch_size, initial_population=args.initial_population)
+class Generate(Stage):
+    name = "generate"
+    help = "run Quality-Diversity search and write the outcome and success archives"
+    requires = ("ingest",)
 
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        group = parser.add_argument_group("generate")
+        group.add_argument("--method", default="me_scs",
+                           help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
+        group.add_argument("--budget", type=int, default=5000,
+                           help="number of evaluations (default %(default)s)")
+        group.add_argument("--seed", type=int, default=0,
+                           help="random seed (default %(default)s)")
+        group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,
+                           help="λ: offspring per generation (default %(default)s, the paper's)")
+        group.add_argument("--initial-population", type=int,
+                           default=MethodParams.initial_population,
+                           help="uniform random genomes first (default %(default)s)")
+        group.add_argument("--checkpoint-every", type=int, default=500,
+                           help="evaluations between checkpoints (default %(default)s)")
+        group.add_argument("--extend", action="store_true",
+                           help="continue the finished run in --run-dir to a larger --budget, "
+                                "keeping its evaluations; the result equals a run started with "
+                                "that budget when the old budget ended on a generation boundary")
+        add_executor_arguments(parser)
 
-def _resumable_state(state: GenerationState | None, args: argparse.Namespace, folder: Path,
-                     log) -> GenerationState | None:
-    """The checkpointed state to go on from under this config, or None to start afresh."""
-    if state is None or getattr(args, "force", False):  # --force generate searches again
-        return None
-    ours = config(args)
-    digest = config_hash(ours)
-    if _same(state.config_hash, ours, args):
-        state.config_hash = digest
-        if state.evaluations > 0:
-            log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
+    def configure(self, args: argparse.Namespace) -> GenerateConfig:
+        return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
+                               args.batch_size, args.initial_population,
+                               checkpoint_every=args.checkpoint_every, extend=args.extend,
+                               execution=execution(args))
+
+    def settings(self, config: GenerateConfig, run: RunDir) -> dict:
+        return _settings(config)
+
+    def normalize(self, settings: dict) -> dict:
+        return compat.generate_settings(settings)
+
+    def outputs(self, config: GenerateConfig, run: RunDir) -> list[Path]:
+        return list(run.generate.outputs)
+
+    def continues(self, previous: dict, current: dict, config: GenerateConfig,
+                  context: StageContext) -> bool:
+        """Whether the finished run ``previous`` may be continued (--extend). Checked before
+        the runner touches the folder: extending needs the finished run's checkpoint."""
+        old_budget = previous.get("budget", 0)
+        if {**previous, "budget": current["budget"]} != current or old_budget >= config.budget:
+            return False
+        folder = context.run.generate.path
+        if not config.extend:
+            raise _finished_run(folder, old_budget, config.budget)
+        state = load_checkpoint(folder)
+        if (state is None or state.evaluations != old_budget
+                or state.config_hash != config_hash(previous)):
+            raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing "
+                            f"or from an older format); pass --force generate to start over")
+        return True
+
+    def _state(self, config: GenerateConfig, context: StageContext, method) -> GenerationState:
+        """The checkpointed state to go on from under this config, or a new one."""
+        folder, log = context.run.generate.path, context.log
+        digest = config_hash(_settings(config))
+        upstream = upstream_sha256(context.run, self.requires, context.stages)
+        state = load_checkpoint(folder)
+        if state is None and context.run.generate.checkpoint.exists():
+            log("generate: the checkpoint was written by an older version of the search code; "
+                "starting over")
+        if state is not None and state.upstream not in (None, upstream):
+            log("generate: the object changed since the checkpoint was written; starting over")
+            state = None
+        if state is not None and not context.forced(self.name):
+            state = _resumable(state, config, digest, folder, log)
+        else:
+            state = None
+        if state is None:
+            state = new_state(digest, method, load_robot_config(config.robot), config.seed)
+        state.budget = config.budget  # lets a later rerun name the budget it was heading for
+        state.upstream = upstream
         return state
+
+    def run(self, config: GenerateConfig, context: StageContext) -> dict:
+        cfg, files = load_robot_config(config.robot), context.run.generate
+        method = make_method(config.method, cfg, config.seed, config.params)
+        manifest = ingested_object(context.run)
+        state = self._state(config, context, method)
+        ex = config.execution
+        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest), ex.workers,
+                                 ex.scheduler)
+        bar = tqdm(total=config.budget, initial=state.evaluations, unit="eval",
+                   desc=config.method, dynamic_ncols=True)
+
+        def progress(s, rate: float) -> None:
+            row = s.rows[-1]
+            bar.update(s.evaluations - bar.n)
+            bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
+                            cvg_As=f"{row['cvg_success']:.4f}")
+
+        try:
+            state = run_generation(state, executor, config.budget, files.path,
+                                   checkpoint_every=config.checkpoint_every, progress=progress)
+        finally:
+            bar.close()
+            executor.close()
+        summary = _write_results(state, config, files, executor.workers, cfg.genome_size)
+        context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
+                    f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
+                    f"{summary['evals_per_second']:.2f} evals/s")
+        return {"summary": summary, "success_archive": str(files.success_archive)}
+
+
+def _resumable(state: GenerationState, config: GenerateConfig, digest: str, folder: Path,
+               log) -> GenerationState:
+    """``state`` if this config may go on from it (resume, or --extend a finished run).
+
+    Raises:
+        UserError: it is another config's, or a finished run that needs --extend.
+    """
+    if state.config_hash == digest:
+        if state.evaluations > 0:
+            log(f"generate: resuming at {state.evaluations}/{config.budget} evaluations")
+        return state
+    ours = _settings(config)
     # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = _same(state.config_hash, {**ours, "budget": state.evaluations}, args)
-    if finished and state.evaluations < args.budget:
-        if not args.extend:
-            raise _finished_run(folder, state.evaluations, args.budget)
+    finished = state.config_hash == config_hash({**ours, "budget": state.evaluations})
+    if finished and state.evaluations < config.budget:
+        if not config.extend:
+            raise _finished_run(folder, state.evaluations, config.budget)
         log(f"generate: extending the finished {state.evaluations}-evaluation run to "
-            f"{args.budget}" + {True: " (its last generation was cut short, so the result will "
-                                      "differ from a run started with this budget)",
-                                None: " (an older checkpoint: whether the result equals a run "
-                                      "started with this budget is unknown)",
-                                False: ""}[state.truncated])
+            f"{config.budget}" + {True: " (its last generation was cut short, so the result "
+                                        "will differ from a run started with this budget)",
+                                  None: " (an older checkpoint: whether the result equals a "
+                                        "run started with this budget is unknown)",
+                                  False: ""}[state.truncated])
         extend(state, digest)
         return state
-    heading_for = getattr(state, "budget", None)
-    if heading_for is not None and _same(state.config_hash, {**ours, "budget": heading_for},
-                                         args):
+    heading_for = state.budget
+    if heading_for is not None and state.config_hash == config_hash(
+            {**ours, "budget": heading_for}):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
                         f"{heading_for} ({state.evaluations} evaluations done); rerun with "
                         f"--budget {heading_for} to finish it, or pass --force generate to "
                         f"discard it")
     raise UserError(f"{folder} holds an unfinished run with another config; pass --force "
                     f"generate to discard it or choose another --run-dir")
+
+
+def _finished_run(folder: Path, done: int, budget: int) -> UserError:
+    return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
+                     f"--extend to continue it to {budget}, --force generate to replace it, "
+                     f"or choose another --run-dir")
 
 
 def _archive_csv(data: dict, genome_size: int) -> str:
@@ -158,62 +232,22 @@ def _archive_csv(data: dict, genome_size: int) -> str:
     return buffer.getvalue()
 
 
-def outputs(args: argparse.Namespace, folder: Path) -> list[Path]:
-    return [folder / name for name in OUTPUTS]
-
-
-def run(args: argparse.Namespace, folder: Path, log) -> dict:
-    cfg = load_robot_config(args.robot)
-    method = make_method(args.method, cfg, args.seed, _params(args))  # validates first
-    manifest = ingested_object(folder)
-    digest = config_hash(config(args))
-    upstream = upstream_sha256(folder.parent, REQUIRES)
-    state = load_checkpoint(folder)
-    if state is None and (folder / CHECKPOINT).exists():
-        log("generate: the checkpoint was written by an older version of the search code; "
-            "starting over")
-    if state is not None and state.upstream not in (None, upstream):
-        log("generate: the object changed since the checkpoint was written; starting over")
-        state = None
-    state = _resumable_state(state, args, folder, log)
-    if state is None:
-        state = new_state(digest, method, cfg, args.seed)
-    state.budget = args.budget  # lets a later rerun name the budget it was heading for
-    state.upstream = upstream
-    executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,
-                             args.scheduler)
-    bar = tqdm(total=args.budget, initial=state.evaluations, unit="eval", desc=args.method,
-               dynamic_ncols=True)
-
-    def progress(s, rate: float) -> None:
-        row = s.rows[-1]
-        bar.update(s.evaluations - bar.n)
-        bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
-                        cvg_As=f"{row['cvg_success']:.4f}")
-
-    try:
-        state = run_generation(state, executor, args.budget, folder,
-                               checkpoint_every=args.checkpoint_every, progress=progress)
-    finally:
-        bar.close()
-        executor.close()
-    rows = pd.DataFrame(state.rows)
-    write_text(folder / METRICS, rows.to_csv(index=False))
-    outcome = state.tracker.outcome.data()
-    write_text(folder / OUTCOME_ARCHIVE, _archive_csv(outcome, cfg.genome_size))
-    write_text(folder / SUCCESS_ARCHIVE,
-               _archive_csv(success_elites(state.tracker.outcome), cfg.genome_size))
-    summary = {**state.rows[-1], "method": method_key(args.method), "seed": args.seed,
+def _write_results(state: GenerationState, config: GenerateConfig, files, workers: int,
+                   genome_size: int) -> dict:
+    """Metrics, both archives and the summary from the final state; returns the summary."""
+    write_text(files.metrics, pd.DataFrame(state.rows).to_csv(index=False))
+    outcome = state.tracker.outcome
+    write_text(files.outcome_archive, _archive_csv(outcome.data(), genome_size))
+    write_text(files.success_archive, _archive_csv(success_elites(outcome), genome_size))
+    summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
-               "workers": executor.workers, "executor": args.executor}
+               "workers": workers, "executor": config.execution.executor}
     if state.extensions:
         summary["extended_from"] = [evaluations for evaluations, _ in state.extensions]
         exact = [e for _, e in state.extensions]
         # None: an older checkpoint that did not record whether its last generation was cut.
         summary["equals_a_fresh_run"] = False if False in exact else (
             None if None in exact else True)
-    write_json(folder / SUMMARY, summary)
-    log(f"generate: {state.evaluations} evaluations, {summary['successes']} successes, "
-        f"cvg(A_s) = {summary['cvg_success']:.4f}, {summary['evals_per_second']:.2f} evals/s")
-    return {"summary": summary, "success_archive": str(folder / SUCCESS_ARCHIVE)}
+    write_json(files.summary, summary)
+    return summary

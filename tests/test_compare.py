@@ -10,8 +10,10 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from pipeline.cli import main
-from pipeline.comparison import method_style, significance, study_runs, top10_per_seed
+from pipeline.comparison import study_runs
 from pipeline.qd.methods import METHODS
+from pipeline.study_report import method_style
+from pipeline.study_stats import significance, top10_per_seed
 
 
 def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, capsys):
@@ -99,7 +101,7 @@ def test_a_seed_with_fewer_than_ten_successes_counts_the_missing_ones_as_zero():
 
 
 def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
-    from pipeline.comparison import _markdown, _summary_table
+    from pipeline.study_report import _markdown, _summary_table
 
     final = pd.DataFrame([{"method": m, "seed": k, "first_success_at": first,
                            "cvg_success": 0.0, "cvg_outcome": 0.0, "success_ratio": 0.0,
@@ -119,7 +121,7 @@ def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
 
 
 def test_tied_values_get_the_exact_p_value_not_the_normal_approximation():
-    from pipeline.comparison import mann_whitney
+    from pipeline.study_stats import mann_whitney
 
     # 3 seeds against 3 with ties (equal cell counts are common): exact p = 0.1, the smallest
     # attainable; scipy's default approximation would say 0.072
@@ -128,7 +130,7 @@ def test_tied_values_get_the_exact_p_value_not_the_normal_approximation():
 
 
 def test_curves_interpolate_between_logged_batches():
-    from pipeline.comparison import curve_quartiles
+    from pipeline.study_stats import curve_quartiles
 
     # a CMA run logs after each 540-evaluation batch; a ME run every 100
     cma = pd.DataFrame({"evaluations": [540, 1080], "cvg_success": [0.0, 0.0054]})
@@ -143,7 +145,7 @@ def test_curves_interpolate_between_logged_batches():
 
 
 def test_the_top10_plot_counts_missing_fitnesses_as_zero():
-    from pipeline.comparison import top10
+    from pipeline.study_stats import top10
 
     final = pd.DataFrame([{"method": "ns", "top10": "0.9"}, {"method": "ns", "top10": None}])
     assert list(top10(final, "ns")) == [0.9]

@@ -13,6 +13,8 @@ import pytest
 
 from pipeline.cli import main
 from pipeline.paths import REPO_ROOT
+from pipeline.rundir import RunDir
+from pipeline.stage import Stage, StageContext
 
 SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "30",
          "--batch-size", "10", "--initial-population", "10", "--checkpoint-every", "10"]
@@ -223,49 +225,64 @@ def test_an_older_checkpoint_extends_but_cannot_vouch_for_exactness(tmp_path):
     assert summary["extended_from"] == [10] and summary["equals_a_fresh_run"] is None
 
 
-def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
-    from types import SimpleNamespace
+class _ToyStage(Stage):
+    """A stage whose config is a dict and whose run records what it was given."""
 
+    def __init__(self, name: str, requires: tuple[str, ...] = (), settings=None) -> None:
+        self.name, self.help, self.requires, self.calls = name, name, requires, []
+        self._settings = settings or (lambda config: config)
+
+    def add_arguments(self, parser) -> None:
+        pass
+
+    def configure(self, args):
+        return dict(vars(args))
+
+    def settings(self, config, run) -> dict:
+        return self._settings(config)
+
+    def run(self, config, context) -> dict:
+        self.calls.append(config)
+        return {}
+
+
+def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
     from pipeline.errors import UserError
     from pipeline.runner import run_stage
 
-    calls = []
     # a tuple, as in the replay stage's options: it reloads from the manifest as a list
-    stage = SimpleNamespace(NAME="toy", run=lambda args, folder, log: calls.append(args.sha) or {},
-                            config=lambda args: {"k": args.k, "cameras": ("front",),
-                                                 "input_sha256": args.sha})
-    run_stage(stage, SimpleNamespace(k=1, sha="a"), tmp_path, log=print)
-    run_stage(stage, SimpleNamespace(k=1, sha="a"), tmp_path, log=print)  # up to date
-    run_stage(stage, SimpleNamespace(k=1, sha="b"), tmp_path, log=print)  # upstream reran
-    assert calls == ["a", "b"]
+    stage = _ToyStage("toy", settings=lambda c: {"k": c["k"], "cameras": ("front",),
+                                                 "input_sha256": c["sha"]})
+    context = StageContext(RunDir(tmp_path), log=print)
+    run_stage(stage, {"k": 1, "sha": "a"}, context)
+    run_stage(stage, {"k": 1, "sha": "a"}, context)  # up to date
+    run_stage(stage, {"k": 1, "sha": "b"}, context)  # upstream reran
+    assert [c["sha"] for c in stage.calls] == ["a", "b"]
     # a user choice changed too
     with pytest.raises(UserError, match="input_sha256 changed; k: 1 → 2"):
-        run_stage(stage, SimpleNamespace(k=2, sha="c"), tmp_path, log=print)
+        run_stage(stage, {"k": 2, "sha": "c"}, context)
 
 
 def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path):
-    import json as json_module
-    from types import SimpleNamespace
-
     from pipeline.runner import run_stage
 
-    calls = []
-    upstream = SimpleNamespace(NAME="up", run=lambda args, folder, log: {},
-                               config=lambda args: {"k": args.k})
-    stage = SimpleNamespace(NAME="down", REQUIRES=("up",), config=lambda args: {"k": args.k},
-                            run=lambda args, folder, log: calls.append(args.k) or {})
-    run_stage(upstream, SimpleNamespace(k=1), tmp_path, log=print)
-    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
+    upstream = _ToyStage("up")
+    stage = _ToyStage("down", requires=("up",))
+    context = StageContext(RunDir(tmp_path), log=print,
+                           stages={"up": upstream, "down": stage})
+    run_stage(upstream, {"k": 1}, context)
+    run_stage(stage, {"k": 1}, context)
     path = tmp_path / "down" / "manifest.json"
-    manifest = json_module.loads(path.read_text())
+    manifest = json.loads(path.read_text())
     assert manifest["config"]["upstream_sha256"]
     del manifest["config"]["upstream_sha256"]  # as the previous version wrote it
-    path.write_text(json_module.dumps(manifest))
-    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
-    assert calls == [1]  # not rerun: hours of search are not thrown away by an upgrade
-    run_stage(upstream, SimpleNamespace(k=2), tmp_path, force=True, log=print)
-    run_stage(stage, SimpleNamespace(k=1), tmp_path, log=print)
-    assert calls == [1]  # still unknown what it was made from: kept, as before the upgrade
+    path.write_text(json.dumps(manifest))
+    run_stage(stage, {"k": 1}, context)
+    assert len(stage.calls) == 1  # not rerun: hours of search are not thrown away by an upgrade
+    run_stage(upstream, {"k": 2}, StageContext(RunDir(tmp_path), frozenset({"up"}), print,
+                                               context.stages))
+    run_stage(stage, {"k": 1}, context)
+    assert len(stage.calls) == 1  # still unknown what it was made from: kept, as before
 
 
 def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path, capsys):
@@ -292,26 +309,45 @@ def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path,
     assert "extending the finished 10-evaluation run to 20" in capsys.readouterr().out
 
 
-def test_a_difficulty_count_from_older_code_resumes(tmp_path, capsys):
+def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_path, capsys,
+                                                                           monkeypatch):
+    import stages.difficulty as stage
+    from pipeline.executors import make_executor
+
     run_dir = tmp_path / "r"
-    base = ["difficulty", *SMALL[:4], "--n-ed", "8", "--executor", "serial",
-            "--run-dir", str(run_dir)]
-    assert main([*base[:-2], "--run-dir", str(tmp_path / "ref")]) == 0  # the reference
+    base = ["difficulty", *SMALL[:4], "--n-ed", "8", "--executor", "serial"]
+    assert main([*base, "--run-dir", str(tmp_path / "ref")]) == 0  # the reference
     expected = json.loads((tmp_path / "ref" / "difficulty" / "difficulty.json").read_text())
-    # The first 4 genomes are the same whatever --n-ed: their counts stand for the partial.
-    assert main([*base[:-2], "--n-ed", "4", "--run-dir", str(tmp_path / "four")]) == 0
-    four = json.loads((tmp_path / "four" / "difficulty" / "difficulty.json").read_text())
-    assert main(["ingest", *SMALL[:4], "--run-dir", str(run_dir)]) == 0
-    partial = {"done": 4, **{k: four[k] for k in ("touched", "successes", "invalid")},
-               # as the previous code wrote it: no "upstream" key
-               "config": {"robot": "kuka_wsg50", "object": "power_drill", "n_ed": 8, "seed": 0}}
-    (run_dir / "difficulty").mkdir()
-    (run_dir / "difficulty" / "difficulty.partial.json").write_text(json.dumps(partial))
+    monkeypatch.setattr(stage, "BATCH", 4)
+
+    def interrupted_on_second_batch(*args):
+        inner, calls = make_executor(*args), []
+
+        def map_(items):
+            calls.append(1)
+            if len(calls) == 2:
+                raise KeyboardInterrupt
+            return inner.map(items)
+        inner.map = map_
+        return inner
+
+    monkeypatch.setattr(stage, "make_executor", interrupted_on_second_batch)
+    assert main([*base, "--run-dir", str(run_dir)]) == 130
+    monkeypatch.setattr(stage, "make_executor", make_executor)
+    partial = run_dir / "difficulty" / "difficulty.partial.json"
+    saved = partial.read_text()
     capsys.readouterr()
-    assert main(base) == 0
+    assert main([*base, "--run-dir", str(run_dir)]) == 0
     assert "difficulty: resuming at 4/8 genomes" in capsys.readouterr().out
-    got = json.loads((run_dir / "difficulty" / "difficulty.json").read_text())
-    assert got == expected
+    assert json.loads((run_dir / "difficulty" / "difficulty.json").read_text()) == expected
+    assert not partial.exists()
+    # A truncated progress file is not trusted: the count starts over, and says so.
+    partial.write_text(saved[: len(saved) // 2])
+    (run_dir / "difficulty" / "difficulty.json").unlink()  # so that the stage runs again
+    assert main([*base, "--run-dir", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "is unreadable" in out and "resuming" not in out
+    assert json.loads((run_dir / "difficulty" / "difficulty.json").read_text()) == expected
 
 
 def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):

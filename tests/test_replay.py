@@ -12,9 +12,18 @@ import pytest
 
 from pipeline.objects import ingest_object
 from pipeline.replay import RobustnessOptions, perturbations
+from pipeline.rundir import RunDir
 from pipeline.sim.robot_config import load_robot_config
-from stages import replay
+from pipeline.stage import Execution, StageContext
+from stages.replay import Replay, ReplayConfig
 from tests.sim.grasps import GRASPS, NEVER_TOUCHES
+
+
+def _replay(run_dir, log=lambda *a: None, **options) -> dict:
+    """The replay stage's run on ``run_dir`` in this process (serial executor)."""
+    config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
+                          Execution("serial"))
+    return Replay().run(config, StageContext(RunDir(run_dir), log=log))
 
 
 def _run_dir(tmp_path, genomes):
@@ -34,12 +43,9 @@ def _run_dir(tmp_path, genomes):
 def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_path):
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     run_dir = _run_dir(tmp_path, [grasp, NEVER_TOUCHES])  # the second one cannot reproduce
-    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
-                              robustness_trials=2, executor="serial", workers=None,
-                              scheduler=None)
     folder = run_dir / "replay"
     folder.mkdir()
-    out = replay.run(args, folder, log=lambda *a: None)
+    out = _replay(run_dir, trials=2)
     assert out["elites"] == 2 and out["reproduced"] == 1
     assert out["reproduction_rate"] == 0.5 and out["dropped_cells"] == [1]
     with h5py.File(folder / "grasps.h5") as h5:
@@ -66,13 +72,10 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
 
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     genomes = [grasp, NEVER_TOUCHES, grasp]
-    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", robustness_trials=1,
-                              executor="serial", workers=None, scheduler=None)
     monkeypatch.setattr(stage, "CHUNK", 1)
     reference = _run_dir(tmp_path / "reference", genomes)
     (reference / "replay").mkdir()
-    expected = replay.run(argparse.Namespace(**vars(args), run_dir=reference),
-                          reference / "replay", log=lambda *a: None)
+    expected = _replay(reference, trials=1)
 
     class InterruptedOnSecondChunk:
         def __init__(self, *a):
@@ -90,21 +93,21 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     run_dir = _run_dir(tmp_path, genomes)
     folder = run_dir / "replay"
     folder.mkdir()
-    args.run_dir = run_dir
+    partial = RunDir(run_dir).replay.partial
     monkeypatch.setattr(stage, "make_executor", InterruptedOnSecondChunk)
     with pytest.raises(KeyboardInterrupt):
-        replay.run(args, folder, log=lambda *a: None)
+        _replay(run_dir, trials=1)
     assert not (folder / "grasps.h5").exists()  # nothing that looks finished
-    with h5py.File(folder / stage.PARTIAL, "a") as h5:  # as if killed while writing chunk 2
+    with h5py.File(partial, "a") as h5:  # as if killed while writing chunk 2
         h5.create_group("grasp_00001").create_dataset("joint_positions", data=[0.0])
     monkeypatch.setattr(stage, "make_executor", make_executor)
     lines = []
-    out = replay.run(args, folder, log=lines.append)
+    out = _replay(run_dir, log=lines.append, trials=1)
     assert "replay: resuming at 1/3 elites" in lines
     assert out == {**expected, "grasps": str(folder / "grasps.h5")}
     assert out["reproduced"] == 2 and out["dropped_cells"] == [1]
     assert _contents(folder / "grasps.h5") == _contents(reference / "replay" / "grasps.h5")
-    assert not (folder / stage.PARTIAL).exists()
+    assert not partial.exists()
 
 
 def test_perturbations_depend_only_on_the_cell():
@@ -122,12 +125,9 @@ def test_replay_records_camera_images_and_export_keeps_them(tmp_path):
     from pipeline.formats.lerobot import write_lerobot
 
     run_dir = _run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
-    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
-                              robustness_trials=0, cameras="front,wrist", image_size=32,
-                              executor="serial", workers=None, scheduler=None)
     folder = run_dir / "replay"
     folder.mkdir()
-    replay.run(args, folder, log=lambda *a: None)
+    _replay(run_dir, trials=0, cameras=("front", "wrist"), image_size=32)
     grasps = folder / "grasps.h5"
     assert replay_cameras(grasps) == (["front", "wrist"], 32)
     episode = next(read_replay(grasps))
@@ -147,6 +147,8 @@ def test_unknown_camera_is_a_user_error(tmp_path):
 
     from pipeline.errors import UserError
 
-    args = argparse.Namespace(robustness_trials=1, cameras="top", image_size=64)
+    args = argparse.Namespace(robot="kuka_wsg50", object="mug", robustness_trials=1,
+                              cameras="top", image_size=64, executor="serial", workers=None,
+                              scheduler=None)
     with pytest.raises(UserError, match="unknown camera"):
-        replay._options(args)
+        Replay().configure(args)

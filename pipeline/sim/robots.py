@@ -147,51 +147,81 @@ def _joint_table(body: int, client: int) -> dict[str, tuple[int, int, float, flo
     return table
 
 
-def load_robot(cfg: RobotConfig, client: int) -> Robot:
-    """Load the robot into ``client``, set its dynamics and put it in its initial state."""
+def _load_body(cfg: RobotConfig, client: int) -> int:
     if cfg.kind == "wsg50":
         body = pb.loadSDF(str(wsg50_model_file(cfg)), physicsClientId=client)[0]
         pb.resetBasePositionAndOrientation(body, cfg.base_position, cfg.base_orientation,
                                            physicsClientId=client)
-    elif cfg.kind == "allegro":
-        body = pb.loadURDF(str(allegro_model_file(cfg)), cfg.base_position, cfg.base_orientation,
+        return body
+    if cfg.kind == "allegro":
+        return pb.loadURDF(str(allegro_model_file(cfg)), cfg.base_position, cfg.base_orientation,
                            useFixedBase=True, physicsClientId=client)
-    else:
-        raise ValueError(f"unknown robot kind {cfg.kind!r}")
+    raise ValueError(f"unknown robot kind {cfg.kind!r}")
+
+
+def _wsg50_hand(cfg: RobotConfig, body: int, client: int):
+    """(hand joints, open targets, closed targets per primitive, contact links, gripper links)
+    of the parallel gripper; sets its finger limits."""
+    hand = [int(j) for j in cfg.fingers]
+    open_t = np.array([cfg.fingers[j][0] for j in cfg.fingers], float)
+    closes = [np.array([cfg.fingers[j][1] for j in cfg.fingers], float)]
+    for j, (a, b) in zip(hand, zip(open_t, closes[0], strict=True), strict=True):
+        # (ref) tuned SDF: finger joint limits between the open and closed targets.
+        pb.changeDynamics(body, j, jointLowerLimit=min(a, b), jointUpperLimit=max(a, b),
+                          jointDamping=0.5, physicsClientId=client)
+    contact = frozenset(int(x) for x in cfg.contact_links)
+    gripper_links = sorted(set(range(7, pb.getNumJoints(body, physicsClientId=client))))
+    return hand, open_t, closes, contact, gripper_links
+
+
+def _allegro_hand(cfg: RobotConfig, joints: dict, by_index: dict):
+    """The same for the Allegro hand, one closed target per grasp primitive (synergy)."""
+    fingers = {f: [joints[n][0] for n in names] for f, names in cfg.fingers.items()}
+    hand = sorted(j for js in fingers.values() for j in js)
+    # Open = lower limit, closed = upper limit (ref), each pulled in by a small margin: a joint
+    # held against its limit keeps a limit constraint active at every step (≈ 30 % of the
+    # stepping cost of the arm + hand) for no change in behaviour.
+    margin = float(cfg.raw.get("finger_limit_margin", 0.0))
+    lower = {j: by_index[j][2] + margin for j in hand}
+    upper = {j: by_index[j][3] - margin for j in hand}
+    open_t = np.array([lower[j] for j in hand], float)
+    closes = []
+    for primitive in cfg.primitives:
+        active = {j for f in primitive for j in fingers[f]}
+        closes.append(np.array([upper[j] if j in active else lower[j] for j in hand], float))
+    # The non-actuated joints are frozen in the model file (allegro_model_file).
+    palm = joints["flange_to_palm"][0]
+    contact = frozenset(j for j in by_index if j >= palm)
+    return hand, open_t, closes, contact, sorted(contact)
+
+
+def _ik_limits(movable: list[int], by_index: dict) -> tuple[list, list, list]:
+    lower, upper, ranges = [], [], []
+    for j in movable:
+        lo, hi = by_index[j][2], by_index[j][3]
+        if hi <= lo:  # unlimited in the model file
+            lo, hi = -np.pi, np.pi
+        lower.append(lo)
+        upper.append(hi)
+        ranges.append(hi - lo)
+    return lower, upper, ranges
+
+
+def load_robot(cfg: RobotConfig, client: int) -> Robot:
+    """Load the robot into ``client``, set its dynamics and put it in its initial state.
+
+    Raises:
+        ValueError: an unknown robot kind.
+    """
+    body = _load_body(cfg, client)
     joints = _joint_table(body, client)
     by_index = {j: (name, jtype, lo, hi) for name, (j, jtype, lo, hi) in joints.items()}
     movable = sorted(j for j, (_, jtype, _, _) in by_index.items() if jtype != pb.JOINT_FIXED)
     arm = list(cfg.arm_joints)
-
     if cfg.kind == "wsg50":
-        hand = [int(j) for j in cfg.fingers]
-        open_t = np.array([cfg.fingers[j][0] for j in cfg.fingers], float)
-        closes = [np.array([cfg.fingers[j][1] for j in cfg.fingers], float)]
-        for j, (a, b) in zip(hand, zip(open_t, closes[0], strict=True), strict=True):
-            # (ref) tuned SDF: finger joint limits between the open and closed targets.
-            pb.changeDynamics(body, j, jointLowerLimit=min(a, b), jointUpperLimit=max(a, b),
-                              jointDamping=0.5, physicsClientId=client)
-        contact = frozenset(int(x) for x in cfg.contact_links)
-        gripper_links = sorted(set(range(7, pb.getNumJoints(body, physicsClientId=client))))
+        hand, open_t, closes, contact, gripper_links = _wsg50_hand(cfg, body, client)
     else:
-        fingers = {f: [joints[n][0] for n in names] for f, names in cfg.fingers.items()}
-        hand = sorted(j for js in fingers.values() for j in js)
-        # Open = lower limit, closed = upper limit (ref), each pulled in by a small margin: a
-        # joint held against its limit keeps a limit constraint active at every step (≈ 30 % of
-        # the stepping cost of the arm + hand) for no change in behaviour.
-        margin = float(cfg.raw.get("finger_limit_margin", 0.0))
-        lower = {j: by_index[j][2] + margin for j in hand}
-        upper = {j: by_index[j][3] - margin for j in hand}
-        open_t = np.array([lower[j] for j in hand], float)
-        closes = []
-        for primitive in cfg.primitives:
-            active = {j for f in primitive for j in fingers[f]}
-            closes.append(np.array([upper[j] if j in active else lower[j] for j in hand], float))
-        # The non-actuated joints are frozen in the model file (allegro_model_file).
-        palm = joints["flange_to_palm"][0]
-        contact = frozenset(j for j in by_index if j >= palm)
-        gripper_links = sorted(contact)
-
+        hand, open_t, closes, contact, gripper_links = _allegro_hand(cfg, joints, by_index)
     for j, force in zip(arm, cfg.arm_forces, strict=True):
         pb.changeDynamics(body, j, maxJointVelocity=cfg.arm_max_velocity, jointLimitForce=force,
                           physicsClientId=client)
@@ -200,22 +230,12 @@ def load_robot(cfg: RobotConfig, client: int) -> Robot:
                           physicsClientId=client)
     for a, b in cfg.disabled_collision_pairs:
         pb.setCollisionFilterPair(body, body, a, b, 0, physicsClientId=client)
-
-    ik_lower, ik_upper, ik_ranges = [], [], []
-    for j in movable:
-        lo, hi = by_index[j][2], by_index[j][3]
-        if hi <= lo:  # unlimited in the model file
-            lo, hi = -np.pi, np.pi
-        ik_lower.append(lo)
-        ik_upper.append(hi)
-        ik_ranges.append(hi - lo)
     # Self-collision: the hand/gripper must not hit the upper arm (links -1..4); the wrist links
     # next to it touch by construction and are not checked.
+    ik_link = (joints["flange_to_end_effector"][0] if cfg.kind == "allegro"
+               else int(cfg.raw.get("ik_link", -1)))
     robot = Robot(body, cfg, arm, movable, hand, open_t, closes, contact, gripper_links,
-                  frozenset((-1, 0, 1, 2, 3, 4)),
-                  ik_lower, ik_upper, ik_ranges, int(cfg.raw.get("ik_link", -1)))
-    if cfg.kind == "allegro":
-        robot.ik_link = joints["flange_to_end_effector"][0]
+                  frozenset((-1, 0, 1, 2, 3, 4)), *_ik_limits(movable, by_index), ik_link)
     reset_robot_state(robot, client)
     return robot
 

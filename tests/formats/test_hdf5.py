@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import h5py
@@ -11,9 +10,8 @@ import pytest
 
 from pipeline.formats.episodes import read_replay
 from pipeline.formats.hdf5 import split, write_robomimic
-from stages import replay
 from tests.sim.grasps import GRASPS
-from tests.test_replay import _run_dir
+from tests.test_replay import _replay, _run_dir
 
 
 @pytest.fixture(scope="module")
@@ -21,11 +19,8 @@ def grasps_h5(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
     genome = GRASPS[("kuka_wsg50", "power_drill")]
     run_dir = _run_dir(tmp, [genome, genome])
-    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
-                              robustness_trials=0, executor="serial", workers=None,
-                              scheduler=None)
     (run_dir / "replay").mkdir()
-    replay.run(args, run_dir / "replay", log=lambda *a: None)
+    _replay(run_dir, trials=0)
     return run_dir / "replay" / "grasps.h5"
 
 

@@ -1,17 +1,11 @@
-"""benchmarks/paper_findings.py: the paper's findings read off a comparison report."""
+"""pipeline.findings: the paper's findings read off a comparison report."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
-from pipeline.paths import REPO_ROOT
+from pipeline import findings as paper_findings
 from pipeline.qd.methods import METHODS
-
-_spec = importlib.util.spec_from_file_location(
-    "paper_findings", REPO_ROOT / "benchmarks" / "paper_findings.py")
-paper_findings = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(paper_findings)
 
 
 def _report(rows: dict[str, tuple[float, float, float]], runs: dict[str, str] | None = None
@@ -89,13 +83,21 @@ def test_the_selection_operator_findings_disagree_and_tie_as_measured():
     assert verdicts(_report(rows))[9] == f"{paper_findings.NOT_YET} (me_nov_fit 0/2 runs)"
 
 
-def test_main_writes_findings_beside_the_report(tmp_path, capsys):
+def test_the_benchmark_script_writes_findings_beside_the_report(tmp_path, capsys):
+    import importlib.util
+
+    from pipeline.paths import REPO_ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "paper_findings_script", REPO_ROOT / "benchmarks" / "paper_findings.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
     path = tmp_path / "report.json"
     path.write_text(json.dumps(_report(PAPER_LIKE)))
-    assert paper_findings.main([str(path)]) == 0
+    assert script.main([str(path)]) == 0
     text = (tmp_path / "findings.md").read_text()
     assert text == capsys.readouterr().out and "| ME-scs first" in text
-    assert paper_findings.main([str(tmp_path / "missing.json")]) == 2
+    assert script.main([str(tmp_path / "missing.json")]) == 2
 
 
 def test_verdicts_at_exact_thresholds_survive_float_rounding():

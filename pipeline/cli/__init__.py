@@ -1,0 +1,215 @@
+"""Command line: ``python -m pipeline <command> --robot R --object O [--run-dir D] ...``.
+
+The entry point: the only module of the library that knows the concrete stages (``stages``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from pipeline.errors import UserError
+
+INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shells report it)
+
+
+def default_run_dir(robot: str, object_spec: str) -> Path:
+    return Path("runs") / robot / Path(object_spec).stem
+
+
+def _registry():
+    import stages
+
+    return stages.STAGES, stages.BY_NAME
+
+
+def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
+    parser.add_argument("--robot", default="kuka_wsg50",
+                        help="robot domain: kuka_wsg50 or kuka_allegro (default %(default)s)")
+    parser.add_argument("--object", required=True,
+                        help="catalogue name (power_drill, mug, 025_mug, banana, …) or a mesh "
+                             "file (.obj .stl .ply .glb .off)")
+    if run_dir:
+        parser.add_argument("--run-dir", type=Path, default=None,
+                            help="run directory (default runs/<robot>/<object>)")
+        parser.add_argument("--force", nargs="?", const=True, default=False,
+                            metavar="STAGE[,STAGE]",
+                            help="rerun even if outputs are current: alone, this command's "
+                                 "stages (dataset: all of them); with names, only those "
+                                 "(e.g. --force export keeps the search and redoes the export)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from pipeline.cli.compare import add_compare_parser
+
+    all_stages, by_name = _registry()
+    parser = argparse.ArgumentParser(
+        prog="python -m pipeline",
+        description="qd-grasp: generate grasp demonstrations with Quality-Diversity search.",
+        epilog="Environment: QDGRASP_ASSETS (offline mirror of YCB meshes), QDGRASP_CACHE "
+               "(asset cache, default ~/.cache/qd-grasp).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="command")
+    for stage in all_stages:
+        stage_parser = sub.add_parser(stage.name, help=stage.help, description=stage.help,
+                                      conflict_handler="resolve")
+        _common(stage_parser)
+        for name in (*stage.requires, stage.name):
+            by_name[name].add_arguments(stage_parser)
+
+    dataset = sub.add_parser("dataset", help="run the whole pipeline, object to dataset",
+                             description="Run ingest → difficulty → generate → replay → export "
+                                         "with sensible defaults; finished stages are reused. "
+                                         "The dataset lands in datasets/<robot>/<object>/.",
+                             conflict_handler="resolve")
+    _common(dataset)
+    for stage in all_stages:
+        stage.add_arguments(dataset)
+
+    evaluate = sub.add_parser("evaluate", help="evaluate one genome and print the result",
+                              description="Simulate one genome (comma-separated genes in "
+                                          "[-1, 1]) and print the evaluation as JSON.")
+    _common(evaluate, run_dir=False)
+    by_name["ingest"].add_arguments(evaluate)  # the same asset as the run's
+    evaluate.add_argument("--genome", required=True,
+                          help="comma-separated genes; write --genome=-0.1,0.2,... when the "
+                               "first gene is negative")
+    evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
+                          default="interpolate", help="waypoint schedule (default %(default)s)")
+    add_compare_parser(sub, _common)
+    sub.add_parser("objects", help="list the object catalogue",
+                   description="List every catalogue name and the YCB id it resolves to.")
+    return parser
+
+
+def _forced(args, own: tuple[str, ...], chain: tuple[str, ...]) -> frozenset[str]:
+    """The stages ``--force`` names: ``own`` when it names none. ``chain``: what the command
+    runs; naming another stage would be silently ignored, so it is an error."""
+    if args.force is True:
+        return frozenset(own)
+    if args.force is False:
+        return frozenset()
+    names = {n for n in args.force.split(",") if n}
+    known = [stage.name for stage in _registry()[0]]
+    unknown = sorted(names - set(known))
+    if unknown or not names:
+        raise UserError(f"--force names unknown stage(s) {', '.join(unknown) or '(none)'}; "
+                        f"stages: {', '.join(known)}")
+    outside = sorted(names - set(chain))
+    if outside:
+        raise UserError(f"--force {', '.join(outside)}: this command does not run it (it runs "
+                        f"{', '.join(chain)})")
+    return frozenset(names)
+
+
+def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
+              force: frozenset[str] = frozenset(), log=print) -> dict:
+    """Run the named stages in order with their configs; returns the last one's manifest."""
+    from pipeline.rundir import RunDir
+    from pipeline.runner import run_stage
+    from pipeline.stage import StageContext
+
+    _, by_name = _registry()
+    context = StageContext(RunDir(run_dir), force, log, by_name)
+    manifest: dict = {}
+    for name in names:
+        manifest = run_stage(by_name[name], configs[name], context)
+    return manifest
+
+
+def _configs(args, names: tuple[str, ...]) -> dict:
+    # Every stage's flags are checked before the first one runs: a bad export flag must be
+    # reported before the hours of search that come first, not after them.
+    from pipeline.sim.robot_config import load_robot_config
+
+    load_robot_config(args.robot)  # raises UserError for unknown robots
+    _, by_name = _registry()
+    return {name: by_name[name].configure(args) for name in names}
+
+
+def cmd_stage(args) -> None:
+    chain = (*_registry()[1][args.command].requires, args.command)
+    configs = _configs(args, chain)
+    forced = _forced(args, (args.command,), chain)
+    run_chain(chain, configs, args.run_dir or default_run_dir(args.robot, args.object), forced)
+
+
+def cmd_dataset(args) -> None:
+    chain = tuple(stage.name for stage in _registry()[0])
+    configs = _configs(args, chain)
+    forced = _forced(args, chain, chain)
+    run_dir = args.run_dir or default_run_dir(args.robot, args.object)
+    outputs = run_chain(chain, configs, run_dir, forced).get("outputs", {})
+    print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
+          f"(run directory {run_dir})")
+    if not outputs.get("demos"):
+        print(f"warning: the dataset has no grasps: no success of the search replayed (see "
+              f"{Path(run_dir) / 'replay' / 'manifest.json'}); a larger --budget finds more",
+              file=sys.stderr)
+
+
+def cmd_evaluate(args) -> None:
+    import numpy as np
+
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.evaluation import evaluate
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+    from stages.ingest import ingest
+
+    cfg = load_robot_config(args.robot)
+    try:
+        genome = np.array([float(x) for x in args.genome.replace(" ", "").split(",") if x])
+    except ValueError:
+        raise UserError("--genome must be comma-separated numbers") from None
+    if genome.shape != (cfg.genome_size,) or not np.isfinite(genome).all():
+        raise UserError(f"--genome needs {cfg.genome_size} finite genes for {cfg.name}, "
+                        f"got {genome.size}")
+    config = _registry()[1]["ingest"].configure(args)
+    asset = asset_from_manifest(ingest(config, log=lambda *a: None))
+    with World(cfg, asset) as world:
+        result = evaluate(world, genome, schedule=args.schedule)
+    print(json.dumps(result.to_dict(), indent=2))
+
+
+def cmd_objects(_args) -> None:
+    from pipeline.catalogue import catalogue_names
+
+    for name, ycb_id in sorted(catalogue_names().items()):
+        if name != ycb_id:
+            print(f"{name:28s} {ycb_id}")
+
+
+def _interrupt(_signum, _frame) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit status (0, 2 for a UserError, 130 when
+    interrupted)."""
+    from pipeline.cli.compare import cmd_compare
+    from pipeline.provenance import code_version
+
+    code_version()  # pinned now: manifests written hours later name the code that ran
+    args = build_parser().parse_args(argv)
+    handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
+                "compare": cmd_compare}
+    # SIGTERM (kill, CI timeouts, schedulers) stops a run the way Ctrl-C does: the last
+    # completed generation is saved, so a rerun resumes from there.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if in_main_thread else None
+    try:
+        handlers.get(args.command, cmd_stage)(args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return INTERRUPTED
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    return 0

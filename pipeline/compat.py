@@ -3,9 +3,12 @@ lives here, applied when a file is read, so the rest of the code sees only today
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from pipeline.errors import UserError
+
+PRODUCER = "qd-grasp"  #: ``dataset_info.json``'s marker of a dataset this tool wrote
 
 
 def generate_settings(settings: dict) -> dict:
@@ -27,3 +30,15 @@ def dataset_run_dir(info: dict) -> str | None:
         return info["run_dir"]
     archive = info["stages"]["generate"].get("outputs", {}).get("success_archive")
     return str(Path(archive).resolve().parent.parent) if archive else None
+
+
+def is_our_dataset(folder: Path) -> bool:
+    """Whether ``folder`` is a dataset this tool exported: its ``dataset_info.json`` names us as
+    producer, or (exports from before the marker) has the keys only our exports write."""
+    try:
+        info = json.loads((Path(folder) / "dataset_info.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if not isinstance(info, dict):
+        return False
+    return info.get("producer") == PRODUCER or {"formats", "lerobot_repo_id", "stages"} <= set(info)

@@ -33,8 +33,22 @@ def config_hash(config: dict) -> str:
 
 
 def read_manifest(run: RunDir | Path, name: str) -> dict | None:
+    """The stage's manifest, or None when it has not finished there.
+
+    Raises:
+        UserError: the manifest is damaged (names the file and ``--force``).
+    """
     path = _run(run).stage(name).manifest
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        manifest = json.loads(path.read_text())
+        if not isinstance(manifest, dict) or not isinstance(manifest.get("config"), dict):
+            raise ValueError("not a manifest")
+    except (OSError, ValueError):
+        raise UserError(f"{path} is damaged; pass --force {name} to redo the {name} "
+                        f"stage") from None
+    return manifest
 
 
 def _run(run: RunDir | Path) -> RunDir:
@@ -58,8 +72,9 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
     """
     settings = recorded_settings(stage, config, context)
     folder = stage.folder(context.run)
-    previous = read_manifest(context.run, stage.name)
-    if previous is not None and not context.forced(stage.name):
+    # A forced stage does not read its old manifest, so --force gets past a damaged one.
+    previous = None if context.forced(stage.name) else read_manifest(context.run, stage.name)
+    if previous is not None:
         then = stage.normalize(previous.get("config", {}))
         changed = _changed(then, settings)
         missing = _missing_outputs(stage, config, context.run)

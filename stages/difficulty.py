@@ -10,7 +10,6 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline.atomic import write_json
-from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.results import Batch
 from pipeline.resume import Progress
@@ -19,7 +18,13 @@ from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from pipeline.stats import wilson_interval
-from stages.common import add_executor_arguments, execution, ingested_object
+from stages.common import (
+    add_executor_arguments,
+    check_count,
+    check_seed,
+    execution,
+    ingested_object,
+)
 
 BATCH = 100  #: genomes between two saves of the partial counts
 
@@ -48,9 +53,8 @@ class Difficulty(Stage):
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
-        if args.n_ed <= 0:
-            raise UserError(f"--n-ed must be positive, got {args.n_ed}")
-        return DifficultyConfig(args.robot, args.object, args.n_ed, args.seed, execution(args))
+        return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
+                                check_seed(args.seed), execution(args))
 
     def outputs(self, config: DifficultyConfig, run: RunDir) -> list[Path]:
         return [run.difficulty.result]

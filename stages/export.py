@@ -22,12 +22,18 @@ from pipeline.formats.episodes import read_replay, replay_cameras
 from pipeline.formats.hdf5 import write_robomimic
 from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
+from pipeline.lock import exclusive
 from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, stage_config
 from pipeline.sim.bullet import pb
-from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
+from pipeline.sim.robot_config import (
+    SIM_HZ,
+    SIM_STEPS_PER_CONTROL,
+    load_robot_config,
+    robot_name,
+)
 from pipeline.sim.scene import World
 from pipeline.stage import Stage, StageContext
 from stages.common import ingested_object
@@ -45,7 +51,7 @@ class ExportConfig:
 
 
 def default_dataset_dir(robot: str, object_spec: str) -> Path:
-    return Path("datasets") / robot / Path(object_spec).stem
+    return Path("datasets") / robot_name(robot) / Path(object_spec).stem
 
 
 def exported_from(destination: Path, run_dir: Path | RunDir) -> bool:
@@ -84,7 +90,11 @@ class Export(Stage):
     def configure(self, args: argparse.Namespace) -> ExportConfig:
         if not 0.0 <= args.valid_fraction < 1.0:
             raise UserError(f"--valid-fraction must be in [0, 1), got {args.valid_fraction}")
-        destination = args.dataset_dir or default_dataset_dir(args.robot, args.object)
+        destination = Path(args.dataset_dir or default_dataset_dir(args.robot, args.object))
+        if destination.exists() and not destination.is_dir():
+            raise UserError(f"--dataset-dir {destination} is a file; choose a folder")
+        if destination.exists() and not compat.is_our_dataset(destination):  # before any search
+            raise _foreign(destination)
         return ExportConfig(args.robot, args.object, Path(destination), args.clean_only,
                             args.valid_fraction)
 
@@ -126,48 +136,94 @@ def export(config: ExportConfig, context: StageContext) -> dict:
     run, grasps = context.run, context.run.replay.grasps
     if not grasps.exists():
         raise UserError(f"no replayed grasps at {grasps}; run the replay stage first")
+    destination = config.dataset_dir
+    with exclusive(destination.parent, "dataset destination",
+                   lock_name=f".{destination.name}.lock", shown=destination):
+        _check_destination(destination, run, context.forced(Export.name))
+        remove_stale_staging(destination)
+        staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
+        staging.mkdir(parents=True)
+        try:
+            demos, cameras = _write_dataset(staging, config, run)
+            replace_dir(staging, destination)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+    context.log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"
+                + (f", images from {', '.join(cameras)})" if cameras else ")"))
+    return {"dataset": str(destination), "demos": demos}
+
+
+def _check_destination(destination: Path, run: RunDir, forced: bool) -> None:
+    """Refuse to replace anything but a dataset this tool wrote; without --force, anything but
+    an earlier export of this run.
+
+    Raises:
+        UserError: the destination holds something else.
+    """
+    if not destination.exists():
+        return
+    if not compat.is_our_dataset(destination):
+        raise _foreign(destination)
+    if not forced and not exported_from(destination, run):
+        raise UserError(f"{destination} holds another qd-grasp dataset, not an earlier export "
+                        f"of {run}; pass --force export to replace it")
+
+
+def _foreign(destination: Path) -> UserError:
+    return UserError(f"{destination} exists and is not a qd-grasp dataset (no dataset_info.json "
+                     f"of ours); refusing to replace it whatever the flags; choose another "
+                     f"--dataset-dir or move it away")
+
+
+def remove_stale_staging(destination: Path) -> None:
+    """Delete staging folders of this destination left by exports that were killed."""
+    for staging in destination.parent.glob(f".{destination.name}.partial-*"):
+        pid = staging.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, as another user's
+        return True
+    return True
+
+
+def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[int, list]:
+    """Every format, the card and its plots into ``staging``; returns (demos, cameras)."""
+    grasps = run.replay.grasps
     manifest = ingested_object(run)
     cfg = load_robot_config(config.robot)
-    destination = config.dataset_dir
-    if (destination.exists() and not context.forced(Export.name)
-            and not exported_from(destination, run)):
-        raise UserError(f"{destination} exists and is not an earlier export of {run}; pass "
-                        f"--force export to replace it")
-    staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
 
     def episodes():
         return read_replay(grasps, clean_only=config.clean_only)
 
-    try:
-        demos = write_robomimic(staging / "grasps_robomimic.hdf5", episodes(),
-                                _env_args(cfg, manifest), valid_fraction=config.valid_fraction)
-        fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
-        with World(cfg, asset_from_manifest(manifest)) as world:
-            joint_names = [pb.getJointInfo(world.robot.body, j, physicsClientId=world.client)[1]
-                           .decode() for j in world.robot.movable_joints]
-            messages = write_mcap(staging / "grasps.mcap", episodes(), world,
-                                  Path(manifest["urdf"]).with_name("visual.obj"))
-        repo_id = f"qd-grasp/{config.robot}_{manifest['name']}"
-        cameras, image_size = replay_cameras(grasps)
-        write_lerobot(staging / "lerobot", episodes(), repo_id=repo_id, fps=fps,
-                      robot_type=config.robot,
-                      task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
-                      joint_names=joint_names, cameras=cameras, image_size=image_size,
-                      valid_fraction=config.valid_fraction)
-        write_plots(run, staging)
-        info = {"robot": config.robot, "object": manifest["name"], "demos": demos,
-                "clean_only": config.clean_only, "cameras": cameras,
-                "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
-                "mcap_messages": messages, "run_dir": str(run.root.resolve()),
-                "stages": {name: read_manifest(run, name) for name in CARD_STAGES},
-                **provenance()}
-        write_json(staging / "dataset_info.json", info)
-        write_text(staging / "README.md", card_text(info, manifest))
-        replace_dir(staging, destination)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    context.log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"
-                + (f", images from {', '.join(cameras)})" if cameras else ")"))
-    return {"dataset": str(destination), "demos": demos}
+    demos = write_robomimic(staging / "grasps_robomimic.hdf5", episodes(),
+                            _env_args(cfg, manifest), valid_fraction=config.valid_fraction)
+    fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
+    with World(cfg, asset_from_manifest(manifest)) as world:
+        joint_names = [pb.getJointInfo(world.robot.body, j, physicsClientId=world.client)[1]
+                       .decode() for j in world.robot.movable_joints]
+        messages = write_mcap(staging / "grasps.mcap", episodes(), world,
+                              Path(manifest["urdf"]).with_name("visual.obj"))
+    repo_id = f"qd-grasp/{config.robot}_{manifest['name']}"
+    cameras, image_size = replay_cameras(grasps)
+    write_lerobot(staging / "lerobot", episodes(), repo_id=repo_id, fps=fps,
+                  robot_type=config.robot,
+                  task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
+                  joint_names=joint_names, cameras=cameras, image_size=image_size,
+                  valid_fraction=config.valid_fraction)
+    write_plots(run, staging)
+    info = {"robot": config.robot, "object": manifest["name"], "demos": demos,
+            "clean_only": config.clean_only, "cameras": cameras,
+            "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
+            "mcap_messages": messages, "run_dir": str(run.root.resolve()),
+            "stages": {name: read_manifest(run, name) for name in CARD_STAGES},
+            "producer": compat.PRODUCER, **provenance()}
+    write_json(staging / "dataset_info.json", info)
+    write_text(staging / "README.md", card_text(info, manifest))
+    return demos, cameras

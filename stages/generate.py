@@ -12,6 +12,7 @@ from tqdm import tqdm
 
 from pipeline import compat
 from pipeline.atomic import write_json, write_text
+from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
@@ -27,7 +28,13 @@ from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
-from stages.common import add_executor_arguments, execution, ingested_object
+from stages.common import (
+    add_executor_arguments,
+    check_count,
+    check_seed,
+    execution,
+    ingested_object,
+)
 
 
 @dataclass(frozen=True)
@@ -50,10 +57,13 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int, seed
     """A validated config.
 
     Raises:
-        UserError: unknown method, or a budget, batch size or initial population ≤ 0.
+        UserError: unknown method, a negative seed, or a budget, batch size, initial population
+            or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``).
     """
-    if budget <= 0:
-        raise UserError(f"--budget must be positive, got {budget}")
+    check_count("--budget", budget)
+    check_seed(seed)
+    if options.get("checkpoint_every", 1) <= 0:
+        raise UserError(f"--checkpoint-every must be positive, got {options['checkpoint_every']}")
     for flag, value in (("batch-size", batch_size), ("initial-population", initial_population)):
         if value <= 0:
             raise UserError(f"--{flag} must be positive, got {value}")
@@ -175,7 +185,10 @@ class Generate(Stage):
         context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
                     f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
                     f"{summary['evals_per_second']:.2f} evals/s")
-        return {"summary": summary, "success_archive": str(files.success_archive)}
+        # What replay checks the archive against before trusting it.
+        return {"summary": summary, "success_archive": str(files.success_archive),
+                "success_archive_sha256": file_sha256(files.success_archive),
+                "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"]))}
 
 
 def _resumable(state: GenerationState, config: GenerateConfig, digest: str, folder: Path,

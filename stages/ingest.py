@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
+from pipeline.errors import UserError
 from pipeline.mesh import DecompositionParams
 from pipeline.objects import FORMAT, ingest_object
 from pipeline.rundir import RunDir
@@ -20,6 +22,7 @@ from pipeline.stage import Stage, StageContext
 # paths, which change when a deleted cache is rebuilt.
 IDENTITY_FIELDS = ("format", "source", "scale", "mass", "density", "decomposition",
                    "resting_pose")
+VHACD_RESOLUTION = (10_000, 64_000_000)  #: V-HACD's voxel resolution range
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,15 @@ class Ingest(Stage):
                                 "to simulate)")
 
     def configure(self, args: argparse.Namespace) -> IngestConfig:
+        for flag, value in (("--scale", args.scale), ("--mass", args.mass),
+                            ("--density", args.density)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                unit = {"--mass": " of kg", "--density": " of kg/m^3"}.get(flag, "")
+                raise UserError(f"{flag} must be a positive number{unit}, got {value}")
+        low, high = VHACD_RESOLUTION
+        if not low <= args.vhacd_resolution <= high:
+            raise UserError(f"--vhacd-resolution must be between {low:,} and {high:,} (V-HACD's "
+                            f"range), got {args.vhacd_resolution:,}")
         return IngestConfig(args.robot, args.object, args.scale, args.mass, args.density,
                             args.vhacd_resolution)
 
@@ -76,17 +88,20 @@ class Ingest(Stage):
     def outputs(self, config: IngestConfig, run: RunDir) -> list[Path]:
         """What a finished ingest left: its object.json and the cached URDF that names."""
         path = run.ingest.object
-        if not path.exists():
+        try:
+            return [path, Path(json.loads(path.read_text())["urdf"])]
+        except FileNotFoundError:
             return [path]
-        return [path, Path(json.loads(path.read_text())["urdf"])]
+        except (ValueError, KeyError, TypeError):  # damaged: ingest again
+            return [path, Path(f"{path} (damaged)")]
 
     def identity(self, run: RunDir) -> str | None:
         """Hash of the ingested object's contents (what downstream stages were made from)."""
-        path = run.ingest.object
-        if not path.exists():
+        try:
+            manifest = json.loads(run.ingest.object.read_text())
+            fields = {k: manifest.get(k) for k in IDENTITY_FIELDS}
+        except (OSError, ValueError, AttributeError):
             return None
-        manifest = json.loads(path.read_text())
-        fields = {k: manifest.get(k) for k in IDENTITY_FIELDS}
         fields["source"] = {k: (fields["source"] or {}).get(k) for k in ("sha256", "ycb_id")}
         return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 

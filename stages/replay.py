@@ -21,7 +21,7 @@ from pipeline.executors import make_executor
 from pipeline.replay import ReplayRecord, ReplayTask, RobustnessOptions
 from pipeline.resume import Progress
 from pipeline.rundir import RunDir
-from pipeline.runner import config_hash, upstream_sha256
+from pipeline.runner import config_hash, read_manifest, upstream_sha256
 from pipeline.sim.cameras import check_cameras
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import add_executor_arguments, execution, ingested_object
@@ -52,10 +52,31 @@ def _options(args: argparse.Namespace) -> RobustnessOptions:
 
 
 def _elites(run: RunDir) -> pd.DataFrame:
+    """The success archive, once checked against what generate recorded of it.
+
+    Raises:
+        UserError: it is missing, or not the file generate wrote (edited, truncated, damaged).
+    """
     path = run.generate.success_archive
     if not path.exists():
         raise UserError(f"no success archive at {path}; run the generate stage first")
-    return pd.read_csv(path)
+    outputs = (read_manifest(run, "generate") or {}).get("outputs", {})
+    recorded = outputs.get("success_archive_sha256")
+    damaged = UserError(f"{path} is not the archive generate wrote (edited or damaged); delete "
+                        f"it and rerun to have generate rewrite it from its checkpoint, or "
+                        f"pass --force generate to search again")
+    if recorded is not None and file_sha256(path) != recorded:  # older runs recorded no hash
+        raise damaged
+    try:
+        elites = pd.read_csv(path)
+    except (ValueError, pd.errors.ParserError):
+        raise damaged from None
+    genes = [c for c in elites.columns if c.startswith("gene_")]
+    if "cell" not in elites or not genes or elites[genes].isna().any().any():
+        raise damaged
+    if outputs.get("success_cells", len(elites)) != len(elites):
+        raise damaged
+    return elites
 
 
 class Replay(Stage):

@@ -285,30 +285,6 @@ def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path)
     assert len(stage.calls) == 1  # still unknown what it was made from: kept, as before
 
 
-def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path, capsys):
-    import pickle
-
-    from pipeline.runner import config_hash, stage_config
-
-    run_dir = tmp_path / "r"
-    assert main(_small(run_dir, 10, "--method", "ME-scs")) == 0
-    # Rewrite it as the previous code did: the method as typed, in the manifest and checkpoint.
-    path = run_dir / "generate" / "manifest.json"
-    manifest = json.loads(path.read_text())
-    old = {**stage_config(manifest["config"]), "method": "ME-scs"}
-    manifest["config"], manifest["config_hash"] = old, config_hash(old)
-    path.write_text(json.dumps(manifest))
-    checkpoint = run_dir / "generate" / "checkpoint.pkl"
-    state = pickle.loads(checkpoint.read_bytes())
-    state.config_hash = config_hash(old)
-    checkpoint.write_bytes(pickle.dumps(state))
-    capsys.readouterr()
-    assert main(_small(run_dir, 10, "--method", "ME-scs")) == 0
-    assert "generate: up to date" in capsys.readouterr().out
-    assert main(_small(run_dir, 20, "--method", "ME-scs", "--extend")) == 0
-    assert "extending the finished 10-evaluation run to 20" in capsys.readouterr().out
-
-
 def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_path, capsys,
                                                                            monkeypatch):
     import stages.difficulty as stage

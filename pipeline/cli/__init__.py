@@ -18,7 +18,9 @@ INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shel
 
 
 def default_run_dir(robot: str, object_spec: str) -> Path:
-    return Path("runs") / robot / Path(object_spec).stem
+    from pipeline.sim.robot_config import robot_name
+
+    return Path("runs") / robot_name(robot) / Path(object_spec).stem
 
 
 def _registry():
@@ -107,7 +109,13 @@ def _forced(args, own: tuple[str, ...], chain: tuple[str, ...]) -> frozenset[str
 
 def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
               force: frozenset[str] = frozenset(), log=print) -> dict:
-    """Run the named stages in order with their configs; returns the last one's manifest."""
+    """Run the named stages in order with their configs, holding the run folder's lock; returns
+    the last one's manifest.
+
+    Raises:
+        UserError: another command holds the run folder, or a stage refused to run.
+    """
+    from pipeline.lock import exclusive
     from pipeline.rundir import RunDir
     from pipeline.runner import run_stage
     from pipeline.stage import StageContext
@@ -115,8 +123,9 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     _, by_name = _registry()
     context = StageContext(RunDir(run_dir), force, log, by_name)
     manifest: dict = {}
-    for name in names:
-        manifest = run_stage(by_name[name], configs[name], context)
+    with exclusive(Path(run_dir), "run folder"):
+        for name in names:
+            manifest = run_stage(by_name[name], configs[name], context)
     return manifest
 
 
@@ -168,6 +177,9 @@ def cmd_evaluate(args) -> None:
     if genome.shape != (cfg.genome_size,) or not np.isfinite(genome).all():
         raise UserError(f"--genome needs {cfg.genome_size} finite genes for {cfg.name}, "
                         f"got {genome.size}")
+    if np.abs(genome).max() > 1.0:
+        raise UserError(f"genes must lie in [-1, 1]; gene {int(np.abs(genome).argmax())} is "
+                        f"{genome[np.abs(genome).argmax()]}")
     config = _registry()[1]["ingest"].configure(args)
     asset = asset_from_manifest(ingest(config, log=lambda *a: None))
     with World(cfg, asset) as world:

@@ -57,6 +57,7 @@ def add_compare_parser(sub, common) -> None:
 
 def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
     from pipeline.qd.methods import METHODS, method_key
+    from stages.common import check_seed
 
     methods = (list(METHODS) if args.methods == "all"
                else [method_key(m) for m in args.methods.split(",") if m])
@@ -66,6 +67,8 @@ def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
         raise UserError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
     if not methods or not seeds:
         raise UserError("--methods and --seeds must name at least one each")
+    for seed in seeds:
+        check_seed(seed, "--seeds")
     return methods, seeds
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -71,19 +72,70 @@ def available_robots() -> list[str]:
     return sorted(p.stem for p in (CONFIG_DIR / "robots").glob("*.yaml"))
 
 
-def load_robot_config(name: str) -> RobotConfig:
-    """Load ``configs/robots/<name>.yaml``.
+# The keys a robot YAML must have, each with the type its value must be (schema check).
+_NUMBER = (int, float)
+SCHEMA = {"name": str, "kind": str, "model": str, "base_position": list,
+          "base_orientation": list, "arm_joints": list, "initial_arm_positions": list,
+          "arm_forces": list, "arm_max_velocity": _NUMBER, "ik_rest_pose": list,
+          "fingers": dict, "finger_force": _NUMBER, "finger_max_velocity": _NUMBER,
+          "finger_lateral_friction": _NUMBER, "contact_links": (list, str),
+          "disabled_collision_pairs": list, "episode_sim_steps": int,
+          "hold_control_steps": int, "workspace": dict, "energy_bounds": list,
+          "object_position": list, "table_top_z": _NUMBER}
+KINDS = ("wsg50", "allegro")
+
+
+def robot_config_path(name: str) -> Path:
+    """``configs/robots/<name>.yaml`` for a known robot name, or an explicit ``.yaml`` path.
 
     Raises:
-        UserError: unknown robot (with close matches).
+        UserError: an unknown name (with close matches), or a YAML path that is not a file.
     """
-    path = CONFIG_DIR / "robots" / f"{name}.yaml"
-    if not path.is_file():
-        names = available_robots()
+    if name.endswith((".yaml", ".yml")):
+        path = Path(name)
+        if not path.is_file():
+            raise UserError(f"robot file {name} does not exist")
+        return path
+    names = available_robots()
+    if name not in names:
         close = difflib.get_close_matches(name, names, n=2)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise UserError(f"unknown robot '{name}' (known: {', '.join(names)}){hint}")
-    raw = yaml.safe_load(path.read_text())
+        raise UserError(f"unknown robot '{name}' (known: {', '.join(names)}, or a path to a "
+                        f"robot .yaml){hint}")
+    return CONFIG_DIR / "robots" / f"{name}.yaml"
+
+
+def robot_name(name: str) -> str:
+    """The robot's short name for folder names: ``kuka_wsg50``, or a YAML file's stem."""
+    return Path(name).stem if name.endswith((".yaml", ".yml")) else name
+
+
+def _checked(raw: object, path: Path) -> dict:
+    if not isinstance(raw, dict):
+        raise UserError(f"{path} is not a robot description (a YAML mapping)")
+    missing = sorted(set(SCHEMA) - set(raw))
+    if missing:
+        raise UserError(f"{path} is not a robot description: missing {', '.join(missing)}")
+    wrong = sorted(k for k, kind in SCHEMA.items()
+                   if not isinstance(raw[k], kind) or isinstance(raw[k], bool))
+    if wrong:
+        raise UserError(f"{path}: wrong type for {', '.join(wrong)}")
+    if raw["kind"] not in KINDS:
+        raise UserError(f"{path}: kind must be one of {', '.join(KINDS)}, got {raw['kind']!r}")
+    return raw
+
+
+def load_robot_config(name: str) -> RobotConfig:
+    """Load ``configs/robots/<name>.yaml`` (or the robot YAML file ``name``).
+
+    Raises:
+        UserError: unknown robot (with close matches), or a file that fails the schema check.
+    """
+    path = robot_config_path(name)
+    try:
+        raw = _checked(yaml.safe_load(path.read_text()), path)
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path} is not valid YAML ({str(exc).splitlines()[0]})") from None
     ws = raw["workspace"]
     return RobotConfig(
         name=raw["name"], kind=raw["kind"], model=raw["model"],

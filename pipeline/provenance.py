@@ -29,6 +29,7 @@ def code_version() -> str:
 
 
 def package_versions() -> dict[str, str]:
+    """Installed versions of the packages the results depend on."""
     versions = {"python": platform.python_version()}
     for name in _PACKAGES:
         try:
@@ -39,5 +40,6 @@ def package_versions() -> dict[str, str]:
 
 
 def provenance() -> dict:
+    """What every manifest records: code version, package versions, Python and platform."""
     return {"code_version": code_version(), "packages": package_versions(),
             "platform": platform.platform()}

@@ -39,7 +39,9 @@ class Progress:
         return saved["state"]
 
     def save(self, state: dict) -> None:
+        """Save ``state`` (JSON-able) atomically under this config's hash."""
         write_json(self.path, {"format": FORMAT, "config_hash": self.digest, "state": state})
 
     def clear(self) -> None:
+        """Remove the progress file (the stage finished, or starts over)."""
         self.path.unlink(missing_ok=True)

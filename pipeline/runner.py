@@ -29,6 +29,7 @@ UPSTREAM = "upstream_sha256"  #: added to every stage's config: its required sta
 
 
 def config_hash(config: dict) -> str:
+    """sha256 of ``config`` as sorted JSON: what manifests and checkpoints are keyed by."""
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
 
 

@@ -18,6 +18,7 @@ INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shel
 
 
 def default_run_dir(robot: str, object_spec: str) -> Path:
+    """``runs/<robot>/<object>``: where a command works unless given ``--run-dir``."""
     from pipeline.sim.robot_config import robot_name
 
     return Path("runs") / robot_name(robot) / Path(object_spec).stem
@@ -46,6 +47,8 @@ def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command: one per stage (with its required stages' flags), dataset,
+    evaluate, compare and objects."""
     from pipeline.cli.compare import add_compare_parser
 
     all_stages, by_name = _registry()
@@ -140,6 +143,7 @@ def _configs(args, names: tuple[str, ...]) -> dict:
 
 
 def cmd_stage(args) -> None:
+    """Run one stage and the stages it requires (finished ones are skipped)."""
     chain = (*_registry()[1][args.command].requires, args.command)
     configs = _configs(args, chain)
     forced = _forced(args, (args.command,), chain)
@@ -147,6 +151,7 @@ def cmd_stage(args) -> None:
 
 
 def cmd_dataset(args) -> None:
+    """Run the whole pipeline, object to dataset, and say where the dataset is."""
     chain = tuple(stage.name for stage in _registry()[0])
     configs = _configs(args, chain)
     forced = _forced(args, chain, chain)
@@ -161,6 +166,10 @@ def cmd_dataset(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
+    """Simulate one genome and print its result as JSON.
+
+    Raises:
+        UserError: a malformed genome, or genes outside [-1, 1]."""
     import numpy as np
 
     from pipeline.objects import asset_from_manifest
@@ -188,6 +197,7 @@ def cmd_evaluate(args) -> None:
 
 
 def cmd_objects(_args) -> None:
+    """Print the catalogue: every object name and the YCB id it resolves to."""
     from pipeline.catalogue import catalogue_names
 
     for name, ycb_id in sorted(catalogue_names().items()):

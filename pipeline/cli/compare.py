@@ -20,6 +20,7 @@ COMPARE_HELP = ("The comparison study: one generate run per (method, seed) in "
 
 
 def add_compare_parser(sub, common) -> None:
+    """Add the ``compare`` command to the subparsers ``sub`` (``common`` adds --robot/--object)."""
     from stages.common import add_executor_arguments
 
     compare = sub.add_parser("compare", help="run several methods × seeds on one domain and "
@@ -115,6 +116,10 @@ def _check_kept(runs: list, args: argparse.Namespace, results: Path) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> None:
+    """Run every (method, seed) of the study that has not finished, then write the report.
+
+    Raises:
+        UserError: bad methods, seeds or settings, or a run that fails or conflicts."""
     from pipeline.cli import run_chain
     from pipeline.comparison import kept_methods, seeds_on_disk, study_runs
     from pipeline.qd.methods import METHODS

@@ -16,6 +16,10 @@ WRIST_BACK, WRIST_SIDE, WRIST_AHEAD = 0.0, 0.15, 0.3  #: m, wrist camera placeme
 
 
 def check_cameras(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` if every one is a known camera.
+
+    Raises:
+        ValueError: an unknown camera (lists the known ones)."""
     unknown = [n for n in names if n not in CAMERAS]
     if unknown:
         raise ValueError(f"unknown camera(s) {', '.join(unknown)}; available: "

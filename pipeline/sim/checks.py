@@ -47,10 +47,12 @@ def gripper_touches(world) -> list:
 
 
 def object_on_table(world) -> bool:
+    """Whether the object touches the table."""
     return bool(_contacts(world, world.object, world.table))
 
 
 def object_on_floor(world) -> bool:
+    """Whether the object touches the floor (it fell off the table)."""
     return bool(_contacts(world, world.object, world.plane))
 
 

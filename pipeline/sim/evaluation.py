@@ -54,6 +54,7 @@ class EvalResult:
         return self.descriptor is not None
 
     def to_dict(self) -> dict:
+        """The result as JSON-able values, without the trajectory."""
         out = asdict(self)
         out.pop("trajectory")
         if self.descriptor is not None:
@@ -182,6 +183,7 @@ class Rollout:
                                                 and all(self.window_ok))
 
     def result(self, trajectory: dict | None = None) -> EvalResult:
+        """The rollout's verdict: success (SPEC §3), fitness, descriptor and diagnostics."""
         cfg, touch = self.world.robot_config, self.touch
         back = self.stability.back_in_contact_step
         success = (self.valid and touch is not None and touch.object_on_table

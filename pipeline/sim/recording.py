@@ -36,4 +36,5 @@ class Recorder:
             self.rows.setdefault(f"image_{name}", []).append(render(world, name, self.image_size))
 
     def arrays(self) -> dict:
+        """Every recorded quantity as one array, control steps along the first axis."""
         return {key: np.stack(value) for key, value in self.rows.items()}

@@ -69,6 +69,7 @@ class RobotConfig:
 
 
 def available_robots() -> list[str]:
+    """The robot names of ``configs/robots/``."""
     return sorted(p.stem for p in (CONFIG_DIR / "robots").glob("*.yaml"))
 
 

@@ -44,6 +44,8 @@ def connect() -> int:
 
 
 def configure_physics(client: int) -> None:
+    """Reset the simulation and apply the reference settings (240 Hz, deterministic overlapping
+    pairs, gravity)."""
     pb.resetSimulation(physicsClientId=client)
     # (ref) settings; pybullet's defaults for the rest (240 Hz, 50 solver iterations).
     pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / SIM_HZ, deterministicOverlappingPairs=1,
@@ -53,6 +55,7 @@ def configure_physics(client: int) -> None:
 
 
 def add_floor_and_table(client: int, table_top_z: float) -> tuple[int, int]:
+    """Add the floor plane and the table; returns (plane, table) body ids."""
     plane = pb.loadURDF("plane.urdf", [0, 0, PLANE_Z], useFixedBase=True, physicsClientId=client)
     shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_EXTENTS,
                                     physicsClientId=client)
@@ -66,6 +69,7 @@ def add_floor_and_table(client: int, table_top_z: float) -> tuple[int, int]:
 
 
 def add_object(client: int, asset: ObjectAsset, position, orientation) -> int:
+    """Load the object at ``position`` / ``orientation`` with its friction; returns its id."""
     body = pb.loadURDF(str(asset.urdf), position, orientation, useMaximalCoordinates=True,
                        physicsClientId=client)
     pb.changeDynamics(body, -1, **OBJECT_FRICTION, physicsClientId=client)

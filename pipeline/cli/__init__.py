@@ -169,7 +169,8 @@ def cmd_evaluate(args) -> None:
     """Simulate one genome and print its result as JSON.
 
     Raises:
-        UserError: a malformed genome, or genes outside [-1, 1]."""
+        UserError: a malformed genome, or genes outside [-1, 1].
+    """
     import numpy as np
 
     from pipeline.objects import asset_from_manifest

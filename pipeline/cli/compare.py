@@ -119,7 +119,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
     """Run every (method, seed) of the study that has not finished, then write the report.
 
     Raises:
-        UserError: bad methods, seeds or settings, or a run that fails or conflicts."""
+        UserError: bad methods, seeds or settings, or a run that fails or conflicts.
+    """
     from pipeline.cli import run_chain
     from pipeline.comparison import kept_methods, seeds_on_disk, study_runs
     from pipeline.qd.methods import METHODS

@@ -19,7 +19,8 @@ def check_cameras(names: tuple[str, ...]) -> tuple[str, ...]:
     """``names`` if every one is a known camera.
 
     Raises:
-        ValueError: an unknown camera (lists the known ones)."""
+        ValueError: an unknown camera (lists the known ones).
+    """
     unknown = [n for n in names if n not in CAMERAS]
     if unknown:
         raise ValueError(f"unknown camera(s) {', '.join(unknown)}; available: "

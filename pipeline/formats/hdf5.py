@@ -1,14 +1,19 @@
-"""HDF5 in the robomimic layout.
+"""HDF5 in the robomimic layout, as robomimic's own ``SequenceDataset`` and BC read it.
 
-``data`` (attrs ``total``, ``env_args`` JSON), ``data/demo_<i>`` (attr ``num_samples``;
-``actions``, ``rewards``, ``dones``, ``states``, ``obs/<key>``; genome, fitness, descriptor,
+``data`` (attrs ``total``, ``env_args`` JSON with ``type``, ``env_name``, ``env_kwargs``;
+``action_offset``, ``action_scale``), ``data/demo_<i>`` (attr ``num_samples``; ``actions`` in
+[-1, 1], ``rewards``, ``dones``, ``states``, ``obs/<key>`` and ``next_obs/<key>``, every key
+``(T, D)`` with ``D ≥ 1``, images ``(T, H, W, 3)`` uint8; genome, fitness, descriptor,
 robustness as attributes) and the filter keys ``mask/train`` and ``mask/valid`` (demo names).
+
+Actions are normalised per dimension: ``actions = (raw - action_offset) / action_scale``, so
+``raw = actions * action_scale + action_offset`` (:func:`raw_actions`). The bounds are the arm's
+joint limits and the gripper command's [0, 1], widened to the data where a target lies outside.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
@@ -16,27 +21,81 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.formats.episodes import Episode
+from pipeline.formats.episodes import Episode, split  # noqa: F401  (split: public helper)
+
+#: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
+#: registered under ``env_name``: robomimic's rollouts need ``experiment.rollout.enabled=False``.
+ENV_TYPE = 2
+NORMALIZATION = "actions = (raw - action_offset) / action_scale"
 
 
-def split(names: list[str], valid_fraction: float, seed: int) -> tuple[list[str], list[str]]:
-    """Deterministic train/valid split of demo names (seeded permutation)."""
-    if not 0.0 <= valid_fraction < 1.0:
-        raise ValueError(f"valid_fraction must be in [0, 1), got {valid_fraction}")
-    order = np.random.default_rng(seed).permutation(len(names))
-    n_valid = math.ceil(valid_fraction * len(names)) if len(names) > 1 else 0
-    valid = sorted(names[i] for i in order[:n_valid])
-    train = sorted(names[i] for i in order[n_valid:])
-    return train, valid
+def env_args(robot: str, object_name: str, env_kwargs: dict) -> dict:
+    """``data.attrs["env_args"]`` as robomimic's ``get_env_metadata_from_dataset`` reads it."""
+    return {"type": ENV_TYPE, "env_name": f"QDGrasp-{robot}-{object_name}-v0",
+            "env_version": "qd-grasp", "env_kwargs": env_kwargs}
 
 
-def write_robomimic(path: Path, episodes: Iterable[Episode], env_args: dict, *,
-                    valid_fraction: float = 0.1, seed: int = 0) -> int:
-    """Write the episodes to ``path`` (atomically); returns the number of demos."""
+def action_limits(world) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the 8 action dimensions: arm joint limits and the gripper's [0, 1]."""
+    robot = world.robot
+    index = [robot.movable_joints.index(j) for j in robot.arm_joints]
+    low = [robot.ik_lower[i] for i in index] + [0.0]
+    high = [robot.ik_upper[i] for i in index] + [1.0]
+    return np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+
+
+def raw_actions(path: Path, demo: str) -> np.ndarray:
+    """The un-normalised actions (joint targets in rad, gripper 0/1) of ``data/<demo>``."""
+    with h5py.File(path, "r") as h5:
+        data = h5["data"]
+        return data[demo]["actions"][:] * data.attrs["action_scale"] + data.attrs["action_offset"]
+
+
+def _write_demo(data: h5py.Group, name: str, episode: Episode) -> None:
+    demo = data.create_group(name)
+    demo.attrs["num_samples"] = len(episode)
+    for key in ("actions", "rewards", "dones", "states"):
+        demo.create_dataset(key, data=getattr(episode, key), compression="gzip")
+    for group, values in (("obs", episode.obs), ("next_obs", episode.next_obs)):
+        for key, array in values.items():
+            demo.create_dataset(f"{group}/{key}", data=array, compression="gzip")
+    for key, value in episode.attrs.items():
+        demo.attrs[key] = np.nan if value is None else value
+    demo.attrs["source_grasp"] = episode.name
+
+
+def _normalize(data: h5py.Group, names: list[str], limits) -> None:
+    """Scale every demo's actions into [-1, 1] and record how (attrs on ``data``)."""
+    width = data[names[0]]["actions"].shape[1] if names else 1
+    low = np.full(width, np.inf) if limits is None else np.array(limits[0], dtype=float)
+    high = np.full(width, -np.inf) if limits is None else np.array(limits[1], dtype=float)
+    for name in names:
+        actions = data[name]["actions"][:]
+        low, high = np.minimum(low, actions.min(0)), np.maximum(high, actions.max(0))
+    if not names and limits is None:
+        low, high = np.zeros(width), np.zeros(width)
+    offset = (high + low) / 2
+    scale = np.where(high > low, (high - low) / 2, 1.0)
+    for name in names:
+        actions = data[name]["actions"]
+        scaled = np.clip((actions[:] - offset) / scale, -1.0, 1.0)  # clip: rounding only
+        actions[...] = scaled.astype(np.float32)
+    data.attrs["action_offset"], data.attrs["action_scale"] = offset, scale
+    data.attrs["action_normalization"] = NORMALIZATION
+
+
+def write_robomimic(path: Path, episodes: Iterable[Episode], env_meta: dict,
+                    action_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> int:
+    """Write the episodes to ``path`` (atomically); returns the number of demos.
+
+    ``env_meta`` is :func:`env_args`' dict; ``action_bounds`` (:func:`action_limits`) fixes the
+    normalisation, else it spans the data. The masks come from each episode's ``split``.
+    """
     path = Path(path)
     if path.exists():
         raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    masks: dict[str, list[str]] = {"train": [], "valid": []}
     names: list[str] = []
     total = 0
     try:
@@ -44,22 +103,15 @@ def write_robomimic(path: Path, episodes: Iterable[Episode], env_args: dict, *,
             data = h5.create_group("data")
             for i, episode in enumerate(episodes):
                 name = f"demo_{i}"
-                demo = data.create_group(name)
-                demo.attrs["num_samples"] = len(episode)
-                for key in ("actions", "rewards", "dones", "states"):
-                    demo.create_dataset(key, data=getattr(episode, key), compression="gzip")
-                for key, values in episode.obs.items():
-                    demo.create_dataset(f"obs/{key}", data=values, compression="gzip")
-                for key, value in episode.attrs.items():
-                    demo.attrs[key] = np.nan if value is None else value
-                demo.attrs["source_grasp"] = episode.name
+                _write_demo(data, name, episode)
                 names.append(name)
+                masks[episode.split].append(name)
                 total += len(episode)
+            _normalize(data, names, action_bounds)
             data.attrs["total"] = total
-            data.attrs["env_args"] = json.dumps(env_args)
-            train, valid = split(names, valid_fraction, seed)
-            h5.create_dataset("mask/train", data=np.array(train, dtype="S"))
-            h5.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
+            data.attrs["env_args"] = json.dumps(env_meta)
+            for key, members in masks.items():
+                h5.create_dataset(f"mask/{key}", data=np.array(members, dtype="S"))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

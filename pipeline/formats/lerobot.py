@@ -1,9 +1,14 @@
 """LeRobot v3.0 datasets through lerobot's own API (create → add_frame → save_episode → finalize).
 
-One episode per grasp at the control rate. Per-episode metadata that LeRobot has no field for
-(genome, fitness, archive cell, robustness, descriptor, clean flag) goes to
-``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``; the train/valid split to
-``splits.json``.
+One episode per grasp at the control rate, features named as LeRobot's policies read them:
+``observation.state`` (joint positions), ``observation.environment_state`` (object pose),
+``observation.ee_pose`` (the IK link's pose: the arm's flange, not the tool centre point),
+``action``, ``next.reward``, ``next.done`` and optional ``observation.images.<camera>``. Frame
+``t`` holds the observation before action ``t``. The train episodes come first, then the valid
+ones; ``meta/info.json`` records them as LeRobot does (``"splits": {"train": "0:k", "valid":
+"k:n"}``), ``splits.json`` lists the same episode indices. Per-episode metadata that LeRobot
+has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag) goes to
+``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``.
 """
 
 from __future__ import annotations
@@ -16,40 +21,79 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.formats.episodes import Episode
-from pipeline.formats.hdf5 import split
+from pipeline.formats.episodes import Episode, split_ranges
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach for the Hub
 
 EPISODES_META = "episodes_qd.parquet"
 SPLITS = "splits.json"
+POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
 
 
 def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None
              ) -> dict:
+    """LeRobot's feature dict of our episodes."""
     images = {f"observation.images.{name}": {"dtype": "image",
                                               "shape": (image_size, image_size, 3),
                                               "names": ["height", "width", "channels"]}
               for name in cameras}
     return {**images,
         "observation.state": {"dtype": "float32", "shape": (len(joint_names),),
-                              "names": joint_names},
+                              "names": list(joint_names)},
+        "observation.environment_state": {"dtype": "float32", "shape": (7,),
+                                          "names": [f"object_{k}" for k in POSE]},
         "observation.ee_pose": {"dtype": "float32", "shape": (7,),
-                                "names": ["x", "y", "z", "qx", "qy", "qz", "qw"]},
-        "observation.object_pose": {"dtype": "float32", "shape": (7,),
-                                    "names": ["x", "y", "z", "qx", "qy", "qz", "qw"]},
+                                "names": [f"flange_{k}" for k in POSE]},
         "action": {"dtype": "float32", "shape": (8,),
                    "names": [f"arm_joint_{i}_target" for i in range(7)] + ["gripper_closed"]},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
     }
+
+
+def _frame(episode: Episode, t: int, task: str, cameras: list[str]) -> dict:
+    obs = episode.obs
+    return {"observation.state": obs["joint_positions"][t].astype(np.float32),
+            "observation.environment_state": obs["object_pose"][t].astype(np.float32),
+            "observation.ee_pose": obs["ee_pose"][t].astype(np.float32),
+            "action": episode.actions[t].astype(np.float32),
+            "next.reward": np.array([episode.rewards[t]], dtype=np.float32),
+            "next.done": np.array([episode.dones[t] > 0.5]),
+            "task": task,
+            **{f"observation.images.{name}": obs[f"image_{name}"][t] for name in cameras}}
+
+
+def _row(index: int, episode: Episode) -> dict:
+    attrs = episode.attrs
+    return {"episode_index": index, "source_grasp": episode.name, "split": episode.split,
+            "cell": attrs["cell"], "fitness": attrs["fitness"],
+            "robustness": attrs["robustness"], "clean": attrs["clean"],
+            "primitive": attrs["primitive"], "genome": [float(g) for g in attrs["genome"]],
+            "descriptor": [float(d) for d in attrs["descriptor"]]}
+
+
+def _write_splits(root: Path, parts: list[str]) -> None:
+    from lerobot.datasets.utils import load_info, write_info
+
+    info = load_info(root)
+    info["splits"] = split_ranges(parts)
+    write_info(info, root)
+    (root / SPLITS).write_text(json.dumps(
+        {part: [i for i, p in enumerate(parts) if p == part] for part in ("train", "valid")}))
 
 
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
                   robot_type: str, task: str, joint_names: list[str],
                   cameras: list[str] = (), image_size: int | None = None,
-                  valid_fraction: float = 0.1, seed: int = 0) -> int:
-    """Write the episodes as a LeRobot dataset at ``root`` (which must not exist)."""
+                  progress=None) -> int:
+    """Write the episodes as a LeRobot dataset at ``root`` (which must not exist).
+
+    Episodes must come train first, then valid (as :func:`read_replay` yields them).
+    ``progress`` is called once per episode written.
+    """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    root = Path(root)
     dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
                                     features=features(joint_names, cameras, image_size),
                                     root=root, robot_type=robot_type, use_videos=False)
@@ -57,27 +101,13 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
     try:
         for index, episode in enumerate(episodes):
             for t in range(len(episode)):
-                dataset.add_frame({
-                    "observation.state": episode.obs["joint_positions"][t].astype(np.float32),
-                    "observation.ee_pose": episode.obs["ee_pose"][t].astype(np.float32),
-                    "observation.object_pose": episode.obs["object_pose"][t].astype(np.float32),
-                    "action": episode.actions[t].astype(np.float32),
-                    "task": task,
-                    **{f"observation.images.{name}": episode.obs[f"image_{name}"][t]
-                       for name in cameras},
-                })
+                dataset.add_frame(_frame(episode, t, task, cameras))
             dataset.save_episode()
-            attrs = episode.attrs
-            rows.append({"episode_index": index, "source_grasp": episode.name,
-                         "cell": attrs["cell"], "fitness": attrs["fitness"],
-                         "robustness": attrs["robustness"], "clean": attrs["clean"],
-                         "primitive": attrs["primitive"],
-                         "genome": [float(g) for g in attrs["genome"]],
-                         "descriptor": [float(d) for d in attrs["descriptor"]]})
+            rows.append(_row(index, episode))
+            if progress is not None:
+                progress()
     finally:
         dataset.finalize()  # writes the parquet footers; required even after an error
-    pd.DataFrame(rows).to_parquet(Path(root) / EPISODES_META, index=False)
-    train, valid = split([str(r["episode_index"]) for r in rows], valid_fraction, seed)
-    (Path(root) / SPLITS).write_text(json.dumps({"train": sorted(map(int, train)),
-                                                 "valid": sorted(map(int, valid))}))
+    pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)
+    _write_splits(root, [r["split"] for r in rows])
     return len(rows)

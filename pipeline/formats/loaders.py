@@ -16,7 +16,8 @@ from torch.utils.data import Dataset
 
 from pipeline.formats.lerobot import SPLITS
 
-OBSERVATION_KEYS = ("observation.state", "observation.ee_pose", "observation.object_pose")
+OBSERVATION_KEYS = ("observation.state", "observation.ee_pose",
+                    "observation.environment_state")
 HDF5_OBS_KEYS = ("joint_positions", "ee_pose", "object_pose")
 
 
@@ -29,15 +30,21 @@ class RobomimicFrames(Dataset):
     """Frames (``seq_len=1``) or sequences of one split of a robomimic-layout HDF5 file.
 
     Items are ``{"observation": (seq_len, D) float32, "action": (seq_len, 8) float32}``; the
-    observation concatenates joint positions, end-effector pose and object pose.
+    observation concatenates joint positions, end-effector pose and object pose. Actions are
+    the file's, normalised to [-1, 1]; ``raw_actions=True`` undoes the scaling (joint targets in
+    rad, gripper 0/1), as in the LeRobot dataset.
     """
 
-    def __init__(self, path: Path, split: str = "train", seq_len: int = 1) -> None:
+    def __init__(self, path: Path, split: str = "train", seq_len: int = 1,
+                 raw_actions: bool = False) -> None:
         with h5py.File(path, "r") as h5:
             names = [n.decode() for n in h5[f"mask/{split}"]]
             self.observations = [np.hstack([h5[f"data/{n}/obs/{k}"][:] for k in HDF5_OBS_KEYS])
                                  .astype(np.float32) for n in names]
-            self.actions = [h5[f"data/{n}/actions"][:].astype(np.float32) for n in names]
+            scale, offset = ((h5["data"].attrs["action_scale"], h5["data"].attrs["action_offset"])
+                             if raw_actions else (1.0, 0.0))
+            self.actions = [(h5[f"data/{n}/actions"][:] * scale + offset).astype(np.float32)
+                            for n in names]
         self.names, self.seq_len = names, seq_len
         self.index = _windows([len(a) for a in self.actions], seq_len)
 

@@ -4,8 +4,10 @@ Episodes follow each other in time (one second apart). Topics: ``/tf``
 (``foxglove.FrameTransforms``: every robot link and the object, parent ``world``),
 ``/object/pose`` (``foxglove.PoseInFrame``), ``/scene`` (``foxglove.SceneUpdate``, once at the
 start: table and the object mesh, frame-locked to the object), ``/joint_states``
-(``qdgrasp.JointState``) and ``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift,
-success).
+(``foxglove.JointStates``) and ``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift,
+success). The ``foxglove.*`` schemas are Foxglove's own (``schemas/README.md``); every message
+validates against its channel's schema. Each episode shows its T + 1 states: the initial one,
+then the state after each action.
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import base64
 import json
 import os
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from mcap.writer import Writer
 
 from pipeline.formats.episodes import Episode
@@ -25,9 +29,10 @@ from pipeline.sim.scene import TABLE_CENTRE_XY, TABLE_HALF_EXTENTS, World
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
 TOPICS = {"/tf": "foxglove.FrameTransforms", "/object/pose": "foxglove.PoseInFrame",
-          "/scene": "foxglove.SceneUpdate", "/joint_states": "qdgrasp.JointState",
+          "/scene": "foxglove.SceneUpdate", "/joint_states": "foxglove.JointStates",
           "/events": "qdgrasp.GraspEvent"}
 GAP_NS = 1_000_000_000
+PRIMITIVES = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
 LIFT_HEIGHT = 0.02  #: m above the resting height that counts as "lift"
 
 
@@ -66,19 +71,50 @@ class _Log:
         self.count += 1
 
 
-def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path) -> int:
-    """Write the episodes to ``path`` atomically; returns the number of messages."""
+@dataclass
+class _Robot:
+    """What every /tf message needs: the body, its links' frame names, its joints' names."""
+
+    world: World
+    links: list[int]
+    link_names: list[str]
+    joint_names: list[str]
+    base: tuple
+    rest_z: float
+
+    @classmethod
+    def of(cls, world: World) -> _Robot:
+        robot, c = world.robot, world.client
+        links = list(range(pb.getNumJoints(robot.body, physicsClientId=c)))
+        info = [pb.getJointInfo(robot.body, j, physicsClientId=c) for j in links]
+        return cls(world, links, [i[12].decode() for i in info],
+                   [info[j][1].decode() for j in robot.movable_joints],
+                   pb.getBasePositionAndOrientation(robot.body, physicsClientId=c),
+                   float(world.object_rest_position[2]))
+
+    def transforms(self, ns: int, q, obj) -> list[dict]:
+        robot, c = self.world.robot, self.world.client
+        for j, value in zip(robot.movable_joints, q, strict=True):
+            pb.resetJointState(robot.body, j, float(value), physicsClientId=c)
+        states = pb.getLinkStates(robot.body, self.links, computeForwardKinematics=True,
+                                  physicsClientId=c)
+        return ([_transform(ns, "robot/base", *self.base)]
+                + [_transform(ns, f"robot/{n}", s[4], s[5])
+                   for n, s in zip(self.link_names, states, strict=True)]
+                + [_transform(ns, "object", obj[:3], obj[3:])])
+
+
+def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path,
+               progress=None) -> int:
+    """Write the episodes to ``path`` atomically; returns the number of messages.
+
+    ``progress`` is called once per episode written.
+    """
     path = Path(path)
     if path.exists():
         raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
-    robot, c = world.robot, world.client
-    links = list(range(pb.getNumJoints(robot.body, physicsClientId=c)))
-    names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[12].decode() for j in links]
-    joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
-                   for j in robot.movable_joints]
-    base = pb.getBasePositionAndOrientation(robot.body, physicsClientId=c)
+    robot = _Robot.of(world)
     mesh = base64.b64encode(Path(mesh_path).read_bytes()).decode()
-    rest_z = world.object_rest_position[2]
     step_ns = int(1e9 * SIM_STEPS_PER_CONTROL / SIM_HZ)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     start = 0
@@ -89,50 +125,49 @@ def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path:
             # message of a topic on seek. Per episode, the mesh was half of the file.
             log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
             for index, episode in enumerate(episodes):
-                log.add("/events", start, {"timestamp": _time(start), "episode": index,
-                                           "event": "start", "cell": episode.attrs["cell"],
-                                           "fitness": episode.attrs["fitness"]})
-                closed_before, lifted = False, False
-                for t in range(len(episode)):
-                    ns = start + t * step_ns
-                    q = episode.obs["joint_positions"][t]
-                    for j, value in zip(robot.movable_joints, q, strict=True):
-                        pb.resetJointState(robot.body, j, float(value), physicsClientId=c)
-                    states = pb.getLinkStates(robot.body, links, computeForwardKinematics=True,
-                                              physicsClientId=c)
-                    obj = episode.obs["object_pose"][t]
-                    transforms = [_transform(ns, "robot/base", *base)]
-                    transforms += [_transform(ns, f"robot/{n}", s[4], s[5])
-                                   for n, s in zip(names, states, strict=True)]
-                    transforms.append(_transform(ns, "object", obj[:3], obj[3:]))
-                    log.add("/tf", ns, {"transforms": transforms})
-                    log.add("/object/pose", ns, {"timestamp": _time(ns), "frame_id": "world",
-                                                 "pose": _pose(obj[:3], obj[3:])})
-                    closed = bool(episode.obs["gripper_closed"][t] > 0.5)
-                    log.add("/joint_states", ns, {
-                        "timestamp": _time(ns), "episode": index, "name": joint_names,
-                        "position": [float(x) for x in q],
-                        "velocity": [float(x) for x in episode.obs["joint_velocities"][t]],
-                        "gripper_closed": closed})
-                    events = []
-                    if closed and not closed_before:
-                        events += ["touch", "close"]  # the palmar reflex: closes at first touch
-                    if closed and not lifted and obj[2] > rest_z + LIFT_HEIGHT:
-                        lifted = True
-                        events.append("lift")
-                    if t == len(episode) - 1 and episode.rewards[t] > 0:
-                        events.append("success")
-                    for event in events:
-                        log.add("/events", ns, {"timestamp": _time(ns), "episode": index,
-                                                "event": event, "cell": episode.attrs["cell"],
-                                                "fitness": episode.attrs["fitness"]})
-                    closed_before = closed
-                start += len(episode) * step_ns + GAP_NS
+                _episode(log, robot, index, episode, start, step_ns)
+                start += (len(episode) + 1) * step_ns + GAP_NS
+                if progress is not None:
+                    progress()
             log.writer.finish()
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
     return log.count
+
+
+def _states(episode: Episode, key: str) -> np.ndarray:
+    """The T + 1 states of an episode: before each action, then after the last one."""
+    return np.concatenate([episode.obs[key], episode.next_obs[key][-1:]])
+
+
+def _episode(log: _Log, robot: _Robot, index: int, episode: Episode, start: int,
+             step_ns: int) -> None:
+    attrs = {"episode": index, "cell": int(episode.attrs["cell"]),
+             "fitness": float(episode.attrs["fitness"])}
+    log.add("/events", start, {"timestamp": _time(start), "event": "start", **attrs})
+    positions, velocities, objects, gripper = (_states(episode, key) for key in (
+        "joint_positions", "joint_velocities", "object_pose", "gripper_closed"))
+    closed_before, lifted = False, False
+    for t in range(len(positions)):
+        ns = start + t * step_ns
+        obj = objects[t]
+        log.add("/tf", ns, {"transforms": robot.transforms(ns, positions[t], obj)})
+        log.add("/object/pose", ns, {"timestamp": _time(ns), "frame_id": "world",
+                                     "pose": _pose(obj[:3], obj[3:])})
+        log.add("/joint_states", ns, {"timestamp": _time(ns), "joints": [
+            {"name": n, "position": float(q), "velocity": float(v)}
+            for n, q, v in zip(robot.joint_names, positions[t], velocities[t], strict=True)]})
+        closed = bool(gripper[t, 0] > 0.5)
+        events = ["touch", "close"] if closed and not closed_before else []  # palmar reflex
+        if closed and not lifted and obj[2] > robot.rest_z + LIFT_HEIGHT:
+            lifted = True
+            events.append("lift")
+        if t == len(positions) - 1 and episode.rewards[-1] > 0:
+            events.append("success")
+        for event in events:
+            log.add("/events", ns, {"timestamp": _time(ns), "event": event, **attrs})
+        closed_before = closed
 
 
 def _scene(ns: int, mesh_b64: str, table_top_z: float) -> dict:
@@ -145,6 +180,11 @@ def _scene(ns: int, mesh_b64: str, table_top_z: float) -> dict:
              "url": "", "media_type": "model/obj", "data": mesh_b64}
     return {"deletions": [], "entities": [
         {"timestamp": _time(ns), "frame_id": "world", "id": "table", "lifetime": _time(0),
-         "frame_locked": False, "metadata": [], "cubes": [table], "models": []},
+         "frame_locked": False, "metadata": [], **_primitives(cubes=[table])},
         {"timestamp": _time(ns), "frame_id": "object", "id": "object", "lifetime": _time(0),
-         "frame_locked": True, "metadata": [], "cubes": [], "models": [model]}]}
+         "frame_locked": True, "metadata": [], **_primitives(models=[model])}]}
+
+
+def _primitives(**given: list) -> dict:
+    """Every primitive array of a ``foxglove.SceneEntity`` (all are required), empty but ours."""
+    return {name: given.get(name, []) for name in PRIMITIVES}

@@ -1,0 +1,70 @@
+"""Shared fixtures of the format tests: one real replay of a known grasp (twice), its scene."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from tests.sim.grasps import GRASPS
+
+GENOME = GRASPS[("kuka_wsg50", "power_drill")]
+
+
+@pytest.fixture(scope="session")
+def replay_run(tmp_path_factory):
+    """A run directory whose replay stage kept the same drill grasp twice."""
+    from stages import replay
+    from tests.test_replay import _run_dir
+
+    run_dir = _run_dir(tmp_path_factory.mktemp("replay"), [GENOME, GENOME])
+    args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
+                              robustness_trials=0, executor="serial", workers=None,
+                              scheduler=None)
+    (run_dir / "replay").mkdir()
+    replay.run(args, run_dir / "replay", log=lambda *a: None)
+    return run_dir
+
+
+@pytest.fixture(scope="session")
+def grasps_h5(replay_run):
+    return replay_run / "replay" / "grasps.h5"
+
+
+@pytest.fixture(scope="session")
+def manifest():
+    from pipeline.objects import ingest_object
+    from pipeline.sim.robot_config import load_robot_config
+
+    return ingest_object("power_drill", robot=load_robot_config("kuka_wsg50"),
+                         log=lambda *a: None)
+
+
+@pytest.fixture
+def world(manifest):
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    with World(load_robot_config("kuka_wsg50"), asset_from_manifest(manifest)) as scene:
+        yield scene
+
+
+@pytest.fixture(scope="session")
+def initial(manifest):
+    """The observation before the first action (the freshly reset scene)."""
+    from pipeline.formats.episodes import initial_observation
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    with World(load_robot_config("kuka_wsg50"), asset_from_manifest(manifest)) as scene:
+        return initial_observation(scene)
+
+
+@pytest.fixture
+def episodes(grasps_h5, initial):
+    """episodes(**options) → a fresh iterator of the replayed episodes, aligned."""
+    from pipeline.formats.episodes import read_replay
+
+    return lambda **options: read_replay(grasps_h5, initial, **options)

@@ -23,11 +23,12 @@ endif
 
 setup: $(STAMP)
 
-# Reinstall only when the dependency list changed (the stamp is newer than pyproject.toml otherwise).
-$(STAMP): pyproject.toml
+# Reinstall only when the dependency lists changed (the stamp is newer than them otherwise).
+$(STAMP): pyproject.toml requirements-nodeps.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet --no-deps -r requirements-nodeps.txt
 	touch $(STAMP)
 
 test: $(STAMP)

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.formats.episodes import Episode, split_ranges
+from pipeline.formats.quiet import quiet_third_party
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach for the Hub
 
@@ -94,20 +95,21 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
-    dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
-                                    features=features(joint_names, cameras, image_size),
-                                    root=root, robot_type=robot_type, use_videos=False)
     rows = []
-    try:
-        for index, episode in enumerate(episodes):
-            for t in range(len(episode)):
-                dataset.add_frame(_frame(episode, t, task, cameras))
-            dataset.save_episode()
-            rows.append(_row(index, episode))
-            if progress is not None:
-                progress()
-    finally:
-        dataset.finalize()  # writes the parquet footers; required even after an error
+    with quiet_third_party():
+        dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
+                                        features=features(joint_names, cameras, image_size),
+                                        root=root, robot_type=robot_type, use_videos=False)
+        try:
+            for index, episode in enumerate(episodes):
+                for t in range(len(episode)):
+                    dataset.add_frame(_frame(episode, t, task, cameras))
+                dataset.save_episode()
+                rows.append(_row(index, episode))
+                if progress is not None:
+                    progress()
+        finally:
+            dataset.finalize()  # writes the parquet footers; required even after an error
     pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)
     _write_splits(root, [r["split"] for r in rows])
     return len(rows)

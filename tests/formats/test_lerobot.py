@@ -9,63 +9,73 @@ import pandas as pd
 import pytest
 import torch
 
-from pipeline.formats.episodes import read_replay
 from pipeline.formats.hdf5 import write_robomimic
 from pipeline.formats.lerobot import EPISODES_META, SPLITS, write_lerobot
 from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
-from tests.formats.test_hdf5 import grasps_h5  # noqa: F401  (fixture)
 
 REPO = "qd-grasp/test_power_drill"
 JOINTS = [f"j{i}" for i in range(11)]
 
 
-@pytest.fixture(scope="module")
-def lerobot_root(grasps_h5, tmp_path_factory):  # noqa: F811
+@pytest.fixture(scope="session")
+def lerobot_root(grasps_h5, initial, tmp_path_factory):
+    from pipeline.formats.episodes import read_replay
+
     root = tmp_path_factory.mktemp("lr") / "lerobot"
-    n = write_lerobot(root, read_replay(grasps_h5), repo_id=REPO, fps=24,
-                      robot_type="kuka_wsg50", task="grasp the power drill and lift it",
-                      joint_names=JOINTS, valid_fraction=0.5)
+    n = write_lerobot(root, read_replay(grasps_h5, initial, valid_fraction=0.5), repo_id=REPO,
+                      fps=24, robot_type="kuka_wsg50", task="grasp the power drill and lift it",
+                      joint_names=JOINTS)
     assert n == 2
     return root
 
 
-def test_reloads_with_lerobot_dataset(lerobot_root, grasps_h5):  # noqa: F811
+def test_reloads_with_lerobot_dataset(lerobot_root, episodes):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     dataset = LeRobotDataset(REPO, root=lerobot_root)
-    episodes = list(read_replay(grasps_h5))
+    expected = list(episodes(valid_fraction=0.5))
     assert dataset.num_episodes == 2 and dataset.fps == 24
-    assert dataset.num_frames == sum(len(e) for e in episodes)
+    assert dataset.num_frames == sum(len(e) for e in expected)
     assert dataset.meta.robot_type == "kuka_wsg50"
     frame = dataset[0]
     assert frame["observation.state"].shape == (11,) and frame["action"].shape == (8,)
+    assert frame["observation.environment_state"].shape == (7,)
     assert frame["observation.ee_pose"].dtype == torch.float32
     assert frame["task"] == "grasp the power drill and lift it"
-    assert np.allclose(frame["action"].numpy(), episodes[0].actions[0], atol=1e-6)
+    first = expected[0]
+    assert np.allclose(frame["action"].numpy(), first.actions[0], atol=1e-6)
+    assert np.allclose(frame["observation.state"].numpy(), first.obs["joint_positions"][0])
+    last = dataset[len(first) - 1]
+    assert bool(last["next.done"]) and float(last["next.reward"]) == first.rewards[-1] == 1.0
+    assert not bool(frame["next.done"])
     meta = pd.read_parquet(lerobot_root / EPISODES_META)
     assert list(meta["episode_index"]) == [0, 1] and len(meta["genome"][0]) == 18
+    assert list(meta["split"]) == ["train", "valid"]
     splits = json.loads((lerobot_root / SPLITS).read_text())
-    assert sorted(splits["train"] + splits["valid"]) == [0, 1]
+    assert splits == {"train": [0], "valid": [1]}
+    info = json.loads((lerobot_root / "meta" / "info.json").read_text())
+    assert info["splits"] == {"train": "0:1", "valid": "1:2"}  # as LeRobot writes ranges
 
 
 def test_lerobot_frames_loader_honours_the_split(lerobot_root):
-    splits = json.loads((lerobot_root / SPLITS).read_text())
     train = LeRobotFrames(lerobot_root, REPO, split="train")
     item = train[0]
     assert item["observation"].shape == (1, 11 + 7 + 7) and item["action"].shape == (1, 8)
     assert item["observation"].dtype == torch.float32
     sequences = LeRobotFrames(lerobot_root, REPO, split="valid", seq_len=5)
     assert sequences[0]["action"].shape == (5, 8)
-    assert len(splits["train"]) == len(splits["valid"]) == 1
 
 
-def test_robomimic_frames_loader(grasps_h5, tmp_path):  # noqa: F811
+def test_robomimic_frames_loader(episodes, tmp_path):
     path = tmp_path / "demo.hdf5"
-    write_robomimic(path, read_replay(grasps_h5), {}, valid_fraction=0.5)
+    write_robomimic(path, episodes(valid_fraction=0.5), {})
     train = RobomimicFrames(path, split="train")
-    steps = len(next(iter(read_replay(grasps_h5))))
+    steps = len(next(episodes()))
     assert len(train) == steps
     assert train[0]["observation"].shape == (1, 11 + 7 + 7)
+    assert train[0]["action"].abs().max() <= 1.0
+    raw = RobomimicFrames(path, split="train", raw_actions=True)
+    assert np.allclose(raw[0]["action"][0].numpy(), next(episodes()).actions[0], atol=1e-5)
     window = RobomimicFrames(path, split="valid", seq_len=8)
     assert len(window) == steps - 7 and window[3]["action"].shape == (8, 8)
     loader = torch.utils.data.DataLoader(train, batch_size=16, shuffle=False)

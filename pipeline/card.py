@@ -36,21 +36,42 @@ def card_text(info: dict, manifest: dict) -> str:
         "",
         "## Contents",
         f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`, one episode per grasp "
-        "at 24 fps: `observation.state` (joint positions), `observation.ee_pose`, "
-        "`observation.object_pose`, `action` (7 arm joint targets + gripper command). "
+        "at 24 fps: `observation.state` (joint positions, arm then hand), "
+        "`observation.environment_state` (object pose: centre-of-mass position and xyzw "
+        f"quaternion), `observation.ee_pose` (world pose of `{info.get('ee_link', '?')}`, the "
+        "arm's flange frame, not the tool centre point), `action` (7 arm joint targets in rad "
+        "+ gripper command 0 open / 1 closed), `next.reward` (1 where the grasp holds after "
+        "the action), `next.done` (last frame)"
+        + (", `observation.images.<camera>`" if info["cameras"] else "") + ". "
         "Per-episode genome, fitness, cell, robustness and descriptor in "
-        "`lerobot/episodes_qd.parquet`; the train/valid split in `lerobot/splits.json`.",
+        "`lerobot/episodes_qd.parquet`. Split: train episodes first, then valid; "
+        "`meta/info.json` `splits` holds their ranges, `lerobot/splits.json` their indices.",
         f"- `grasps_robomimic.hdf5`: {info['demos']} demos in the robomimic layout "
-        "(`data/demo_<i>`, `mask/train`, `mask/valid`); per demo the genome, fitness, "
-        "behaviour descriptor, archive cell and robustness are attributes.",
+        "(`data/demo_<i>`: `obs/<key>` and `next_obs/<key>` each (T, D), `actions`, "
+        "`rewards`, `dones`, `states`; `mask/train`, `mask/valid`, the same split as LeRobot's); "
+        "per demo the genome, fitness, behaviour descriptor, archive cell and robustness are "
+        "attributes. `actions` are scaled into [-1, 1]: `raw = actions * "
+        "data.attrs['action_scale'] + data.attrs['action_offset']` (bounds: the arm's joint "
+        "limits and the gripper's [0, 1]). `env_args` has robomimic's `type` 2 (its generic "
+        "gym type; no gym environment is registered, so run robomimic with rollouts off), "
+        "`env_name` and the scene settings in `env_kwargs`.",
         f"- `grasps.mcap`: the same episodes one after another ({info['mcap_messages']} "
-        "messages, JSON with Foxglove schemas: `/tf` foxglove.FrameTransforms for every link "
-        "and the object, `/object/pose` foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate "
-        "(table, object mesh), `/joint_states`, `/events`). Open it in Foxglove.",
+        "messages, JSON, each valid against Foxglove's official schema of its type: `/tf` "
+        "foxglove.FrameTransforms for every link and the object, `/object/pose` "
+        "foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate (table, object mesh), "
+        "`/joint_states` foxglove.JointStates, `/events` qdgrasp.GraspEvent). Open it in "
+        "Foxglove.",
         f"- Camera images: {', '.join(info['cameras']) or 'none (replay --cameras front,wrist)'}.",
         "- Clean grasps only (object barely moved before the gripper closed): "
         f"{'yes' if info['clean_only'] else 'no'}; {rep.get('clean', '?')} of "
         f"{rep.get('reproduced', '?')} reproduced grasps are clean.",
+        "",
+        "## Timing of observations and actions",
+        "Frame t holds the observation *before* action t, that action, and the reward and done "
+        "flag it earned; frame 0 is the freshly reset scene. robomimic's `next_obs` is the "
+        "observation after the action (the next frame's observation; for the last frame the "
+        "final state). One frame is one control step (10 simulation steps at 240 Hz); the "
+        "gripper command is the gripper's state at the end of the step.",
         "",
         "## Plots",
         *[f"![{name[:-4]}]({name})" for name in PLOTS],
@@ -79,7 +100,16 @@ def card_text(info: dict, manifest: dict) -> str:
         "import h5py",
         "with h5py.File('grasps_robomimic.hdf5') as f:",
         "    train = [n.decode() for n in f['mask/train']]",
-        "    actions = f[f'data/{train[0]}/actions'][:]",
+        "    scale, offset = f['data'].attrs['action_scale'], f['data'].attrs['action_offset']",
+        "    actions = f[f'data/{train[0]}/actions'][:] * scale + offset  # rad, gripper 0/1",
+        "```",
+        "Train a LeRobot policy on the train split (ACT or diffusion, CPU or GPU):",
+        "```",
+        f"HF_HUB_OFFLINE=1 lerobot-train --dataset.repo_id={info['lerobot_repo_id']} "
+        "--dataset.root=lerobot --dataset.episodes=\"$(python -c 'import json; "
+        "print(json.load(open(\"lerobot/splits.json\"))[\"train\"])')\" "
+        "--policy.type=act --policy.device=cpu --policy.push_to_hub=false "
+        "--output_dir=outputs/act --steps=20000",
         "```",
         "",
         "## Licences and credits",

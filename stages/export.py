@@ -16,16 +16,10 @@ from pipeline.atomic import replace_dir, write_json, write_text
 from pipeline.card import card_text, write_plots
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
-from pipeline.formats.episodes import read_replay, replay_cameras
-from pipeline.formats.hdf5 import write_robomimic
-from pipeline.formats.lerobot import write_lerobot
-from pipeline.formats.mcap import write_mcap
-from pipeline.objects import asset_from_manifest
+from pipeline.formats.bundle import Source, write_formats
 from pipeline.provenance import provenance
 from pipeline.runner import config_hash, read_manifest, stage_config
-from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
-from pipeline.sim.scene import World
 from stages.common import ingested_object
 from stages.generate import normalize as generate_config
 
@@ -119,29 +113,16 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                     "object": {k: manifest[k] for k in ("name", "mass", "extents", "source",
                                                           "resting_pose", "decomposition")},
                     "reset": "rebuild", "schedule": "interpolate"}
-        demos = write_robomimic(staging / "grasps_robomimic.hdf5",
-                                read_replay(grasps, clean_only=args.clean_only), env_args,
-                                valid_fraction=args.valid_fraction)
-        fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
-        with World(cfg, asset_from_manifest(manifest)) as world:
-            joint_names = [pb.getJointInfo(world.robot.body, j, physicsClientId=world.client)[1]
-                           .decode() for j in world.robot.movable_joints]
-            messages = write_mcap(staging / "grasps.mcap",
-                                  read_replay(grasps, clean_only=args.clean_only), world,
-                                  Path(manifest["urdf"]).with_name("visual.obj"))
-        repo_id = f"qd-grasp/{args.robot}_{manifest['name']}"
-        cameras, image_size = replay_cameras(grasps)
-        write_lerobot(staging / "lerobot", read_replay(grasps, clean_only=args.clean_only),
-                      repo_id=repo_id, fps=fps, robot_type=args.robot,
-                      task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
-                      joint_names=joint_names, cameras=cameras, image_size=image_size,
-                      valid_fraction=args.valid_fraction)
+        formats = write_formats(staging, Source(grasps, args.robot, manifest, args.clean_only,
+                                                args.valid_fraction), env_args)
+        demos, cameras, repo_id = (formats[k] for k in ("demos", "cameras", "lerobot_repo_id"))
         write_plots(run_dir, staging)
         stages = {name: read_manifest(run_dir, name) for name in CARD_STAGES}
         info = {"robot": args.robot, "object": manifest["name"], "demos": demos,
                 "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
-                "mcap_messages": messages, "run_dir": str(run_dir.resolve()),
+                "mcap_messages": formats["mcap_messages"], "ee_link": formats["ee_link"],
+                "valid_demos": formats["valid_demos"], "run_dir": str(run_dir.resolve()),
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))

@@ -65,7 +65,9 @@ def test_make_dataset_with_extend_grows_the_dataset_in_place(tmp_path, capsys):
 
 
 def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
+    import h5py
     import pandas as pd
+    import torch
     from mcap.reader import make_reader
 
     from pipeline.cli import main
@@ -90,14 +92,32 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
     assert ("(budget: 4 → 5000; params.batch_size: 4 → 100; params.initial_population: 4 → 100)"
             in capsys.readouterr().err)
     assert main([*export, *search]) == 0
-    assert "export: 1 grasps" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "export: 1 grasps" in out
+    assert "Map:" not in err and "Warning" not in err  # third-party chatter is silenced
+    assert "export: 100%" in err  # our one progress bar (3 formats × 1 episode)
     info = json.loads((dataset / "dataset_info.json").read_text())
     assert info["demos"] == 1 and info["mcap_messages"] > 0
-    assert "`grasps_robomimic.hdf5`: 1 demos" in (dataset / "README.md").read_text()
+    assert info["ee_link"] == "lbr_iiwa_link_7" and info["valid_demos"] == 0
+    card = (dataset / "README.md").read_text()
+    assert "`grasps_robomimic.hdf5`: 1 demos" in card and "lerobot-train" in card
+    assert "`observation.environment_state`" in card and "lbr_iiwa_link_7" in card
+    lerobot_info = json.loads((dataset / "lerobot" / "meta" / "info.json").read_text())
+    assert lerobot_info["splits"] == {"train": "0:1"}
+    assert json.loads((dataset / "lerobot" / "splits.json").read_text()) == {"train": [0],
+                                                                            "valid": []}
     frames = LeRobotFrames(dataset / "lerobot", info["lerobot_repo_id"])
     robomimic = RobomimicFrames(dataset / "grasps_robomimic.hdf5")
     assert len(frames) == len(robomimic) > 0  # the same episode in both
     assert frames[0]["action"].shape == robomimic[0]["action"].shape
+    raw = RobomimicFrames(dataset / "grasps_robomimic.hdf5", raw_actions=True)
+    assert torch.allclose(frames[0]["action"], raw[0]["action"], atol=1e-5)
+    assert torch.allclose(frames[0]["observation"][:, :11], raw[0]["observation"][:, :11])
+    with h5py.File(dataset / "grasps_robomimic.hdf5") as h5:
+        demo = h5["data/demo_0"]
+        assert json.loads(h5["data"].attrs["env_args"])["type"] == 2
+        assert "next_obs/gripper_closed" in demo and demo["obs/gripper_closed"].ndim == 2
+        assert abs(demo["actions"][:]).max() <= 1.0
     with open(dataset / "grasps.mcap", "rb") as handle:
         messages = list(make_reader(handle).iter_messages())
     assert len(messages) == info["mcap_messages"]

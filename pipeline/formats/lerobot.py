@@ -85,12 +85,10 @@ def _write_splits(root: Path, parts: list[str]) -> None:
 
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
                   robot_type: str, task: str, joint_names: list[str],
-                  cameras: list[str] = (), image_size: int | None = None,
-                  progress=None) -> int:
+                  cameras: list[str] = (), image_size: int | None = None) -> int:
     """Write the episodes as a LeRobot dataset at ``root`` (which must not exist).
 
     Episodes must come train first, then valid (as :func:`read_replay` yields them).
-    ``progress`` is called once per episode written.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -106,8 +104,6 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
                     dataset.add_frame(_frame(episode, t, task, cameras))
                 dataset.save_episode()
                 rows.append(_row(index, episode))
-                if progress is not None:
-                    progress()
         finally:
             dataset.finalize()  # writes the parquet footers; required even after an error
     pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)

@@ -104,12 +104,8 @@ class _Robot:
                 + [_transform(ns, "object", obj[:3], obj[3:])])
 
 
-def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path,
-               progress=None) -> int:
-    """Write the episodes to ``path`` atomically; returns the number of messages.
-
-    ``progress`` is called once per episode written.
-    """
+def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path) -> int:
+    """Write the episodes to ``path`` atomically; returns the number of messages."""
     path = Path(path)
     if path.exists():
         raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
@@ -127,8 +123,6 @@ def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path:
             for index, episode in enumerate(episodes):
                 _episode(log, robot, index, episode, start, step_ns)
                 start += (len(episode) + 1) * step_ns + GAP_NS
-                if progress is not None:
-                    progress()
             log.writer.finish()
         os.replace(tmp, path)
     finally:

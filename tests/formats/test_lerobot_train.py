@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 
 import pytest
 
+from pipeline.formats.lerobot import SPLITS
 from tests.formats.test_lerobot import REPO, lerobot_root  # noqa: F401  (fixture)
 
 TINY = {  # a few thousand parameters: the point is that the data loads and a step runs
@@ -23,9 +25,10 @@ TINY = {  # a few thousand parameters: the point is that the data loads and a st
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", sorted(TINY))
 def test_lerobot_train_runs_on_the_export(policy, lerobot_root, tmp_path):  # noqa: F811
-    # The README's command, on the train split only (episode 0 of the fixture's two).
+    # The card's and README's command: the train split only (episode 0 of the fixture's two).
+    train = json.loads((lerobot_root / SPLITS).read_text())["train"]
     command = [sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={REPO}",
-               f"--dataset.root={lerobot_root}", "--dataset.episodes=[0]",
+               f"--dataset.root={lerobot_root}", f"--dataset.episodes={train}",
                f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false",
                "--steps=2", "--batch_size=4", "--num_workers=0", "--save_checkpoint=false",
                "--eval_freq=0", "--log_freq=1", "--wandb.enable=false",

@@ -1,0 +1,87 @@
+"""All dataset formats from one replay artifact: robomimic HDF5, MCAP, LeRobot.
+
+One freshly reset scene gives the initial observation (frame 0 of every episode) and the joint
+limits that normalise the robomimic actions; one progress bar covers the three writers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from pipeline.formats.episodes import (
+    Episode,
+    grasp_order,
+    initial_observation,
+    read_replay,
+    replay_cameras,
+)
+from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
+from pipeline.formats.lerobot import write_lerobot
+from pipeline.formats.mcap import write_mcap
+from pipeline.formats.quiet import quiet_third_party
+
+HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where the episodes come from and which of them to export."""
+
+    grasps: Path  #: the replay stage's ``grasps.h5``
+    robot: str
+    manifest: dict  #: the ingested object's manifest
+    clean_only: bool = False
+    valid_fraction: float = 0.1
+    seed: int = 0
+
+
+def _ticking(episodes: Iterable[Episode], bar: tqdm) -> Iterator[Episode]:
+    for episode in episodes:
+        yield episode
+        bar.update(1)
+
+
+def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
+    """Write the three formats into ``folder``; returns what the card and the info file say.
+
+    ``env_kwargs`` are the scene settings recorded in the HDF5 ``env_args``.
+    """
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
+    from pipeline.sim.scene import World
+
+    cameras, image_size = replay_cameras(source.grasps)
+    order = grasp_order(source.grasps, source.clean_only, source.valid_fraction, source.seed)
+    n = len(order)
+    name = source.manifest["name"]
+    repo_id = f"qd-grasp/{source.robot}_{name}"
+    with (World(load_robot_config(source.robot), asset_from_manifest(source.manifest)) as world,
+          quiet_third_party(), tqdm(total=3 * n, unit="episode", desc="export",
+                                    dynamic_ncols=True) as bar):
+        initial = initial_observation(world, cameras, image_size)
+
+        def episodes() -> Iterator[Episode]:
+            return _ticking(read_replay(source.grasps, initial, clean_only=source.clean_only,
+                                        valid_fraction=source.valid_fraction,
+                                        seed=source.seed), bar)
+
+        demos = write_robomimic(folder / HDF5_NAME, episodes(),
+                                env_args(source.robot, name, env_kwargs), action_limits(world))
+        messages = write_mcap(folder / MCAP_NAME, episodes(), world,
+                              Path(source.manifest["urdf"]).with_name("visual.obj"))
+        robot, c = world.robot, world.client
+        joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
+                       for j in robot.movable_joints]
+        ee_link = pb.getJointInfo(robot.body, robot.ik_link, physicsClientId=c)[12].decode()
+        write_lerobot(folder / LEROBOT_NAME, episodes(), repo_id=repo_id,
+                      fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
+                      task=f"grasp the {name.replace('_', ' ')} and lift it",
+                      joint_names=joint_names, cameras=cameras, image_size=image_size)
+    return {"demos": demos, "mcap_messages": messages, "cameras": cameras,
+            "lerobot_repo_id": repo_id, "ee_link": ee_link,
+            "valid_demos": sum(part == "valid" for _, part in order)}

@@ -73,6 +73,7 @@ def card_text(info: dict, manifest: dict) -> str:
         "final state). One frame is one control step (10 simulation steps at 240 Hz); the "
         "gripper command is the gripper's state at the end of the step.",
         "",
+        *_gallery(info.get("pictures", [])),
         "## Plots",
         *[f"![{name[:-4]}]({name})" for name in PLOTS],
         "",
@@ -119,6 +120,21 @@ def card_text(info: dict, manifest: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _gallery(pictures: list[str]) -> list[str]:
+    """The card's gallery section: the best grasps at their lift, an animation, the object."""
+    if not pictures:
+        return []
+    captions = {"gallery.png": "The fittest grasps at the moment of the lift (fixed camera; "
+                               "archive cell and fitness on each)",
+                "gallery.gif": "The four fittest grasps, whole episodes, real time",
+                "decomposition.png": "The object: visual mesh and the convex hulls it collides "
+                                     "with"}
+    lines = ["## Gallery"]
+    for name in pictures:
+        lines += [f"{captions.get(name, name)}:", "", f"![{name[:-4]}]({name})", ""]
+    return lines
 
 
 def _number(value, spec: str) -> str:

@@ -73,3 +73,30 @@ def trajectories(grasps_h5: Path, path: Path, most: int = 8) -> None:
             axis.plot(ee[:, 0], ee[:, 1], ee[:, 2], linewidth=1)
     axis.set_title("end-effector trajectories")
     save_png(figure, path)
+
+
+def decomposition(visual_obj: Path, collision_obj: Path, path: Path,
+                  most_faces: int = 30000) -> None:
+    """The object's visual mesh beside its collision hulls (one colour per hull)."""
+    import trimesh
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    mesh = trimesh.load(visual_obj, force="mesh")
+    hulls = trimesh.load(collision_obj, force="mesh").split(only_watertight=False)
+    figure = plt.figure(figsize=(8, 4))
+    step = max(1, len(mesh.faces) // most_faces)  # every k-th face: enough to see the shape
+    parts = [("visual mesh", [(mesh.vertices[mesh.faces[::step]], "tab:orange")]),
+             (f"collision: {len(hulls)} convex hulls",
+              [(h.vertices[h.faces], plt.cm.tab20(k % 20)) for k, h in enumerate(hulls)])]
+    low, high = mesh.bounds
+    for k, (title, polys) in enumerate(parts):
+        axis = figure.add_subplot(1, 2, k + 1, projection="3d")
+        for triangles, colour in polys:
+            axis.add_collection3d(Poly3DCollection(triangles, facecolors=colour, alpha=0.9,
+                                                   shade=True, edgecolor="none"))
+        centre, half = (low + high) / 2, (high - low).max() / 2
+        for setter, c in zip((axis.set_xlim, axis.set_ylim, axis.set_zlim), centre, strict=True):
+            setter(c - half, c + half)
+        axis.set_title(title)
+        axis.set_axis_off()
+    save_png(figure, path)

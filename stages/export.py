@@ -122,7 +122,8 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
                 "clean_only": args.clean_only, "cameras": cameras,
                 "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
                 "mcap_messages": formats["mcap_messages"], "ee_link": formats["ee_link"],
-                "valid_demos": formats["valid_demos"], "run_dir": str(run_dir.resolve()),
+                "valid_demos": formats["valid_demos"], "pictures": formats["pictures"],
+                "run_dir": str(run_dir.resolve()),
                 "stages": stages, **provenance()}
         write_json(staging / "dataset_info.json", info)
         write_text(staging / "README.md", card_text(info, manifest))

@@ -121,5 +121,7 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
     with open(dataset / "grasps.mcap", "rb") as handle:
         messages = list(make_reader(handle).iter_messages())
     assert len(messages) == info["mcap_messages"]
-    for name in ("coverage.png", "trajectories.png"):
+    for name in ("coverage.png", "trajectories.png", "gallery.png", "gallery.gif",
+                 "decomposition.png"):
         assert (dataset / name).stat().st_size > 0
+    assert "![gallery](gallery.png)" in card and "![gallery](gallery.gif)" in card

@@ -1,7 +1,8 @@
 """All dataset formats from one replay artifact: robomimic HDF5, MCAP, LeRobot.
 
 One freshly reset scene gives the initial observation (frame 0 of every episode) and the joint
-limits that normalise the robomimic actions; one progress bar covers the three writers.
+limits that normalise the robomimic actions, then renders the card's grasp gallery; one progress
+bar covers the three writers.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pipeline.formats.mcap import write_mcap
 from pipeline.formats.quiet import quiet_third_party
 
 HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
+DECOMPOSITION_PNG = "decomposition.png"
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,18 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
                       fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
                       task=f"grasp the {name.replace('_', ' ')} and lift it",
                       joint_names=joint_names, cameras=cameras, image_size=image_size)
-    return {"demos": demos, "mcap_messages": messages, "cameras": cameras,
+        pictures = _pictures(folder, world, source, [name for name, _ in order])
+    return {"pictures": pictures, "demos": demos, "mcap_messages": messages, "cameras": cameras,
             "lerobot_repo_id": repo_id, "ee_link": ee_link,
             "valid_demos": sum(part == "valid" for _, part in order)}
+
+
+def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:
+    """The card's pictures of the scene: grasp gallery and the object's decomposition."""
+    from pipeline import plots
+    from pipeline.gallery import write_gallery
+
+    urdf = Path(source.manifest["urdf"])
+    plots.decomposition(urdf.with_name("visual.obj"), urdf.with_name("collision.obj"),
+                        folder / DECOMPOSITION_PNG)
+    return [*write_gallery(folder, world, source.grasps, names), DECOMPOSITION_PNG]

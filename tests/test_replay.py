@@ -118,8 +118,10 @@ def test_perturbations_depend_only_on_the_cell():
 def test_replay_records_camera_images_and_export_keeps_them(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from pipeline.formats.episodes import read_replay, replay_cameras
+    from pipeline.formats.episodes import initial_observation, read_replay, replay_cameras
     from pipeline.formats.lerobot import write_lerobot
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.scene import World
 
     run_dir = _run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
     args = argparse.Namespace(robot="kuka_wsg50", object="power_drill", run_dir=run_dir,
@@ -130,13 +132,16 @@ def test_replay_records_camera_images_and_export_keeps_them(tmp_path):
     replay.run(args, folder, log=lambda *a: None)
     grasps = folder / "grasps.h5"
     assert replay_cameras(grasps) == (["front", "wrist"], 32)
-    episode = next(read_replay(grasps))
+    manifest = json.loads((run_dir / "ingest" / "object.json").read_text())
+    with World(load_robot_config("kuka_wsg50"), asset_from_manifest(manifest)) as world:
+        initial = initial_observation(world, ["front", "wrist"], 32)  # frame 0's images too
+    episode = next(read_replay(grasps, initial))
     images = episode.obs["image_front"]
     assert images.shape == (len(episode), 32, 32, 3) and images.dtype == np.uint8
     assert images.std() > 0  # a real picture, not a blank frame
     root = tmp_path / "lerobot"
-    write_lerobot(root, read_replay(grasps), repo_id="t/cam", fps=24, robot_type="kuka_wsg50",
-                  task="grasp", joint_names=[f"j{i}" for i in range(11)],
+    write_lerobot(root, read_replay(grasps, initial), repo_id="t/cam", fps=24,
+                  robot_type="kuka_wsg50", task="grasp", joint_names=[f"j{i}" for i in range(11)],
                   cameras=["front", "wrist"], image_size=32)
     frame = LeRobotDataset("t/cam", root=root)[0]
     assert frame["observation.images.wrist"].shape == (3, 32, 32)  # LeRobot returns CHW

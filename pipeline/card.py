@@ -90,6 +90,19 @@ def card_text(info: dict, manifest: dict) -> str:
         f"- Code {info['code_version']}; packages: "
         + ", ".join(f"{k} {v}" for k, v in sorted(info["packages"].items())) + ".",
         "",
+        "## Rebuild the scene and replay the demos",
+        "`scene/` is self-contained: the object's URDF, visual mesh and collision hulls "
+        "(`scene/object/`), the robot's model file as simulated with the meshes it uses "
+        "(`scene/robot/`, from pybullet_data and example-robot-data), and `scene/scene.json` "
+        "with every setting the physics depends on (time step, solver iterations, gravity, "
+        "floor, table and its friction, object pose and friction, robot base, each "
+        "`changeDynamics` call, disabled collision pairs, motor forces and velocity limits, "
+        "hand targets, control rate). `scene/replay.py` (only pybullet, numpy and h5py) "
+        "rebuilds the scene from them and plays demos open-loop:",
+        "```",
+        "python scene/replay.py --demo demo_0 demo_1   # all demos without --demo; --gui to watch",
+        "```",
+        "",
         "## Loading",
         "```python",
         "from lerobot.datasets.lerobot_dataset import LeRobotDataset",

@@ -1,8 +1,8 @@
 """All dataset formats from one replay artifact: robomimic HDF5, MCAP, LeRobot.
 
 One freshly reset scene gives the initial observation (frame 0 of every episode) and the joint
-limits that normalise the robomimic actions, then renders the card's grasp gallery; one progress
-bar covers the three writers.
+limits that normalise the robomimic actions, then renders the card's grasp gallery and writes
+the self-contained ``scene/`` folder; one progress bar covers the three writers.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
 from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.formats.quiet import quiet_third_party
+from pipeline.formats.scene import SCENE_DIR, write_scene
 
 HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
 DECOMPOSITION_PNG = "decomposition.png"
@@ -85,9 +86,10 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
                       task=f"grasp the {name.replace('_', ' ')} and lift it",
                       joint_names=joint_names, cameras=cameras, image_size=image_size)
         pictures = _pictures(folder, world, source, [name for name, _ in order])
-    return {"pictures": pictures, "demos": demos, "mcap_messages": messages, "cameras": cameras,
-            "lerobot_repo_id": repo_id, "ee_link": ee_link,
-            "valid_demos": sum(part == "valid" for _, part in order)}
+        write_scene(folder, world, source.manifest)
+    return {"demos": demos, "valid_demos": sum(part == "valid" for _, part in order),
+            "mcap_messages": messages, "cameras": cameras, "lerobot_repo_id": repo_id,
+            "ee_link": ee_link, "pictures": pictures, "scene": SCENE_DIR}
 
 
 def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:

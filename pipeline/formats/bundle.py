@@ -74,7 +74,9 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
                                         seed=source.seed), bar)
 
         demos = write_robomimic(folder / HDF5_NAME, episodes(),
-                                env_args(source.robot, name, env_kwargs), action_limits(world))
+                                env_args(source.robot, name,
+                                         {**env_kwargs, "scene": f"{SCENE_DIR}/scene.json"}),
+                                action_limits(world))
         messages = write_mcap(folder / MCAP_NAME, episodes(), world,
                               Path(source.manifest["urdf"]).with_name("visual.obj"))
         robot, c = world.robot, world.client

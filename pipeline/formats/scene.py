@@ -25,6 +25,21 @@ SCENE_DIR = "scene"
 FORMAT = "qd-grasp-scene-v1"
 WSG50_FINGER_DAMPING = 0.5  #: as pipeline/sim/robots.py load_robot sets on the WSG50 fingers
 _MESH_REFS = (re.compile(r"<uri>([^<]+)</uri>"), re.compile(r'filename="([^"]+)"'))
+#: folder of copied robot files → (distribution, its licence file): shipped with the copies
+LICENCES = {"pybullet_data": ("pybullet", "LICENSE.txt"),
+            "example-robot-data": ("example-robot-data", "LICENSE")}
+
+
+def _copy_licences(robot_dir: Path) -> None:
+    from importlib import metadata
+
+    for folder, (distribution, name) in LICENCES.items():
+        if not (robot_dir / folder).is_dir():
+            continue
+        files = [f for f in metadata.distribution(distribution).files or []
+                 if f.name == name and "dist-info" in str(f)]
+        if files:
+            shutil.copyfile(files[0].locate(), robot_dir / folder / name)
 
 
 def _copy_tree_file(source: Path, robot_dir: Path) -> str:
@@ -54,6 +69,7 @@ def copy_robot_model(model: Path, robot_dir: Path) -> Path:
     target = robot_dir / model.name
     robot_dir.mkdir(parents=True, exist_ok=True)
     target.write_text(text)
+    _copy_licences(robot_dir)
     return target
 
 

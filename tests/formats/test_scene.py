@@ -29,6 +29,7 @@ def test_the_shipped_replay_script_reproduces_our_own_playback(episodes, world, 
         assert (scene / name).is_file(), name
     model = next((scene / "robot").glob("*.sdf")).read_text()
     assert "/work/" not in model and "<uri>pybullet_data/kuka_iiwa/meshes/" in model
+    assert "zlib" in (scene / "robot" / "pybullet_data" / "LICENSE.txt").read_text().lower()
     script = (scene / "replay.py").read_text()
     imported = set()
     for node in ast.walk(ast.parse(script)):

@@ -71,7 +71,10 @@ def card_text(info: dict, manifest: dict) -> str:
         "flag it earned; frame 0 is the freshly reset scene. robomimic's `next_obs` is the "
         "observation after the action (the next frame's observation; for the last frame the "
         "final state). One frame is one control step (10 simulation steps at 240 Hz); the "
-        "gripper command is the gripper's state at the end of the step.",
+        "gripper command is the gripper's state at the end of the step. The palmar reflex "
+        "closes the gripper at the simulation step of the first touch, which can fall inside a "
+        "control step: replayed open-loop, such a demo closes the gripper at the start of that "
+        "step instead, slightly earlier than recorded.",
         "",
         *_gallery(info.get("pictures", [])),
         "## Plots",
@@ -141,7 +144,7 @@ def _gallery(pictures: list[str]) -> list[str]:
         return []
     captions = {"gallery.png": "The fittest grasps at the moment of the lift (fixed camera; "
                                "archive cell and fitness on each)",
-                "gallery.gif": "The four fittest grasps, whole episodes, real time",
+                "gallery.gif": "Up to four of the fittest grasps, whole episodes, real time",
                 "decomposition.png": "The object: visual mesh and the convex hulls it collides "
                                      "with"}
     lines = ["## Gallery"]

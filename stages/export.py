@@ -130,6 +130,6 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
         replace_dir(staging, destination)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"
+    log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, scene, card, plots"
         + (f", images from {', '.join(cameras)})" if cameras else ")"))
     return {"dataset": str(destination), "demos": demos}

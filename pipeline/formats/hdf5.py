@@ -21,7 +21,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.formats.episodes import Episode, split  # noqa: F401  (split: public helper)
+from pipeline.formats.episodes import Episode
 
 #: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
 #: registered under ``env_name``: robomimic's rollouts need ``experiment.rollout.enabled=False``.

@@ -18,23 +18,17 @@ from pipeline.atomic import replace_dir, write_json, write_text
 from pipeline.card import card_text, write_plots
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
-from pipeline.formats.episodes import read_replay, replay_cameras
-from pipeline.formats.hdf5 import write_robomimic
-from pipeline.formats.lerobot import write_lerobot
-from pipeline.formats.mcap import write_mcap
+from pipeline.formats.bundle import Source, write_formats
 from pipeline.lock import exclusive
-from pipeline.objects import asset_from_manifest
 from pipeline.provenance import provenance
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, stage_config
-from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import (
     SIM_HZ,
     SIM_STEPS_PER_CONTROL,
     load_robot_config,
     robot_name,
 )
-from pipeline.sim.scene import World
 from pipeline.stage import Stage, StageContext
 from stages.common import ingested_object
 
@@ -148,7 +142,7 @@ def export(config: ExportConfig, context: StageContext) -> dict:
             replace_dir(staging, destination)
         finally:
             shutil.rmtree(staging, ignore_errors=True)
-    context.log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, card, plots"
+    context.log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, scene, card, plots"
                 + (f", images from {', '.join(cameras)})" if cameras else ")"))
     return {"dataset": str(destination), "demos": demos}
 
@@ -194,34 +188,21 @@ def _alive(pid: int) -> bool:
 
 
 def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[int, list]:
-    """Every format, the card and its plots into ``staging``; returns (demos, cameras)."""
-    grasps = run.replay.grasps
+    """Every format, the scene, the card and its plots into ``staging``; returns (demos,
+    cameras)."""
     manifest = ingested_object(run)
     cfg = load_robot_config(config.robot)
-
-    def episodes():
-        return read_replay(grasps, clean_only=config.clean_only)
-
-    demos = write_robomimic(staging / "grasps_robomimic.hdf5", episodes(),
-                            _env_args(cfg, manifest), valid_fraction=config.valid_fraction)
-    fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
-    with World(cfg, asset_from_manifest(manifest)) as world:
-        joint_names = [pb.getJointInfo(world.robot.body, j, physicsClientId=world.client)[1]
-                       .decode() for j in world.robot.movable_joints]
-        messages = write_mcap(staging / "grasps.mcap", episodes(), world,
-                              Path(manifest["urdf"]).with_name("visual.obj"))
-    repo_id = f"qd-grasp/{config.robot}_{manifest['name']}"
-    cameras, image_size = replay_cameras(grasps)
-    write_lerobot(staging / "lerobot", episodes(), repo_id=repo_id, fps=fps,
-                  robot_type=config.robot,
-                  task=f"grasp the {manifest['name'].replace('_', ' ')} and lift it",
-                  joint_names=joint_names, cameras=cameras, image_size=image_size,
-                  valid_fraction=config.valid_fraction)
+    formats = write_formats(staging, Source(run.replay.grasps, config.robot, manifest,
+                                            config.clean_only, config.valid_fraction),
+                            _env_args(cfg, manifest))
+    demos, cameras, repo_id = (formats[k] for k in ("demos", "cameras", "lerobot_repo_id"))
     write_plots(run, staging)
     info = {"robot": config.robot, "object": manifest["name"], "demos": demos,
             "clean_only": config.clean_only, "cameras": cameras,
             "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
-            "mcap_messages": messages, "run_dir": str(run.root.resolve()),
+            "mcap_messages": formats["mcap_messages"], "ee_link": formats["ee_link"],
+            "valid_demos": formats["valid_demos"], "pictures": formats["pictures"],
+            "run_dir": str(run.root.resolve()),
             "stages": {name: read_manifest(run, name) for name in CARD_STAGES},
             "producer": compat.PRODUCER, **provenance()}
     write_json(staging / "dataset_info.json", info)

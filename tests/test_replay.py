@@ -7,45 +7,22 @@ import json
 
 import h5py
 import numpy as np
-import pandas as pd
 import pytest
 
-from pipeline.objects import ingest_object
 from pipeline.replay import RobustnessOptions, perturbations
 from pipeline.rundir import RunDir
 from pipeline.sim.robot_config import load_robot_config
-from pipeline.stage import Execution, StageContext
-from stages.replay import Replay, ReplayConfig
+from stages.replay import Replay
 from tests.sim.grasps import GRASPS, NEVER_TOUCHES
 
 
-def _replay(run_dir, log=lambda *a: None, **options) -> dict:
-    """The replay stage's run on ``run_dir`` in this process (serial executor)."""
-    config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
-                          Execution("serial"))
-    return Replay().run(config, StageContext(RunDir(run_dir), log=log))
-
-
-def _run_dir(tmp_path, genomes):
-    run_dir = tmp_path / "run"
-    (run_dir / "ingest").mkdir(parents=True)
-    (run_dir / "generate").mkdir()
-    manifest = ingest_object("power_drill", robot=load_robot_config("kuka_wsg50"),
-                             log=lambda *a: None)
-    (run_dir / "ingest" / "object.json").write_text(json.dumps(manifest))
-    frame = pd.DataFrame({"cell": list(range(len(genomes))), "success": True, "fitness": 0.5})
-    for k in range(18):
-        frame[f"gene_{k}"] = [g[k] for g in genomes]
-    frame.to_csv(run_dir / "generate" / "success_archive.csv", index=False)
-    return run_dir
-
-
-def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_path):
+def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_path, make_run_dir,
+                                                                            run_replay):
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
-    run_dir = _run_dir(tmp_path, [grasp, NEVER_TOUCHES])  # the second one cannot reproduce
+    run_dir = make_run_dir(tmp_path, [grasp, NEVER_TOUCHES])  # the second one cannot reproduce
     folder = run_dir / "replay"
     folder.mkdir()
-    out = _replay(run_dir, trials=2)
+    out = run_replay(run_dir, trials=2)
     assert out["elites"] == 2 and out["reproduced"] == 1
     assert out["reproduction_rate"] == 0.5 and out["dropped_cells"] == [1]
     with h5py.File(folder / "grasps.h5") as h5:
@@ -66,16 +43,17 @@ def _contents(path) -> dict:
                        {k: h5[name][k][()].tolist() for k in h5[name]}) for name in h5}
 
 
-def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monkeypatch):
+def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monkeypatch,
+                                                                  make_run_dir, run_replay):
     import stages.replay as stage
     from pipeline.executors import make_executor
 
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     genomes = [grasp, NEVER_TOUCHES, grasp]
     monkeypatch.setattr(stage, "CHUNK", 1)
-    reference = _run_dir(tmp_path / "reference", genomes)
+    reference = make_run_dir(tmp_path / "reference", genomes)
     (reference / "replay").mkdir()
-    expected = _replay(reference, trials=1)
+    expected = run_replay(reference, trials=1)
 
     class InterruptedOnSecondChunk:
         def __init__(self, *a):
@@ -90,19 +68,19 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
         def close(self):
             self.inner.close()
 
-    run_dir = _run_dir(tmp_path, genomes)
+    run_dir = make_run_dir(tmp_path, genomes)
     folder = run_dir / "replay"
     folder.mkdir()
     partial = RunDir(run_dir).replay.partial
     monkeypatch.setattr(stage, "make_executor", InterruptedOnSecondChunk)
     with pytest.raises(KeyboardInterrupt):
-        _replay(run_dir, trials=1)
+        run_replay(run_dir, trials=1)
     assert not (folder / "grasps.h5").exists()  # nothing that looks finished
     with h5py.File(partial, "a") as h5:  # as if killed while writing chunk 2
         h5.create_group("grasp_00001").create_dataset("joint_positions", data=[0.0])
     monkeypatch.setattr(stage, "make_executor", make_executor)
     lines = []
-    out = _replay(run_dir, log=lines.append, trials=1)
+    out = run_replay(run_dir, log=lines.append, trials=1)
     assert "replay: resuming at 1/3 elites" in lines
     assert out == {**expected, "grasps": str(folder / "grasps.h5")}
     assert out["reproduced"] == 2 and out["dropped_cells"] == [1]
@@ -118,25 +96,30 @@ def test_perturbations_depend_only_on_the_cell():
     assert abs(np.std(dx) - 0.005) < 0.001
 
 
-def test_replay_records_camera_images_and_export_keeps_them(tmp_path):
+def test_replay_records_camera_images_and_export_keeps_them(tmp_path, make_run_dir, run_replay):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from pipeline.formats.episodes import read_replay, replay_cameras
+    from pipeline.formats.episodes import initial_observation, read_replay, replay_cameras
     from pipeline.formats.lerobot import write_lerobot
+    from pipeline.objects import asset_from_manifest
+    from pipeline.sim.scene import World
 
-    run_dir = _run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
+    run_dir = make_run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
     folder = run_dir / "replay"
     folder.mkdir()
-    _replay(run_dir, trials=0, cameras=("front", "wrist"), image_size=32)
+    run_replay(run_dir, trials=0, cameras=("front", "wrist"), image_size=32)
     grasps = folder / "grasps.h5"
     assert replay_cameras(grasps) == (["front", "wrist"], 32)
-    episode = next(read_replay(grasps))
+    manifest = json.loads((run_dir / "ingest" / "object.json").read_text())
+    with World(load_robot_config("kuka_wsg50"), asset_from_manifest(manifest)) as world:
+        initial = initial_observation(world, ["front", "wrist"], 32)  # frame 0's images too
+    episode = next(read_replay(grasps, initial))
     images = episode.obs["image_front"]
     assert images.shape == (len(episode), 32, 32, 3) and images.dtype == np.uint8
     assert images.std() > 0  # a real picture, not a blank frame
     root = tmp_path / "lerobot"
-    write_lerobot(root, read_replay(grasps), repo_id="t/cam", fps=24, robot_type="kuka_wsg50",
-                  task="grasp", joint_names=[f"j{i}" for i in range(11)],
+    write_lerobot(root, read_replay(grasps, initial), repo_id="t/cam", fps=24,
+                  robot_type="kuka_wsg50", task="grasp", joint_names=[f"j{i}" for i in range(11)],
                   cameras=["front", "wrist"], image_size=32)
     frame = LeRobotDataset("t/cam", root=root)[0]
     assert frame["observation.images.wrist"].shape == (3, 32, 32)  # LeRobot returns CHW

@@ -72,10 +72,10 @@ def card_text(info: dict, manifest: dict) -> str:
         "flag it earned; frame 0 is the freshly reset scene. robomimic's `next_obs` is the "
         "observation after the action (the next frame's observation; for the last frame the "
         "final state). One frame is one control step (10 simulation steps at 240 Hz); the "
-        "gripper command is the gripper's state at the end of the step. The palmar reflex "
-        "closes the gripper at the simulation step of the first touch, which can fall inside a "
-        "control step: replayed open-loop, such a demo closes the gripper at the start of that "
-        "step instead, slightly earlier than recorded.",
+        "gripper command is the one given at the start of the step. The palmar reflex closes "
+        "the gripper at the control step after the first touch, so every motor command falls "
+        "on a control step and the actions, replayed open-loop from the reset scene, reproduce "
+        "the demonstration exactly.",
         "",
         *_gallery(info.get("pictures", [])),
         "## Plots",

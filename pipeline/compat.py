@@ -11,11 +11,19 @@ from pipeline.errors import UserError
 PRODUCER = "qd-grasp"  #: ``dataset_info.json``'s marker of a dataset this tool wrote
 
 
+def evaluation_settings(settings: dict) -> dict:
+    """A manifest's settings with the evaluation version it was made with: manifests from before
+    the version was recorded were made by version 1 (the reflex at the touch's simulation
+    step), so they differ from today's and are not mixed with its results."""
+    return {"evaluation_version": 1, **settings}
+
+
 def generate_settings(settings: dict) -> dict:
     """A generate manifest's settings as this code writes them: older code kept the method as
-    typed ("CMA-MAE"), today's the registry key ("cma_mae")."""
+    typed ("CMA-MAE"), today's the registry key ("cma_mae"); see also ``evaluation_settings``."""
     from pipeline.qd.methods import method_key
 
+    settings = evaluation_settings(settings)
     try:
         return {**settings, "method": method_key(settings["method"])}
     except (KeyError, UserError):

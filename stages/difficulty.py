@@ -9,12 +9,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from pipeline import compat
 from pipeline.atomic import write_json
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.results import Batch
 from pipeline.resume import Progress
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
+from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from pipeline.stats import wilson_interval
@@ -55,6 +57,13 @@ class Difficulty(Stage):
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
         return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
                                 check_seed(args.seed), execution(args))
+
+    def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
+        return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
+                "seed": config.seed, "evaluation_version": EVALUATION_VERSION}
+
+    def normalize(self, settings: dict) -> dict:
+        return compat.evaluation_settings(settings)
 
     def outputs(self, config: DifficultyConfig, run: RunDir) -> list[Path]:
         return [run.difficulty.result]

@@ -26,6 +26,7 @@ from pipeline.qd.generation import (
 from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
+from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import (
@@ -75,7 +76,8 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int, seed
 def _settings(config: GenerateConfig) -> dict:
     """What the manifest records: the search's settings, not how or where it ran."""
     return {"robot": config.robot, "object": config.object, "method": config.method,
-            "budget": config.budget, "seed": config.seed, "params": vars(config.params)}
+            "budget": config.budget, "seed": config.seed, "params": vars(config.params),
+            "evaluation_version": EVALUATION_VERSION}
 
 
 class Generate(Stage):

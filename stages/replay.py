@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from pipeline import compat
 from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
@@ -23,6 +24,7 @@ from pipeline.resume import Progress
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, upstream_sha256
 from pipeline.sim.cameras import check_cameras
+from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import add_executor_arguments, execution, ingested_object
 
@@ -102,7 +104,11 @@ class Replay(Stage):
         archive = run.generate.success_archive
         return {"robot": config.robot, "object": config.object,
                 "robustness": vars(config.robustness),
-                "success_archive_sha256": file_sha256(archive) if archive.exists() else None}
+                "success_archive_sha256": file_sha256(archive) if archive.exists() else None,
+                "evaluation_version": EVALUATION_VERSION}
+
+    def normalize(self, settings: dict) -> dict:
+        return compat.evaluation_settings(settings)
 
     def outputs(self, config: ReplayConfig, run: RunDir) -> list[Path]:
         return [run.replay.grasps, run.replay.summary]

@@ -90,3 +90,24 @@ def run_replay():
         return Replay().run(config, StageContext(RunDir(run_dir), log=log))
 
     return run
+
+
+@pytest.fixture(scope="session")
+def plant_archive():
+    """plant_archive(run_dir, frame) → write ``frame`` as generate's success archive and record
+    it in generate's manifest, as if the search had found those grasps (short test searches
+    find none)."""
+    import json
+
+    from pipeline.catalogue import file_sha256
+    from pipeline.rundir import RunDir
+
+    def plant(run_dir: Path, frame) -> None:
+        files = RunDir(run_dir).generate
+        frame.to_csv(files.success_archive, index=False)
+        manifest = json.loads(files.manifest.read_text())
+        manifest["outputs"].update(success_archive_sha256=file_sha256(files.success_archive),
+                                   success_cells=len(frame))
+        files.manifest.write_text(json.dumps(manifest))
+
+    return plant

@@ -64,7 +64,7 @@ def test_make_dataset_with_extend_grows_the_dataset_in_place(tmp_path, capsys):
     assert info["stages"]["generate"]["outputs"]["summary"]["extended_from"] == [10]
 
 
-def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
+def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys, plant_archive):
     import h5py
     import pandas as pd
     import torch
@@ -80,11 +80,10 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys):
     search = ["--budget", "4", "--batch-size", "4", "--initial-population", "4"]
     assert main(["generate", *common, *search]) == 0
     # A search this short finds nothing: put a known grasp in its success archive instead.
-    archive = run_dir / "generate" / "success_archive.csv"
     row = {"cell": 7, "success": True, "fitness": 0.5, "descriptor_x": 0.0,
            "descriptor_y": 0.0, "descriptor_z": 0.0}
     row.update({f"gene_{k}": g for k, g in enumerate(GRASPS[("kuka_wsg50", "power_drill")])})
-    pd.DataFrame([row]).to_csv(archive, index=False)
+    plant_archive(run_dir, pd.DataFrame([row]))
     export = ["export", *common, "--robustness-trials", "0", "--valid-fraction", "0",
               "--dataset-dir", str(dataset)]
     capsys.readouterr()

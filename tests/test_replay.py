@@ -135,3 +135,21 @@ def test_unknown_camera_is_a_user_error(tmp_path):
                               scheduler=None)
     with pytest.raises(UserError, match="unknown camera"):
         Replay().configure(args)
+
+
+@pytest.mark.parametrize("robot, obj", [("kuka_wsg50", "power_drill"), ("kuka_allegro", "mug")])
+def test_recorded_actions_replay_the_rollout_exactly(robot, obj, ingested):
+    # Every motor command falls on a control step (the reflex closes on the next one), so the
+    # 24 Hz actions of a demonstration reproduce it bit for bit from the reset scene.
+    from pipeline.replay import play_actions
+    from pipeline.sim.evaluation import evaluate
+    from pipeline.sim.scene import World
+
+    with World(load_robot_config(robot), ingested(obj, robot)) as world:
+        result = evaluate(world, np.array(GRASPS[(robot, obj)]), record=True)
+        t = result.trajectory
+        actions = np.column_stack([t["arm_targets"], t["gripper_closed"]])
+        played = play_actions(world, actions, result.primitive)
+    assert result.success and played["held"]
+    assert np.array_equal(played["object_position"], t["object_pose"][-1, :3])
+    assert np.array_equal(played["object_orientation"], t["object_pose"][-1, 3:])

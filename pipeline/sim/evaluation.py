@@ -27,6 +27,15 @@ __all__ = ["EvalResult", "PlausibilityLimits", "Rollout", "evaluate"]
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
 CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold after closing starts
+#: When the palmar reflex closes the hand after the first touch: at the next control-step
+#: boundary (the default: every motor command then falls on a control step, so a demonstration's
+#: 24 Hz actions replay it exactly), or at the very simulation step of the touch (the rule before
+#: 2026-12; ``benchmarks/reflex_timing.py`` compares the two).
+REFLEX_TIMINGS = ("control_step", "sim_step")
+#: Raised whenever a change gives some genome another result. Every stage that evaluates records
+#: it, so a run folder (or a kept study run) made by an older evaluation is never mixed with new
+#: results: 1 = the reflex at the touch's simulation step; 2 = on the next control step.
+EVALUATION_VERSION = 2
 
 
 @dataclass
@@ -83,8 +92,10 @@ class Rollout:
     """One rollout of a genome in a freshly reset world, advanced one control step at a time."""
 
     def __init__(self, world: World, genome: np.ndarray, schedule: str,
-                 limits: PlausibilityLimits) -> None:
-        self.world, self.limits = world, limits
+                 limits: PlausibilityLimits, reflex: str = "control_step") -> None:
+        if reflex not in REFLEX_TIMINGS:
+            raise ValueError(f"reflex must be one of {REFLEX_TIMINGS}, got {reflex!r}")
+        self.world, self.limits, self.reflex = world, limits, reflex
         cfg, robot, c = world.robot_config, world.robot, world.client
         self.waypoints = decode(genome, cfg)
         self.n_ctrl = cfg.control_steps
@@ -110,6 +121,8 @@ class Rollout:
 
     def arm_targets(self, step: int) -> list[float]:
         """The arm's targets for control step ``step``: the plan through IK, or a hold."""
+        if self.touch is not None and not self.closed:  # the reflex, on this step's boundary
+            self._palmar_reflex(self.touch.step)
         if step >= self.n_ctrl:  # the final 1 s hold: the arm keeps its pose, the hand shut
             if step == self.n_ctrl:
                 self.hold_targets = motors.arm_positions(self.world)
@@ -127,18 +140,24 @@ class Rollout:
             pb.stepSimulation(physicsClientId=self.world.client)
             self.sim_steps += 1
             if self.touch is None and step < self.n_ctrl and checks.gripper_touches(self.world):
-                arm_targets = self._palmar_reflex(step)
+                self.touch = self._first_touch(step)
+                if self.reflex == "sim_step":
+                    arm_targets = self._palmar_reflex(step)
         return arm_targets
 
-    def _palmar_reflex(self, step: int) -> list[float]:
-        """First touch: record it, close the hand, hold the arm still around the touch."""
+    def _first_touch(self, step: int) -> Touch:
+        """Where and when the gripper first touched the object, and how the object stood."""
         world, c = self.world, self.world.client
         ee = pb.getLinkState(world.robot.body, world.robot.ik_link,
                              computeForwardKinematics=True, physicsClientId=c)
         pos, quat = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
-        self.touch = Touch(step, np.array(ee[4]),
-                           float(np.linalg.norm(np.subtract(pos, self.object_pos0))),
-                           _tilt_degrees(self.object_quat0, quat), checks.object_on_table(world))
+        return Touch(step, np.array(ee[4]),
+                     float(np.linalg.norm(np.subtract(pos, self.object_pos0))),
+                     _tilt_degrees(self.object_quat0, quat), checks.object_on_table(world))
+
+    def _palmar_reflex(self, step: int) -> list[float]:
+        """Close the hand and hold the arm still around the touch of control step ``step``."""
+        world = self.world
         motors.command_hand(world, world.robot.close_targets[self.waypoints.primitive])
         self.closed = True
         self.hold_until = step + world.robot_config.hold_control_steps
@@ -208,17 +227,18 @@ class Rollout:
 def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
              record: bool = False, limits: PlausibilityLimits = PlausibilityLimits(),
              perturbation: Perturbation | None = None, cameras: tuple[str, ...] = (),
-             image_size: int = 128) -> EvalResult:
+             image_size: int = 128, reflex: str = "control_step") -> EvalResult:
     """Reset the world, roll out ``genome`` and return the result.
 
     With ``record``, the result carries the trajectory at the control rate, plus one RGB image
     per step for each of ``cameras`` (rendering does not touch the physics).
 
     Raises:
-        ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``.
+        ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``
+            or ``reflex``.
     """
     world.reset(perturbation)
-    rollout = Rollout(world, genome, schedule, limits)
+    rollout = Rollout(world, genome, schedule, limits, reflex)
     recorder = Recorder(cameras, image_size) if record else None
     for step in range(rollout.total_steps):
         arm_targets = rollout.arm_targets(step)

@@ -28,6 +28,7 @@ def test_every_command_has_help(command):
     assert info.value.code == 0
 
 
+@pytest.mark.slow
 def test_unknown_object_is_one_line_and_exit_2():
     out = _run("ingest", "--object", "powerdrill")
     assert out.returncode == 2
@@ -59,6 +60,7 @@ def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
     assert Path(cached).exists()
 
 
+@pytest.mark.slow
 def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     run_dir = tmp_path / "r"
     tiny = ["--n-ed", "4", "--budget", "8", "--batch-size", "4", "--initial-population", "4",
@@ -93,6 +95,7 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert (run_dir / "generate" / "metrics.csv").exists()
 
 
+@pytest.mark.slow
 def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsys):
     from tests.meshes import box
 
@@ -138,6 +141,7 @@ def test_dataset_refuses_bad_flags_of_any_stage_before_running_one(tmp_path, cap
     assert not run_dir.exists()  # not even ingest ran
 
 
+@pytest.mark.slow
 def test_evaluate_replays_a_grasp_on_the_asset_the_ingest_flags_describe(capsys):
     from tests.sim.grasps import GRASPS
 

@@ -16,6 +16,7 @@ from pipeline.study_report import method_style
 from pipeline.study_stats import significance, top10_per_seed
 
 
+@pytest.mark.slow
 def test_every_method_runs_on_the_real_domain_and_lands_in_the_report(tmp_path, capsys):
     out = tmp_path / "study"
     args = ["compare", "--robot", "kuka_wsg50", "--object", "power_drill", "--methods", "all",
@@ -54,6 +55,7 @@ def test_bad_input_fails_before_running_anything(tmp_path, capsys, flags, messag
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_an_interrupted_study_stops_as_interrupted_not_as_a_failed_run(tmp_path, capsys,
                                                                         monkeypatch):
     import stages.generate as generate_stage
@@ -186,6 +188,7 @@ def test_a_study_split_over_processes_reports_every_seed_found(tmp_path):
     assert seeds_on_disk(["me_scs", "ns"], tmp_path, kept) == [0, 3, 5]
 
 
+@pytest.mark.slow
 def test_runs_kept_in_results_survive_their_run_directories(tmp_path, capsys):
     import shutil
 

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from stages.export import exported_from
+
+pytestmark = pytest.mark.slow  # real physics end to end
 
 
 def _generate_manifest(run_dir, **config):

@@ -298,12 +298,13 @@ def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_p
 
     def interrupted_on_second_batch(*args):
         inner, calls = make_executor(*args), []
+        real = inner.map
 
         def map_(items):
             calls.append(1)
             if len(calls) == 2:
                 raise KeyboardInterrupt
-            return inner.map(items)
+            return real(items)
         inner.map = map_
         return inner
 

@@ -15,6 +15,8 @@ from pipeline.sim.robot_config import load_robot_config
 from stages.replay import Replay
 from tests.sim.grasps import GRASPS, NEVER_TOUCHES
 
+pytestmark = pytest.mark.slow  # real physics end to end
+
 
 def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_path, make_run_dir,
                                                                             run_replay):

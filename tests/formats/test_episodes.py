@@ -8,6 +8,8 @@ import pytest
 
 from pipeline.formats.episodes import OBS_KEYS, read_replay, split, split_ranges
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 
 def test_observation_precedes_its_action_and_starts_at_the_initial_state(episodes, initial):
     episode = next(episodes())

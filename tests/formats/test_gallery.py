@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from pipeline.gallery import best_grasps, lift_step, write_gallery
+
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
 
 def test_lift_step_is_the_first_closed_and_lifted_step():

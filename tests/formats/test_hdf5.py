@@ -12,6 +12,8 @@ from pipeline.formats.episodes import OBS_KEYS
 from pipeline.formats.hdf5 import action_limits, env_args, raw_actions, write_robomimic
 from tests.formats.conftest import GENOME
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 
 def test_robomimic_layout(episodes, world, tmp_path):
     path = tmp_path / "demo.hdf5"

@@ -13,6 +13,8 @@ from pipeline.formats.hdf5 import write_robomimic
 from pipeline.formats.lerobot import EPISODES_META, SPLITS, write_lerobot
 from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 REPO = "qd-grasp/test_power_drill"
 JOINTS = [f"j{i}" for i in range(11)]
 

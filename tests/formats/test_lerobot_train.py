@@ -12,6 +12,8 @@ import pytest
 from pipeline.formats.lerobot import SPLITS
 from tests.formats.test_lerobot import REPO, lerobot_root  # noqa: F401  (fixture)
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 TINY = {  # a few thousand parameters: the point is that the data loads and a step runs
     "act": ["--policy.dim_model=32", "--policy.n_heads=2", "--policy.dim_feedforward=64",
             "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1",

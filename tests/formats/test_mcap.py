@@ -11,6 +11,8 @@ from mcap.reader import make_reader
 from pipeline.formats.mcap import SCHEMA_DIR, TOPICS, write_mcap
 from pipeline.sim.bullet import pb
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 
 @pytest.fixture
 def mcap_log(episodes, world, manifest, tmp_path):

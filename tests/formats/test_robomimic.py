@@ -11,6 +11,8 @@ import pytest
 from pipeline.formats.episodes import OBS_KEYS
 from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
 
+pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
+
 pytest.importorskip("robomimic")
 
 

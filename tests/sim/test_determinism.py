@@ -8,12 +8,15 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from pipeline.paths import REPO_ROOT
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
 from tests.sim.grasps import GRASPS
+
+pytestmark = pytest.mark.slow  # real physics end to end
 
 
 def _same(a, b) -> bool:

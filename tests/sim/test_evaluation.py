@@ -10,6 +10,8 @@ from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
 from tests.sim.grasps import GRASPS, KNOCKS_OVER_DRILL, NEVER_TOUCHES
 
+pytestmark = pytest.mark.slow  # real physics end to end
+
 
 def _world(robot: str, obj: str, ingested) -> World:
     return World(load_robot_config(robot), ingested(obj, robot))

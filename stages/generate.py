@@ -14,11 +14,12 @@ from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
-    CHECKPOINT,
+    Checkpoint,
     GenerationState,
     extend,
     load_checkpoint,
     new_state,
+    remove_checkpoints,
     run_generation,
 )
 from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
@@ -82,15 +83,18 @@ def continues(previous: dict, config: dict, args: argparse.Namespace, folder: Pa
     """Whether the finished run ``previous`` may be continued instead of replaced (--extend).
 
     Checked before the runner touches the folder: extending needs the finished run's checkpoint.
+
+    Raises:
+        UserError: not --extend, or no usable checkpoint of the finished run.
     """
     old_budget = previous.get("budget", 0)
     if {**previous, "budget": config["budget"]} != config or old_budget >= config["budget"]:
         return False
     if not args.extend:
         raise _finished_run(folder, old_budget, config["budget"])
-    state = load_checkpoint(folder)
-    if (state is None or state.evaluations != old_budget
-            or not _same(state.config_hash, previous, args)):
+    saved = load_checkpoint(folder)  # a damaged or pickled one raises its own line
+    if (saved is None or saved.evaluations != old_budget
+            or not _same(saved.config_hash, previous, args)):
         raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing or "
                         f"from an older format); pass --force generate to start over")
     return True
@@ -110,36 +114,64 @@ def _params(args: argparse.Namespace) -> MethodParams:
     return MethodParams(batch_size=args.batch_size, initial_population=args.initial_population)
 
 
-def _resumable_state(state: GenerationState | None, args: argparse.Namespace, folder: Path,
-                     log) -> GenerationState | None:
-    """The checkpointed state to go on from under this config, or None to start afresh."""
-    if state is None or getattr(args, "force", False):  # --force generate searches again
+def _saved_checkpoint(args: argparse.Namespace, folder: Path, fresh: GenerationState,
+                      upstream: str | None, log) -> Checkpoint | None:
+    """The checkpoint this run may go on from, or None to search afresh.
+
+    Raises:
+        CheckpointError: a pickled, damaged or foreign checkpoint (--force generate removes it).
+    """
+    if getattr(args, "force", False):  # --force generate searches again, whatever is there
+        remove_checkpoints(folder)
+        return None
+    saved = load_checkpoint(folder)
+    if saved is not None and not saved.current(fresh.method):
+        log("generate: the checkpoint was written by an older version of the search code; "
+            "starting over")
+        return None
+    if saved is not None and saved.upstream not in (None, upstream):
+        log("generate: the object changed since the checkpoint was written; starting over")
+        return None
+    return saved
+
+
+def _resumable_state(saved: Checkpoint | None, fresh: GenerationState,
+                     args: argparse.Namespace, folder: Path, log) -> GenerationState | None:
+    """``fresh`` restored from the checkpoint to go on from under this config, or None to
+    start afresh.
+
+    Raises:
+        UserError: the checkpoint is of another config, or of a finished run and no --extend.
+    """
+    if saved is None:
         return None
     ours = config(args)
     digest = config_hash(ours)
-    if _same(state.config_hash, ours, args):
+    if _same(saved.config_hash, ours, args):
+        state = saved.restore(fresh)
         state.config_hash = digest
         if state.evaluations > 0:
             log(f"generate: resuming at {state.evaluations}/{args.budget} evaluations")
         return state
     # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = _same(state.config_hash, {**ours, "budget": state.evaluations}, args)
-    if finished and state.evaluations < args.budget:
+    finished = _same(saved.config_hash, {**ours, "budget": saved.evaluations}, args)
+    if finished and saved.evaluations < args.budget:
         if not args.extend:
-            raise _finished_run(folder, state.evaluations, args.budget)
-        log(f"generate: extending the finished {state.evaluations}-evaluation run to "
+            raise _finished_run(folder, saved.evaluations, args.budget)
+        log(f"generate: extending the finished {saved.evaluations}-evaluation run to "
             f"{args.budget}" + {True: " (its last generation was cut short, so the result will "
                                       "differ from a run started with this budget)",
                                 None: " (an older checkpoint: whether the result equals a run "
                                       "started with this budget is unknown)",
-                                False: ""}[state.truncated])
+                                False: ""}[saved.truncated])
+        state = saved.restore(fresh)
         extend(state, digest)
         return state
-    heading_for = getattr(state, "budget", None)
-    if heading_for is not None and _same(state.config_hash, {**ours, "budget": heading_for},
+    heading_for = saved.budget
+    if heading_for is not None and _same(saved.config_hash, {**ours, "budget": heading_for},
                                          args):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
-                        f"{heading_for} ({state.evaluations} evaluations done); rerun with "
+                        f"{heading_for} ({saved.evaluations} evaluations done); rerun with "
                         f"--budget {heading_for} to finish it, or pass --force generate to "
                         f"discard it")
     raise UserError(f"{folder} holds an unfinished run with another config; pass --force "
@@ -168,16 +200,9 @@ def run(args: argparse.Namespace, folder: Path, log) -> dict:
     manifest = ingested_object(folder)
     digest = config_hash(config(args))
     upstream = upstream_sha256(folder.parent, REQUIRES)
-    state = load_checkpoint(folder)
-    if state is None and (folder / CHECKPOINT).exists():
-        log("generate: the checkpoint was written by an older version of the search code; "
-            "starting over")
-    if state is not None and state.upstream not in (None, upstream):
-        log("generate: the object changed since the checkpoint was written; starting over")
-        state = None
-    state = _resumable_state(state, args, folder, log)
-    if state is None:
-        state = new_state(digest, method, cfg, args.seed)
+    fresh = new_state(digest, method, cfg, args.seed)
+    saved = _saved_checkpoint(args, folder, fresh, upstream, log)
+    state = _resumable_state(saved, fresh, args, folder, log) or fresh
     state.budget = args.budget  # lets a later rerun name the budget it was heading for
     state.upstream = upstream
     executor = make_executor(args.executor, EvaluateTask(args.robot, manifest), args.workers,

@@ -13,6 +13,8 @@ import pytest
 
 from pipeline.cli import main
 from pipeline.paths import REPO_ROOT
+from pipeline.qd.generation import CHECKPOINT, LEGACY_CHECKPOINT
+from pipeline.qd.state import pack, unpack
 
 SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "30",
          "--batch-size", "10", "--initial-population", "10", "--checkpoint-every", "10"]
@@ -34,7 +36,7 @@ def _outputs(run_dir) -> dict:
 def test_kill_9_then_resume_equals_an_uninterrupted_run_on_another_executor(tmp_path):
     reference = _generate(tmp_path / "reference", "--executor", "processes", "--workers", "2")
     killed = _generate(tmp_path / "killed", "--executor", "serial")
-    checkpoint = tmp_path / "killed" / "generate" / "checkpoint.pkl"
+    checkpoint = tmp_path / "killed" / "generate" / CHECKPOINT
     deadline = time.time() + 300
     while not checkpoint.exists() and time.time() < deadline and killed.poll() is None:
         time.sleep(0.05)
@@ -120,7 +122,7 @@ def test_extending_past_a_cut_generation_says_it_differs(tmp_path, capsys):
 
 def test_extend_refuses_without_the_finished_runs_checkpoint(tmp_path, capsys):
     assert main(_small(tmp_path / "r", 10)) == 0
-    (tmp_path / "r" / "generate" / "checkpoint.pkl").unlink()
+    (tmp_path / "r" / "generate" / CHECKPOINT).unlink()
     capsys.readouterr()
     assert main(_small(tmp_path / "r", 20, "--extend")) == 2  # not a silent restart from 0
     assert "no checkpoint of its finished run to extend" in capsys.readouterr().err
@@ -185,10 +187,16 @@ def test_sigterm_saves_the_last_generation_and_the_rerun_resumes_there(tmp_path,
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
+def _rewrite_checkpoint(run_dir, change) -> None:
+    """Apply ``change`` to the state tree of ``run_dir``'s generate checkpoint."""
+    path = run_dir / "generate" / CHECKPOINT
+    tree = unpack(path.read_bytes())
+    change(tree)
+    path.write_bytes(pack(tree))
+
+
 def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, capsys,
                                                                     monkeypatch):
-    import pickle
-
     import stages.generate as generate_stage
 
     real = generate_stage.run_generation
@@ -198,10 +206,9 @@ def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, cap
     monkeypatch.setattr(generate_stage, "run_generation", killed_at_20)
     assert main(_small(tmp_path / "r", 30)) == 130
     monkeypatch.setattr(generate_stage, "run_generation", real)
-    path = tmp_path / "r" / "generate" / "checkpoint.pkl"
-    state = pickle.loads(path.read_bytes())
-    state.format = 1  # as pickled before the search code changed
-    path.write_bytes(pickle.dumps(state))
+    # as written before the method's search changed (its class raised STATE_VERSION since)
+    _rewrite_checkpoint(tmp_path / "r", lambda tree: tree["method"].update(
+        version=tree["method"]["version"] - 1))
     capsys.readouterr()
     assert main(_small(tmp_path / "r", 30)) == 0
     out = capsys.readouterr().out
@@ -209,18 +216,68 @@ def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, cap
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
-def test_an_older_checkpoint_extends_but_cannot_vouch_for_exactness(tmp_path):
-    import pickle
-
+def test_a_checkpoint_that_never_recorded_a_cut_extends_but_cannot_vouch_for_exactness(
+        tmp_path):
     assert main(_small(tmp_path / "r", 10)) == 0
-    path = tmp_path / "r" / "generate" / "checkpoint.pkl"
-    state = pickle.loads(path.read_bytes())
-    for name in ("truncated", "budget"):  # fields a checkpoint of the previous code lacks
-        del state.__dict__[name]
-    path.write_bytes(pickle.dumps(state))
+    _rewrite_checkpoint(tmp_path / "r", lambda tree: tree.update(truncated=None, budget=None))
     assert main(_small(tmp_path / "r", 20, "--extend")) == 0
     summary = json.loads((tmp_path / "r" / "generate" / "summary.json").read_text())
     assert summary["extended_from"] == [10] and summary["equals_a_fresh_run"] is None
+
+
+class _Payload:
+    """Unpickling it creates ``path``, as a crafted checkpoint could run any command."""
+
+    def __init__(self, path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_a_crafted_pickle_checkpoint_is_refused_never_executed(tmp_path, capsys):
+    import pickle
+
+    sentinel = tmp_path / "pwned"
+    folder = tmp_path / "r" / "generate"
+    folder.mkdir(parents=True)
+    (folder / LEGACY_CHECKPOINT).write_bytes(pickle.dumps(_Payload(sentinel)))
+    capsys.readouterr()
+    assert main(_small(tmp_path / "r", 10)) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert LEGACY_CHECKPOINT in line and "never loaded" in line and "--force generate" in line
+    assert not sentinel.exists()
+    assert main(_small(tmp_path / "r", 10, "--force", "generate")) == 0  # the way out
+    assert not sentinel.exists() and not (folder / LEGACY_CHECKPOINT).exists()
+    assert (folder / CHECKPOINT).exists()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage"])
+def test_a_damaged_checkpoint_is_one_line_and_force_generate_gets_past_it(
+        tmp_path, capsys, monkeypatch, damage):
+    import stages.generate as generate_stage
+
+    real = generate_stage.run_generation
+    assert main(_small(tmp_path / "fresh", 30)) == 0
+    monkeypatch.setattr(generate_stage, "run_generation", _killed_after(20))
+    assert main(_small(tmp_path / "r", 30)) == 130
+    monkeypatch.setattr(generate_stage, "run_generation", real)
+    path = tmp_path / "r" / "generate" / CHECKPOINT
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3] if damage == "truncated" else b"\x00garbage" * 50)
+    capsys.readouterr()
+    for _ in range(2):  # every rerun says the same, nothing is overwritten meanwhile
+        assert main(_small(tmp_path / "r", 30)) == 2
+        line = _one_line(capsys.readouterr().err)
+        assert str(path) in line and "--force generate" in line
+    assert main(_small(tmp_path / "r", 30, "--force", "generate")) == 0
+    assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
 def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
@@ -269,8 +326,6 @@ def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path)
 
 
 def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path, capsys):
-    import pickle
-
     from pipeline.runner import config_hash, stage_config
 
     run_dir = tmp_path / "r"
@@ -281,10 +336,7 @@ def test_a_run_of_older_code_with_the_method_spelled_out_still_resumes(tmp_path,
     old = {**stage_config(manifest["config"]), "method": "ME-scs"}
     manifest["config"], manifest["config_hash"] = old, config_hash(old)
     path.write_text(json.dumps(manifest))
-    checkpoint = run_dir / "generate" / "checkpoint.pkl"
-    state = pickle.loads(checkpoint.read_bytes())
-    state.config_hash = config_hash(old)
-    checkpoint.write_bytes(pickle.dumps(state))
+    _rewrite_checkpoint(run_dir, lambda tree: tree.update(config_hash=config_hash(old)))
     capsys.readouterr()
     assert main(_small(run_dir, 10, "--method", "ME-scs")) == 0
     assert "generate: up to date" in capsys.readouterr().out

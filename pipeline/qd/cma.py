@@ -17,6 +17,10 @@ Consequences of running pyribs as the paper did, kept on purpose:
 - The sentinel (0, 0, 0) occupies a real cell of the method's grid. In CMA-MAE that cell's threshold
   creeps up from f_min towards 0, so non-touching solutions keep "improving" it.
 
+When the budget cuts a generation short, the ES is told nothing (it cannot take a partial
+generation); if the run is later extended, the next ask returns the rest of that generation and
+the ES is told the whole of it, as in a run that was never cut.
+
 Genomes are clipped to the box [-1, 1] before evaluation rather than passing bounds to pyribs: its
 ES resamples out-of-box genes until they fit, and once a step size has grown on the flat grasping
 landscape that loop took ~60 ms per genome (minutes per run on the toy problem). The ES keeps its
@@ -30,8 +34,15 @@ from ribs.emitters import EvolutionStrategyEmitter
 from ribs.schedulers import Scheduler
 
 from pipeline.qd.archives import grid_archive
+from pipeline.qd.base import Method, batch_state, load_batch
 from pipeline.qd.novelty import with_sentinel
 from pipeline.qd.results import Batch
+from pipeline.qd.ribs_state import (
+    archive_state,
+    load_archive_state,
+    load_scheduler_state,
+    scheduler_state,
+)
 from pipeline.qd.variation import uniform_genomes
 from pipeline.sim.robot_config import RobotConfig
 
@@ -41,7 +52,7 @@ THRESHOLD_MIN = -1.0  #: f_min; objectives (fitness, 0 unless success) lie in [0
 LEARNING_RATES = {"cma_es": 0.0, "cma_me": 1.0, "cma_mae": 0.01}
 
 
-class CmaSearch:
+class CmaSearch(Method):
     """A pyribs scheduler of CMA-ES emitters from one uniformly drawn starting mean."""
 
     #: 2: the authors' objective (fitness, 0 unless success) and, for CMA-ME, their rules
@@ -51,9 +62,8 @@ class CmaSearch:
     def __init__(self, name: str, cfg: RobotConfig, seed: int, *, learning_rate: float,
                  n_emitters: int = N_EMITTERS, emitter_batch: int = EMITTER_BATCH,
                  sigma0: float = 0.5) -> None:
-        self.name = name
+        super().__init__(name)
         self.learning_rate = learning_rate
-        self.state_version = self.STATE_VERSION
         self.archive = grid_archive(cfg, seed=seed, learning_rate=learning_rate,
                                     threshold_min=THRESHOLD_MIN)
         seeds = np.random.SeedSequence(seed).spawn(n_emitters + 1)
@@ -70,17 +80,21 @@ class CmaSearch:
                                              **rules)
                     for emitter_seed in seeds[1:]]
         self.scheduler = Scheduler(self.archive, emitters)
-        self.asked = 0
+        self.generation: np.ndarray | None = None  #: the clipped genomes of the ES's ask
+        self.partial: Batch | None = None  #: results of a generation the budget cut short
 
-    def ask(self) -> np.ndarray:
-        genomes = self.scheduler.ask()
-        self.asked = len(genomes)
-        return np.clip(genomes, -1.0, 1.0)
+    def _ask(self) -> np.ndarray:
+        if self.partial is not None:  # an extended run: finish the cut generation first
+            return self.generation[len(self.partial):]
+        self.generation = np.clip(self.scheduler.ask(), -1.0, 1.0)
+        return self.generation
 
-    def tell(self, batch: Batch) -> None:
-        if len(batch) < self.asked:
-            # The budget cut the last generation short; an ES cannot take a partial
-            # generation, and nothing is asked after it.
+    def _tell(self, batch: Batch) -> None:
+        if self.partial is not None:
+            batch, self.partial = self.partial.concat(batch), None
+        if len(batch) < len(self.generation):
+            # The budget cut the generation short; an ES cannot take a partial one.
+            self.partial = batch
             return
         # The authors' objective: the fitness, 0 unless success (not our archives' success +
         # fitness). The scale matters once α > 0: an empty cell's threshold is f_min = -1, so
@@ -88,3 +102,14 @@ class CmaSearch:
         self.scheduler.tell(batch.fitness,
                             with_sentinel(batch.descriptors, batch.eligible),
                             success=batch.success, fitness=batch.fitness)
+
+    def _state(self) -> dict:
+        return {"archive": archive_state(self.archive),
+                "scheduler": scheduler_state(self.scheduler), "generation": self.generation,
+                "partial": batch_state(self.partial)}
+
+    def _load_state(self, state: dict) -> None:
+        load_archive_state(self.archive, state["archive"])
+        load_scheduler_state(self.scheduler, state["scheduler"])
+        self.generation = state["generation"]
+        self.partial = load_batch(state["partial"])

@@ -11,6 +11,7 @@ import numpy as np
 from ribs.emitters import EmitterBase
 
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_among
+from pipeline.qd.state import array, restore_rng, rng_state
 from pipeline.qd.variation import mutate, uniform_genomes
 
 #: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
@@ -104,6 +105,23 @@ class ParentSelectionEmitter(EmitterBase):
         children = mutate(parents, self.rng, self.sigma, self.gene_probability)
         self.asked += len(children)
         return children
+
+    def state_dict(self) -> dict:
+        """The emitter's generator, counter and last parents, as plain data."""
+        return {"rng": rng_state(self.rng), "asked": self.asked,
+                "last_parents": self.last_parents}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state_dict()``'s data.
+
+        Raises:
+            StateError: a malformed state.
+        """
+        self.rng = restore_rng(state["rng"])
+        self.asked = int(state["asked"])
+        parents = state["last_parents"]
+        self.last_parents = None if parents is None else array(parents, shape=(-1,),
+                                                               name="last_parents")
 
 
 def pareto_order(a: np.ndarray, b: np.ndarray, needed: int) -> np.ndarray:

@@ -14,10 +14,12 @@ import numpy as np
 
 from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
+from pipeline.qd.base import Method
 from pipeline.qd.cma import LEARNING_RATES, CmaSearch
 from pipeline.qd.emitters import ParentSelectionEmitter
 from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
+from pipeline.qd.ribs_state import archive_state, load_archive_state
 from pipeline.qd.serene import Serene
 from pipeline.sim.robot_config import RobotConfig
 
@@ -32,28 +34,35 @@ class MethodParams:
     gene_probability: float = 0.3
 
 
-class MapElites:
+class MapElites(Method):
     """MAP-Elites on the 24 × 25 × 25 grid with a parent-selection rule (ME-rand, ME-scs)."""
 
     def __init__(self, name: str, selection: str, cfg: RobotConfig, seed: int,
                  params: MethodParams) -> None:
-        self.name = name
+        super().__init__(name)
         self.archive = grid_archive(cfg, seed=seed)
         self.emitter = ParentSelectionEmitter(
             self.archive, selection=selection, sigma=params.sigma,
             gene_probability=params.gene_probability, batch_size=params.batch_size,
             initial_population=params.initial_population, seed=seed + 1)
 
-    def ask(self) -> np.ndarray:
+    def _ask(self) -> np.ndarray:
         return self.emitter.ask()
 
-    def tell(self, batch: Batch) -> None:
+    def _tell(self, batch: Batch) -> None:
         mask = batch.eligible  # non-eligible evaluations never occupy a cell
         if mask.any():
             objective = archive_objective(batch.success[mask], batch.fitness[mask])
             info = self.archive.add(batch.genomes[mask], objective, batch.descriptors[mask],
                                     success=batch.success[mask], fitness=batch.fitness[mask])
             self.emitter.tell(batch.genomes[mask], objective, batch.descriptors[mask], info)
+
+    def _state(self) -> dict:
+        return {"archive": archive_state(self.archive), "emitter": self.emitter.state_dict()}
+
+    def _load_state(self, state: dict) -> None:
+        load_archive_state(self.archive, state["archive"])
+        self.emitter.load_state_dict(state["emitter"])
 
 
 def _map_elites(name: str, selection: str):
@@ -75,7 +84,7 @@ def _serene(cfg: RobotConfig, seed: int, p: MethodParams) -> Serene:
                   gene_probability=p.gene_probability)
 
 
-METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], object]] = {
+METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], Method]] = {
     "random": _population("random", "random"),
     "fit": _population("fit", "fitness"),
     "ns": _population("ns", "novelty"),
@@ -106,6 +115,11 @@ def method_key(name: str) -> str:
     return key
 
 
-def make_method(name: str, cfg: RobotConfig, seed: int, params: MethodParams = MethodParams()):
-    """Build a method by name (see ``method_key``)."""
+def make_method(name: str, cfg: RobotConfig, seed: int,
+                params: MethodParams = MethodParams()) -> Method:
+    """A new method by name (see ``method_key``), seeded with ``seed``.
+
+    Raises:
+        UserError: unknown method.
+    """
     return METHODS[method_key(name)](cfg, seed, params)

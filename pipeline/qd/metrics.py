@@ -14,6 +14,7 @@ from ribs.archives import GridArchive
 
 from pipeline.qd.archives import archive_objective, n_cells, success_elites
 from pipeline.qd.results import Batch
+from pipeline.qd.ribs_state import archive_state, load_archive_state
 
 TOP_N = 10
 
@@ -48,6 +49,25 @@ class Tracker:
                     heapq.heappop(self.top)
         self.touched += int(mask.sum())
         self.invalid += int(batch.invalid.sum())
+
+    def state_dict(self) -> dict:
+        """The outcome archive and counters as plain data."""
+        return {"outcome": archive_state(self.outcome), "evaluations": self.evaluations,
+                "touched": self.touched, "successes": self.successes, "invalid": self.invalid,
+                "first_success_at": self.first_success_at, "top": list(self.top)}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state_dict()``'s data (into a tracker with an empty outcome archive).
+
+        Raises:
+            StateError: a malformed state.
+        """
+        load_archive_state(self.outcome, state["outcome"])
+        for name in ("evaluations", "touched", "successes", "invalid"):
+            setattr(self, name, int(state[name]))
+        first = state["first_success_at"]
+        self.first_success_at = None if first is None else int(first)
+        self.top = [float(f) for f in state["top"]]
 
     def row(self) -> dict:
         cells = n_cells(self.outcome)

@@ -24,14 +24,15 @@ its first best).
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 import numpy as np
 from ribs.emitters.rankers import NSLCRanker
 
 from pipeline.qd.archives import archive_objective
+from pipeline.qd.base import Method, batch_state, load_batch
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, pool_novelty, with_sentinel
 from pipeline.qd.results import Batch
+from pipeline.qd.ribs_state import archive_state, load_archive_state
+from pipeline.qd.state import array, restore_rng, rng_state
 from pipeline.qd.variation import mutate, uniform_genomes
 
 SURVIVAL_RULES = ("random", "novelty", "fitness", "nslc", "tournament")
@@ -45,7 +46,7 @@ NSLC_NEIGHBOURS = 50  #: neighbours for NSLC's local quality (paper: sparse task
 TOURNAMENT_SIZE = 15  #: NSMBS
 
 
-class PopulationSearch:
+class PopulationSearch(Method):
     """(μ + λ) evolution whose survivors are chosen by ``survival`` (see the module doc)."""
 
     def __init__(self, name: str, survival: str, genome_size: int, seed: int, *,
@@ -58,8 +59,8 @@ class PopulationSearch:
         if archive_rule not in ARCHIVE_RULES:
             raise ValueError(f"archive_rule must be one of {ARCHIVE_RULES}, got "
                              f"{archive_rule!r}")
+        super().__init__(name)
         self.archive_rule = archive_rule
-        self.name = name
         self.survival = survival
         self.genome_size = genome_size
         self.population_size = population_size
@@ -75,21 +76,33 @@ class PopulationSearch:
         self.archived = np.zeros(0, dtype=bool)  #: which population members are archived
         self.generations = 0
 
-    def ask(self) -> np.ndarray:
+    def _ask(self) -> np.ndarray:
         if self.population is None:
             return uniform_genomes(self.rng, self.population_size, self.genome_size)
         return mutate(self.population.genomes, self.rng, self.sigma, self.gene_probability)
 
-    def tell(self, batch: Batch) -> None:
-        pool = batch if self.population is None else _concat(self.population, batch)
+    def _tell(self, batch: Batch) -> None:
+        pool = batch if self.population is None else self.population.concat(batch)
         archived = np.concatenate([self.archived, np.zeros(len(batch), dtype=bool)])
         keep = self._survivors(pool, archived)
         if self.survival not in WITHOUT_NOVELTY:
             # Novelty as the survivors saw it: against the archive before this generation.
             archived[len(archived) - len(batch) + self._archive(batch, pool, archived)] = True
-        self.population = _take(pool, keep)
+        self.population = pool.take(keep)
         self.archived = archived[keep]
         self.generations += 1
+
+    def _state(self) -> dict:
+        return {"rng": rng_state(self.rng), "archive": archive_state(self.archive),
+                "population": batch_state(self.population), "archived": self.archived,
+                "generations": self.generations}
+
+    def _load_state(self, state: dict) -> None:
+        self.rng = restore_rng(state["rng"])
+        load_archive_state(self.archive, state["archive"])
+        self.population = load_batch(state["population"])
+        self.archived = array(state["archived"], dtype=bool, shape=(-1,), name="archived")
+        self.generations = int(state["generations"])
 
     def novelty(self, pool: Batch, archived: np.ndarray, **local) -> np.ndarray:
         """Novelty of the pool's rows (sentinel for non-eligible ones), see ``pool_novelty``."""
@@ -162,11 +175,3 @@ class PopulationSearch:
                          archive_objective(batch.success[rows], batch.fitness[rows]),
                          with_sentinel(batch.descriptors[rows], batch.eligible[rows]))
 
-
-def _concat(a: Batch, b: Batch) -> Batch:
-    return Batch(*(np.concatenate([getattr(a, f.name), getattr(b, f.name)])
-                   for f in fields(Batch)))
-
-
-def _take(batch: Batch, rows: np.ndarray) -> Batch:
-    return Batch(*(getattr(batch, f.name)[rows] for f in fields(Batch)))

@@ -28,71 +28,23 @@ back to NS (paper §5.2). Exploitation asks for 6 or 12 genomes at a time, so it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
+from pipeline.qd.base import Method, batch_state, load_batch
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_against, with_sentinel
-from pipeline.qd.population import PopulationSearch, _concat, _take
+from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
+from pipeline.qd.serene_emitter import FitnessEmitter
+from pipeline.qd.state import StateError, array, restore_rng, rng_state
 
 CHUNK = 1000
-EMITTER_POPULATION = 6
 EMITTER_ADDITIONS = 5  #: archive candidates of a finished emitter that join the novelty archive
 EXPLORER_ADDITIONS = 5  #: random children of each NS generation added (official SERENE code)
 CANDIDATE_GENERATIONS = 5  #: generations a candidate emitter gets to show an improvement
-IMPROVEMENT_WINDOW = 3  #: generations averaged at each end of the improvement estimate
 SIGMA_DIVISOR = 3  #: σ = nearest-neighbour distance / 3 (three standard deviations)
 
 
-@dataclass(eq=False)  # compared by identity: emitters hold arrays
-class _Emitter:
-    """An elitist (μ + 2μ) evolution strategy started around a rewarded genome."""
-
-    ancestor: np.ndarray
-    descriptor: np.ndarray  #: the rewarded genome's behaviour
-    sigma: float
-    population: Batch | None = None  #: None until its first 6 genomes are evaluated
-    values: list[np.ndarray] = field(default_factory=list)  #: fitnesses after each generation
-    first_values: list[np.ndarray] | None = None
-    improvement: float = 0.0
-    steps: int = 0
-    most_novel: float = 0.0  #: novelty of its most novel member so far
-    beaten: bool = False  #: a member more novel than the ancestor was found
-    archive_candidates: Batch | None = None
-
-    def ask(self, rng: np.random.Generator) -> np.ndarray:
-        parents = (self.ancestor[None].repeat(EMITTER_POPULATION, axis=0)
-                   if self.population is None else self.population.genomes.repeat(2, axis=0))
-        return np.clip(parents + rng.normal(0.0, self.sigma, size=parents.shape), -1.0, 1.0)
-
-    def tell(self, batch: Batch) -> None:
-        if self.population is None:
-            self.population = batch
-            return
-        pool = _concat(self.population, batch)
-        best = np.argsort(-pool.fitness, kind="stable")[:EMITTER_POPULATION]  # parents win ties
-        self.population = _take(pool, best)
-        self.values.append(self.population.fitness)
-        self.steps += 1
-
-    def estimate_improvement(self) -> None:
-        if self.first_values is None:
-            self.first_values = self.values[:IMPROVEMENT_WINDOW]
-        gain = np.mean(self.values[-IMPROVEMENT_WINDOW:]) - np.mean(self.first_values)
-        self.improvement = max(float(gain), 0.0)
-
-    def stagnated(self, genome_size: int) -> bool:
-        """The authors' "custom" stagnation test (needs well over 100 generations)."""
-        window = int(20 * genome_size / EMITTER_POPULATION + 120)
-        if self.steps <= window:
-            return False
-        values = np.array(self.values[-window:])
-        early, late = values[:20], values[-20:]
-        return bool(np.median(early) >= np.median(late) or early.max() >= late.max())
-
-
-class Serene:
+class Serene(Method):
     """Alternating NS exploration and emitter exploitation chunks (see the module doc)."""
 
     #: 2: the authors' candidate trial, fitness emitters and one-at-a-time emitter runs
@@ -102,8 +54,7 @@ class Serene:
     def __init__(self, name: str, genome_size: int, seed: int, *, population_size: int = 100,
                  sigma: float = 0.5, gene_probability: float = 0.3,
                  k_neighbors: int = K_NEIGHBOURS, chunk: int = CHUNK) -> None:
-        self.name = name
-        self.state_version = self.STATE_VERSION
+        super().__init__(name)
         self.genome_size = genome_size
         self.chunk = chunk
         self.sigma = sigma
@@ -118,30 +69,26 @@ class Serene:
         self.phase = "explore"
         self.explored = 0  #: evaluations of the current exploration chunk
         self.budget_left = 0  #: evaluations left in the current exploitation chunk
-        self.candidates: list[_Emitter] = []
-        self.trying: _Emitter | None = None  #: the candidate being tried
-        self.emitters: list[_Emitter] = []
-        self.running: _Emitter | None = None  #: the emitter being run
-        self.finished: list[_Emitter] = []  #: stopped this chunk, archive candidates pending
+        self.candidates: list[FitnessEmitter] = []
+        self.trying: FitnessEmitter | None = None  #: the candidate being tried
+        self.emitters: list[FitnessEmitter] = []
+        self.running: FitnessEmitter | None = None  #: the emitter being run
+        self.finished: list[FitnessEmitter] = []  #: stopped this chunk, archive candidates pending
         self.rewarded = np.zeros((0, 3))  #: the reward archive's behaviours
         self.flagged: set[bytes] = set()  #: rewarded genomes already made candidates
         self.offspring: Batch | None = None  #: NS's last children
         self.reference = np.zeros((0, 3))  #: behaviours emitter novelty is measured against
-        self.asked = 0
         self.phases: list[str] = []  #: the phase of every ask, for inspection
 
     # -- ask/tell --------------------------------------------------------------------------
 
-    def ask(self) -> np.ndarray:
+    def _ask(self) -> np.ndarray:
         self.phases.append(self.phase)
         if self.phase == "explore":
-            genomes = self.explorer.ask()
-        else:
-            genomes = (self.trying or self.running).ask(self.rng)
-        self.asked = len(genomes)
-        return genomes
+            return self.explorer.ask()
+        return (self.trying or self.running).ask(self.rng)
 
-    def tell(self, batch: Batch) -> None:
+    def _tell(self, batch: Batch) -> None:
         if self.phase == "explore":
             self._tell_explorer(batch)
         elif len(batch) == self.asked:  # else the budget cut it short: nothing follows
@@ -155,7 +102,7 @@ class Serene:
 
     def _tell_explorer(self, batch: Batch) -> None:
         if self.explorer.population is not None:  # the authors look at parents + children
-            self._collect_candidates(_concat(self.explorer.population, batch))
+            self._collect_candidates(self.explorer.population.concat(batch))
         self.explorer.tell(batch)
         self.offspring = batch
         self.explored += len(batch)
@@ -174,7 +121,7 @@ class Serene:
             nearest = np.linalg.norm(others - pool.genomes[i], axis=1).min()
             sigma = nearest / SIGMA_DIVISOR if nearest > 0 else self.sigma
             descriptor = with_sentinel(pool.descriptors[i:i + 1], pool.eligible[i:i + 1])
-            self.candidates.append(_Emitter(pool.genomes[i], descriptor[0], float(sigma)))
+            self.candidates.append(FitnessEmitter(pool.genomes[i], descriptor[0], float(sigma)))
             self.rewarded = np.vstack([self.rewarded, descriptor])
 
     # -- exploitation ----------------------------------------------------------------------
@@ -229,9 +176,9 @@ class Serene:
                                   self.reference, self.k_neighbors)
         more_novel = np.flatnonzero(novelty > emitter.most_novel)
         if len(more_novel):
-            found = _take(members, more_novel)
+            found = members.take(more_novel)
             emitter.archive_candidates = (found if emitter.archive_candidates is None
-                                          else _concat(emitter.archive_candidates, found))
+                                          else emitter.archive_candidates.concat(found))
             emitter.most_novel, emitter.beaten = float(novelty.max()), True
         if emitter.stagnated(self.genome_size):
             self.emitters.remove(emitter)
@@ -253,8 +200,63 @@ class Serene:
         self.phase = "explore"
 
 
+    # -- state -----------------------------------------------------------------------------
+
+    def _state(self) -> dict:
+        pool = _emitter_pool([*self.candidates, self.trying, *self.emitters, self.running,
+                              *self.finished])
+        rows = {id(e): k for k, e in enumerate(pool)}
+        ref = (lambda e: None if e is None else rows[id(e)])  # noqa: E731
+        return {"explorer": self.explorer.state_dict(), "rng": rng_state(self.rng),
+                "phase": self.phase, "explored": self.explored, "budget_left": self.budget_left,
+                "pool": [e.state_dict() for e in pool],
+                "candidates": [ref(e) for e in self.candidates], "trying": ref(self.trying),
+                "emitters": [ref(e) for e in self.emitters], "running": ref(self.running),
+                "finished": [ref(e) for e in self.finished], "rewarded": self.rewarded,
+                "flagged": _keys_array(self.flagged), "offspring": batch_state(self.offspring),
+                "reference": self.reference, "phases": list(self.phases)}
+
+    def _load_state(self, state: dict) -> None:
+        if state["phase"] not in ("explore", "exploit"):
+            raise StateError(f"bad SERENE phase {state['phase']!r}")
+        self.explorer.load_state_dict(state["explorer"])
+        self.rng = restore_rng(state["rng"])
+        self.phase, self.explored = state["phase"], int(state["explored"])
+        self.budget_left = state["budget_left"]
+        pool = [FitnessEmitter.from_state(e) for e in state["pool"]]
+        ref = (lambda k: None if k is None else pool[k])  # noqa: E731
+        self.candidates = [ref(k) for k in state["candidates"]]
+        self.trying, self.running = ref(state["trying"]), ref(state["running"])
+        self.emitters = [ref(k) for k in state["emitters"]]
+        self.finished = [ref(k) for k in state["finished"]]
+        self.rewarded = array(state["rewarded"], shape=(-1, 3), name="rewarded")
+        self.flagged = {row.tobytes() for row in array(state["flagged"], dtype=np.uint8,
+                                                       shape=(-1, -1), name="flagged")}
+        self.offspring = load_batch(state["offspring"])
+        self.reference = array(state["reference"], shape=(-1, 3), name="reference")
+        self.phases = [str(p) for p in state["phases"]]
+
+
 def _first_front(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rows no other row dominates on two higher-is-better scores."""
     at_least = (a[None, :] >= a[:, None]) & (b[None, :] >= b[:, None])
     better = (a[None, :] > a[:, None]) | (b[None, :] > b[:, None])
     return np.flatnonzero(~(at_least & better).any(axis=1))
+
+
+def _emitter_pool(emitters: list) -> list[FitnessEmitter]:
+    """The distinct emitters among ``emitters`` (None left out), first occurrence first."""
+    seen: dict[int, FitnessEmitter] = {}
+    for e in emitters:
+        if e is not None:
+            seen.setdefault(id(e), e)
+    return list(seen.values())
+
+
+def _keys_array(keys: set[bytes]) -> np.ndarray:
+    """Equal-length byte strings as the rows of a uint8 array, sorted."""
+    ordered = sorted(keys)
+    width = len(ordered[0]) if ordered else 0
+    if any(len(k) != width for k in ordered):
+        raise ValueError("flagged genomes of different lengths")
+    return np.frombuffer(b"".join(ordered), dtype=np.uint8).reshape(len(ordered), width)

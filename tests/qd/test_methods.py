@@ -8,7 +8,7 @@ import pytest
 from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter
-from pipeline.qd.methods import MethodParams, make_method
+from pipeline.qd.methods import make_method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
 from tests.qd.toy import CFG, run, toy_batch
@@ -93,14 +93,14 @@ def test_outcome_archive_cell_rule_and_coverage_denominator():
 
 def test_non_eligible_evaluations_never_occupy_a_cell():
     tracker = Tracker(grid_archive(CFG, seed=0))
-    genomes = np.random.default_rng(0).uniform(-1, 1, (200, 18))
-    genomes[:, 3] = -1.0  # nothing touches
     method = make_method("me_scs", CFG, seed=0)
+    genomes = method.ask()
+    genomes[:, 3] = -1.0  # nothing touches
     batch = toy_batch(genomes)
     method.tell(batch)
     tracker.add(batch)
     assert len(tracker.outcome) == 0 and len(method.archive) == 0
-    assert tracker.row()["outcome_ratio"] == 0 and tracker.evaluations == 200
+    assert tracker.row()["outcome_ratio"] == 0 and tracker.evaluations == 100
 
 
 def test_same_seed_same_archive():
@@ -114,7 +114,23 @@ def test_unknown_method_names_the_options():
         make_method("map_elites", CFG, seed=0)
 
 
-def test_paper_defaults():
-    p = MethodParams()
-    assert (p.batch_size, p.initial_population, p.sigma, p.gene_probability) == (100, 100, 0.5,
-                                                                                   0.3)
+def test_default_mutation_is_the_papers_sigma_0_5_on_30_percent_of_genes():
+    """Measured on what ME-rand with the default parameters asks, not read back from the
+    parameters: one elite at the centre of the box, so clipping at ±1 (2σ) barely matters."""
+    method = make_method("me_rand", CFG, seed=0)
+    genomes = method.ask()
+    genomes[:, 3] = -1.0  # nothing touches but the one genome below
+    genomes[0] = 0.0
+    genomes[0, 3] = 0.9
+    method.tell(toy_batch(genomes))
+    assert len(method.archive) == 1
+    children = []
+    for _ in range(100):
+        children.append(method.ask())
+        untouched = children[-1].copy()
+        untouched[:, 3] = -1.0  # told as touching nothing: the archive keeps its one elite
+        method.tell(toy_batch(untouched))
+    changes = np.concatenate(children)[:, [0, 1, 2, *range(4, 18)]]  # the elite's gene 3 is 0.9
+    moved = changes[changes != 0]
+    assert 0.28 < len(moved) / changes.size < 0.32
+    assert 0.45 < moved.std() < 0.5  # σ = 0.5, a little less after clipping at ±1

@@ -6,12 +6,9 @@ Each test checks a method's defining behaviour; the last ones check what every m
 
 from __future__ import annotations
 
-import pickle
-
 import numpy as np
 import pytest
 
-from pipeline.qd import serene as serene_module
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter, pareto_order
 from pipeline.qd.methods import METHODS, make_method
@@ -23,9 +20,10 @@ from pipeline.qd.novelty import (
     pool_novelty,
     with_sentinel,
 )
-from pipeline.qd.population import PopulationSearch, _concat
-from pipeline.qd.serene import Serene
-from tests.qd.toy import CFG, run, toy_batch
+from pipeline.qd.population import PopulationSearch
+from pipeline.qd.serene import Serene, _first_front
+from pipeline.qd.serene_emitter import FitnessEmitter
+from tests.qd.toy import CFG, assert_same_state, restored, run, toy_batch
 
 PAPER_METHODS = {"random", "fit", "ns", "nslc", "nsmbs", "serene", "cma_es", "cma_me",
                  "cma_mae", "me_rand", "me_scs", "me_fit", "me_nov", "me_nov_fit",
@@ -127,7 +125,7 @@ def test_ns_survivors_are_the_most_novel_of_parents_and_children():
     method = make_method("ns", CFG, seed=1)
     run(method, 3)
     children = toy_batch(method.ask())
-    pool = _concat(method.population, children)
+    pool = method.population.concat(children)
     archived = np.concatenate([method.archived, np.zeros(len(children), dtype=bool)])
     assert method.archived.any()  # some survivors are in the archive
     novelty = method.novelty(pool, archived)
@@ -150,7 +148,7 @@ def test_the_most_novel_children_join_the_archive(name):
     method = make_method(name, CFG, seed=2)
     run(method, 3)
     children = toy_batch(method.ask())
-    pool = _concat(method.population, children)
+    pool = method.population.concat(children)
     archived = np.concatenate([method.archived, np.zeros(len(children), dtype=bool)])
     novelty = (method._eligible_novelty(pool, archived) if name == "nsmbs"
                else method.novelty(pool, archived))[len(pool) - len(children):]
@@ -172,9 +170,11 @@ def test_ns_breaks_novelty_ties_at_random():
     method = make_method("ns", CFG, seed=0)
     genomes = np.random.default_rng(5).uniform(-1, 1, (100, 18))
     genomes[:, 3] = -1.0  # nothing touches: every individual has the same novelty
+    method.ask()
     method.tell(toy_batch(genomes))
     children = genomes.copy()
     children[:, 4] += 0.01  # different genomes, the same (sentinel) behaviour
+    method.ask()
     method.tell(toy_batch(children))
     from_children = np.isin(method.population.genomes[:, 4], children[:, 4]).sum()
     assert 20 < from_children < 80  # about half, not 0 (parents first) nor 100
@@ -341,7 +341,7 @@ def test_serene_candidates_start_at_rewarded_genomes_and_must_improve_to_become_
 
 
 def test_serene_emitter_improvement_compares_its_last_and_first_three_generations():
-    emitter = serene_module._Emitter(np.zeros(18), np.zeros(3), 0.1)
+    emitter = FitnessEmitter(np.zeros(18), np.zeros(3), 0.1)
     emitter.values = [np.full(6, v) for v in (0.0, 0.0, 0.0, 0.3, 0.3)]
     emitter.estimate_improvement()
     assert emitter.improvement == pytest.approx(0.2)  # mean(0, .3, .3) - mean(0, 0, 0)
@@ -352,7 +352,7 @@ def test_serene_emitter_improvement_compares_its_last_and_first_three_generation
 
 
 def test_serene_emitters_stop_only_after_a_long_stagnation():
-    emitter = serene_module._Emitter(np.zeros(18), np.zeros(3), 0.1)
+    emitter = FitnessEmitter(np.zeros(18), np.zeros(3), 0.1)
     window = int(20 * 18 / 6 + 120)  # the authors' "custom" test: 180 generations
     emitter.values = [np.full(6, 0.5)] * (window + 1)
     emitter.steps = window
@@ -364,7 +364,7 @@ def test_serene_emitters_stop_only_after_a_long_stagnation():
 
 
 def test_serene_runs_an_emitter_from_the_pareto_front_of_novelty_and_improvement():
-    front = serene_module._first_front(np.array([1.0, 2.0, 0.5, 2.0]),
+    front = _first_front(np.array([1.0, 2.0, 0.5, 2.0]),
                                        np.array([1.0, 0.5, 0.5, 0.5]))
     assert front.tolist() == [0, 1, 3]  # row 2 is dominated by row 0; 1 and 3 are equal
     method = Serene("serene", 18, seed=3, chunk=300)
@@ -384,9 +384,12 @@ def test_serene_survives_a_checkpoint_in_the_middle_of_exploitation():
     method = Serene("serene", 18, seed=1, chunk=300)
     _explore_until_exploitation(method)
     method.tell(toy_batch(method.ask()))
-    restored = pickle.loads(pickle.dumps(method))
-    for x, y in zip(run(restored, 30), run(method, 30), strict=True):
+    assert method.phase == "exploit" and method.trying is not None
+    copy = restored(method, Serene("serene", 18, seed=1, chunk=300))
+    for x, y in zip(run(copy, 60), run(method, 60), strict=True):
         assert np.array_equal(x, y)
+    assert method.finished or method.emitters or method.phase == "explore"
+    assert_same_state(copy.state_dict(), method.state_dict())
 
 
 def test_population_search_rejects_an_unknown_rule():
@@ -401,32 +404,111 @@ def test_every_method_is_deterministic_and_survives_a_checkpoint(name):
     for x, y in zip(first_a, first_b, strict=True):
         assert np.array_equal(x, y)
         assert x.ndim == 2 and x.shape[1] == 18 and np.all(np.abs(x) <= 1)
-    restored = pickle.loads(pickle.dumps(a))  # what generate's checkpoint does
-    for x, y in zip(run(restored, 3), run(b, 3), strict=True):
+    copy = restored(a, make_method(name, CFG, seed=7))  # what generate's checkpoint does
+    assert_same_state(copy.state_dict(), a.state_dict())
+    for x, y in zip(run(copy, 3), run(b, 3), strict=True):
         assert np.array_equal(x, y)
+    assert_same_state(copy.state_dict(), b.state_dict())
 
 
 @pytest.mark.parametrize("name", sorted(PAPER_METHODS))
 def test_every_method_takes_a_first_generation_cut_short_by_the_budget(name):
     # e.g. compare --budget 2: two evaluations of the first generation, neither touching
     method = make_method(name, CFG, seed=7)
-    genomes = np.array(method.ask()[:2])
+    asked = method.ask()
+    genomes = np.array(asked[:2])
     genomes[:, 3] = -1.0  # the toy problem's "no touch"
     method.tell(toy_batch(genomes))
+    # The checkpoint written then resumes, and an extended run (--extend) asks on: the CMA
+    # family for the rest of its cut generation, the others for a new one.
+    copy = restored(method, make_method(name, CFG, seed=7))
+    assert_same_state(copy.state_dict(), method.state_dict())
+    following = copy.ask()
+    assert following.ndim == 2 and following.shape[1] == 18 and len(following) > 0
+    if name.startswith("cma"):
+        assert np.array_equal(following, asked[2:])
+
+
+@pytest.mark.parametrize("name", ["cma_es", "cma_me", "cma_mae"])
+def test_a_cma_generation_cut_short_then_finished_equals_an_uncut_one(name):
+    whole, cut = make_method(name, CFG, seed=3), make_method(name, CFG, seed=3)
+    for _ in range(2):
+        whole.tell(toy_batch(whole.ask()))
+    cut.tell(toy_batch(cut.ask()))
+    first = cut.ask()
+    cut.tell(toy_batch(first[:100]))  # the budget ended here; a larger one goes on
+    rest = cut.ask()
+    assert len(rest) == len(first) - 100
+    cut.tell(toy_batch(rest))
+    assert_same_state(cut.state_dict()["state"]["scheduler"],
+                      whole.state_dict()["state"]["scheduler"])
+    assert np.array_equal(cut.ask(), whole.ask())
+
+
+@pytest.mark.parametrize("method_call", ["tell", "ask"])
+def test_every_method_refuses_calls_out_of_order(method_call):
+    for name in sorted(PAPER_METHODS):
+        method = make_method(name, CFG, seed=0)
+        if method_call == "tell":  # tell before any ask
+            with pytest.raises(RuntimeError, match="without ask"):
+                method.tell(toy_batch(np.zeros((4, 18))))
+        else:
+            method.ask()
+            with pytest.raises(RuntimeError, match="twice"):
+                method.ask()
+
+
+def test_a_method_refuses_more_results_than_it_asked_for():
+    method = make_method("me_scs", CFG, seed=0)
+    genomes = method.ask()
+    with pytest.raises(ValueError, match="101 results for 100"):
+        method.tell(toy_batch(np.vstack([genomes, genomes[:1]])))
+
+
+def _emitter_trajectory(emitter, archive, generations: int = 3) -> list[np.ndarray]:
+    """What ``emitter`` asks over a few generations on the toy problem (pyribs' public API)."""
+    asked = []
+    for _ in range(generations):
+        genomes = emitter.ask()
+        asked.append(np.array(genomes))
+        batch = toy_batch(np.clip(genomes, -1, 1))
+        measures = with_sentinel(batch.descriptors, batch.eligible)
+        info = archive.add(genomes, batch.fitness, measures, success=batch.success,
+                           fitness=batch.fitness)
+        emitter.tell(genomes, batch.fitness, measures, info, success=batch.success,
+                     fitness=batch.fitness)
+    return asked
 
 
 @pytest.mark.parametrize("name", ["cma_es", "cma_me", "cma_mae"])
 def test_cma_emitters_share_one_start_and_follow_the_authors_rules(name):
-    from ribs.emitters.rankers import ImprovementRanker
+    from ribs.emitters import EvolutionStrategyEmitter
+
+    from pipeline.qd.cma import LEARNING_RATES
 
     method = make_method(name, CFG, seed=0)
     emitters = method.scheduler.emitters
-    assert len(emitters) == 15
+    assert len(emitters) == 15 and {e.batch_size for e in emitters} == {36}
     assert all(np.array_equal(e.x0, emitters[0].x0) for e in emitters)
-    # the authors' pyribs interface: the same emitters for all three, only α differs
-    assert all(type(e._ranker) is ImprovementRanker for e in emitters)
-    assert {(e._selection_rule, e._restart_rule) for e in emitters} == {("mu", "basic")}
     assert method.archive.threshold_min == -1.0
+    assert method.archive.learning_rate == LEARNING_RATES[name]
+    # The authors' pyribs interface, the same for all three (only α differs): improvement
+    # ranking, the better half as parents, CMA-ES's own restarts. The first emitter behaves
+    # exactly as pyribs' emitter built so, and not as with pyribs' defaults.
+    seed = np.random.SeedSequence(0).spawn(16)[1]
+    ours = _emitter_trajectory(emitters[0], method.archive)
+
+    def reference(**rules):
+        archive = grid_archive(CFG, seed=0, learning_rate=LEARNING_RATES[name],
+                               threshold_min=-1.0)
+        emitter = EvolutionStrategyEmitter(archive, x0=emitters[0].x0, sigma0=0.5,
+                                           batch_size=36, seed=seed, **rules)
+        return _emitter_trajectory(emitter, archive)
+
+    authors = reference(ranker="imp", selection_rule="mu", restart_rule="basic")
+    defaults = reference()
+    assert all(np.array_equal(x, y) for x, y in zip(ours, authors, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(ours, defaults, strict=True))
 
 
 def test_cma_methods_rank_by_the_authors_objective_the_fitness_alone():

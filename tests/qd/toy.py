@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.qd.base import Method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
+from pipeline.qd.state import pack, unpack
 from pipeline.sim.evaluation import EvalResult
 from pipeline.sim.robot_config import load_robot_config
 
@@ -39,6 +41,34 @@ def run(method, generations: int, tracker: Tracker | None = None) -> list[np.nda
         if tracker is not None:
             tracker.add(batch)
     return asked
+
+
+def restored(method: Method, fresh: Method) -> Method:
+    """``fresh`` (built as ``method`` was) loaded with ``method``'s state, through the bytes a
+    checkpoint file holds."""
+    fresh.load_state_dict(unpack(pack(method.state_dict())))
+    return fresh
+
+
+def assert_same_state(a, b, where: str = "state") -> None:
+    """Two state trees are equal: same keys, same types, arrays equal in dtype, shape and bytes
+    (NaN included)."""
+    assert type(a) is type(b), f"{where}: {type(a).__name__} != {type(b).__name__}"
+    if isinstance(a, dict):
+        assert list(a) == list(b), f"{where}: keys {list(a)} != {list(b)}"
+        for key in a:
+            assert_same_state(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), f"{where}: length {len(a)} != {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same_state(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray | np.generic):
+        a, b = np.asarray(a), np.asarray(b)
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), f"{where}: {a.dtype}{a.shape} != " \
+                                                         f"{b.dtype}{b.shape}"
+        assert a.tobytes() == b.tobytes(), f"{where}: values differ"
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
 
 
 class ToyExecutor:

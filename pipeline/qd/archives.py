@@ -28,10 +28,12 @@ def grid_archive(cfg: RobotConfig, seed: int | None = None, **options) -> GridAr
 
 
 def archive_objective(success: np.ndarray, fitness: np.ndarray) -> np.ndarray:
+    """The per-cell objective ``success + fitness`` (see the module doc)."""
     return np.asarray(success, dtype=float) + np.asarray(fitness, dtype=float)
 
 
 def n_cells(archive: GridArchive) -> int:
+    """How many cells ``archive``'s grid has (filled or not)."""
     return int(np.prod(archive.dims))
 
 

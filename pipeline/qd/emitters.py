@@ -94,6 +94,8 @@ class ParentSelectionEmitter(EmitterBase):
         return order[np.argsort(-novelty, kind="stable")]
 
     def ask(self) -> np.ndarray:
+        """λ mutated parents, or uniform genomes while the archive is empty or the initial
+        population is not all asked."""
         if self.asked < self.initial_population or self.archive.empty:
             n = self.initial_population if self.asked == 0 else self.batch_size
             self.asked += n

@@ -62,6 +62,7 @@ class GenerationState:
 
     @property
     def evaluations(self) -> int:
+        """Evaluations done so far."""
         return self.tracker.evaluations
 
     def to_tree(self) -> dict:
@@ -88,22 +89,27 @@ class Checkpoint:
 
     @property
     def config_hash(self) -> str:
+        """Hash of the stage config the run was searched under."""
         return self.tree["config_hash"]
 
     @property
     def evaluations(self) -> int:
+        """Evaluations done when it was written."""
         return self.tree["evaluations"]
 
     @property
     def truncated(self) -> bool | None:
+        """Whether the budget cut its last generation short."""
         return self.tree["truncated"]
 
     @property
     def budget(self) -> int | None:
+        """The budget the run was heading for."""
         return self.tree["budget"]
 
     @property
     def upstream(self) -> str | None:
+        """Hash of the upstream stages it was searched on (None: not recorded)."""
         return self.tree["upstream"]
 
     def current(self, method: Method) -> bool:

@@ -32,6 +32,7 @@ class Tracker:
     top: list = field(default_factory=list)  #: min-heap of the TOP_N best fitnesses
 
     def add(self, batch: Batch) -> None:
+        """Count ``batch`` and offer its eligible evaluations to the outcome archive."""
         mask = batch.eligible
         if mask.any():
             self.outcome.add(batch.genomes[mask],
@@ -70,6 +71,7 @@ class Tracker:
         self.top = [float(f) for f in state["top"]]
 
     def row(self) -> dict:
+        """The metrics now: coverages, QD-score of A_s, ratios, top-10 (JSON values)."""
         cells = n_cells(self.outcome)
         a_s = success_elites(self.outcome)
         top = sorted(self.top, reverse=True)

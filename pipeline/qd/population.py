@@ -171,6 +171,7 @@ class PopulationSearch(Method):
         return chosen
 
     def add_to_archive(self, batch: Batch, rows: np.ndarray) -> None:
+        """Add ``batch``'s ``rows`` to the novelty archive (the sentinel for non-touches)."""
         self.archive.add(batch.genomes[rows],
                          archive_objective(batch.success[rows], batch.fitness[rows]),
                          with_sentinel(batch.descriptors[rows], batch.eligible[rows]))

@@ -32,11 +32,13 @@ class FitnessEmitter:
     archive_candidates: Batch | None = None
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
+        """6 mutants of the ancestor first, then 2 children of each member (N(0, σ²), clipped)."""
         parents = (self.ancestor[None].repeat(EMITTER_POPULATION, axis=0)
                    if self.population is None else self.population.genomes.repeat(2, axis=0))
         return np.clip(parents + rng.normal(0.0, self.sigma, size=parents.shape), -1.0, 1.0)
 
     def tell(self, batch: Batch) -> None:
+        """Keep the 6 fittest of members and ``batch`` (members win ties)."""
         if self.population is None:
             self.population = batch
             return
@@ -47,6 +49,7 @@ class FitnessEmitter:
         self.steps += 1
 
     def estimate_improvement(self) -> None:
+        """Set ``improvement``: mean fitness of the last 3 generations over the first 3."""
         if self.first_values is None:
             self.first_values = self.values[:IMPROVEMENT_WINDOW]
         gain = np.mean(self.values[-IMPROVEMENT_WINDOW:]) - np.mean(self.first_values)

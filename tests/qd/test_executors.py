@@ -6,6 +6,7 @@ import os
 import signal
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -46,17 +47,43 @@ def test_serial_processes_and_dask_agree_bit_for_bit():
         dask.close()
 
 
-def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun():
+class _StallsOnce(EvaluateTask):
+    """Evaluates as usual, except that the first call anywhere marks ``marker`` and then
+    stalls until its process is killed: the batch is certainly in flight."""
+
+    def __init__(self, robot: str, manifest: dict, marker: Path) -> None:
+        super().__init__(robot, manifest)
+        self.marker = str(marker)
+
+    def __getstate__(self) -> dict:
+        return {**super().__getstate__(), "marker": self.marker}
+
+    def __call__(self, items) -> list:
+        try:
+            with open(self.marker, "x"):  # only one process ever creates it
+                pass
+        except FileExistsError:
+            return super().__call__(items)
+        time.sleep(600)  # killed long before
+        raise AssertionError("the stalled worker was not killed")
+
+
+def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun(tmp_path):
     manifest, genomes = _setup()
     serial = _dicts(SerialExecutor(EvaluateTask("kuka_wsg50", manifest)).map(genomes))
-    pool = ProcessExecutor(EvaluateTask("kuka_wsg50", manifest), workers=1, batch_size=len(genomes))
+    marker = tmp_path / "in_flight"
+    pool = ProcessExecutor(_StallsOnce("kuka_wsg50", manifest, marker), workers=1,
+                           batch_size=len(genomes))
     out = {}
     try:
         victim = pool.worker_pids()[0]
         thread = threading.Thread(target=lambda: out.update(results=pool.map(genomes)))
         thread.start()
-        time.sleep(1.0)  # the only batch (≥ 2 s of simulation) is in flight
-        os.kill(victim, signal.SIGKILL)
+        deadline = time.monotonic() + 120
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert marker.exists(), "the worker never started its batch"
+        os.kill(victim, signal.SIGKILL)  # the only batch is in flight: the worker stalls on it
         thread.join(timeout=120)
         assert pool.restarts == 1 and victim not in pool.worker_pids()
         assert _dicts(out["results"]) == serial  # all there, none twice, same values

@@ -7,11 +7,13 @@ import os
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import trimesh
 
 from pipeline.errors import UserError
+from pipeline.meshops import capped_hull, hull_volume, is_convex_solid
 
 MIN_EXTENT_M = 0.01
 MAX_EXTENT_M = 1.0
@@ -47,6 +49,7 @@ def load_mesh(path: Path, scale: float = 1.0) -> tuple[trimesh.Trimesh, list[str
     """
     if not (np.isfinite(scale) and scale > 0):
         raise UserError(f"--scale must be a positive number, got {scale}")
+    check_format(Path(path))
     try:
         mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for bad files
@@ -59,7 +62,7 @@ def load_mesh(path: Path, scale: float = 1.0) -> tuple[trimesh.Trimesh, list[str
     mesh = trimesh.Trimesh(vertices * scale, mesh.faces, process=True)
     extents = mesh.extents
     # Relative test, so a tiny but solid mesh gets the size message (with --scale) instead.
-    if extents.min() < 1e-6 * extents.max() or mesh.convex_hull.volume < 1e-9 * extents.max() ** 3:
+    if extents.min() < 1e-6 * extents.max() or hull_volume(mesh) < 1e-9 * extents.max() ** 3:
         raise UserError(f"{path}: the mesh has zero volume (it is flat or degenerate)")
     largest = float(extents.max())
     if largest < MIN_EXTENT_M or largest > MAX_EXTENT_M:
@@ -72,6 +75,41 @@ def load_mesh(path: Path, scale: float = 1.0) -> tuple[trimesh.Trimesh, list[str
     if not mesh.is_watertight:
         notes.append("mesh is not watertight: mass properties come from the convex decomposition")
     return mesh, notes
+
+
+def check_format(path: Path) -> None:
+    """Refuse a file whose contents are not of the format its suffix names (binary formats by
+    their magic or size, ASCII STL by its keywords), so that a text file called ``.stl`` is
+    reported as such rather than as an empty mesh.
+
+    Raises:
+        UserError: an empty file, or one that is not an STL/PLY/GLB/OFF file.
+    """
+    suffix = path.suffix.lower()
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as handle:
+            head = handle.read(4096)
+    except OSError as exc:
+        raise UserError(f"cannot read mesh {path}: {exc.strerror or exc}") from None
+    if size == 0:
+        raise UserError(f"{path}: the file is empty")
+    if suffix == ".stl":
+        binary = size >= 84 and size == 84 + 50 * int.from_bytes(head[80:84], "little")
+        ascii_stl = head.lstrip().lower().startswith(b"solid") and (
+            b"facet" in head.lower() or b"endsolid" in head.lower())
+        ok, kind = binary or ascii_stl, "an STL file (neither binary nor ASCII STL)"
+    elif suffix == ".ply":
+        ok, kind = head.startswith(b"ply"), "a PLY file (no 'ply' header)"
+    elif suffix == ".glb":
+        ok, kind = head.startswith(b"glTF"), "a GLB file (no 'glTF' header)"
+    elif suffix == ".off":
+        first = head.lstrip().split(maxsplit=1)[:1]
+        ok, kind = bool(first) and first[0].endswith(b"OFF"), "an OFF file (no 'OFF' header)"
+    else:
+        return
+    if not ok:
+        raise UserError(f"{path}: not {kind}")
 
 
 @contextlib.contextmanager
@@ -87,19 +125,26 @@ def _quiet_stdout(log_path: Path):
             os.close(saved)
 
 
-def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path
-              ) -> list[trimesh.Trimesh]:
-    """Convex decomposition with ``pybullet.vhacd``; returns the hulls in the mesh frame.
+def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path,
+              light: trimesh.Trimesh | None = None) -> list[trimesh.Trimesh]:
+    """Convex decomposition with ``pybullet.vhacd``; returns the hulls in the mesh frame, each
+    of at most ``params.max_vertices_per_hull`` vertices.
 
-    A convex mesh is its own (exact) decomposition: V-HACD's voxelisation would only inflate it.
+    A convex mesh (decided from its geometry: ``pipeline.meshops.is_convex_solid``) is its own
+    decomposition: V-HACD's voxelisation would only inflate it. ``light``: a simplified copy
+    of a huge ``mesh`` (``pipeline.meshops.simplified``) for V-HACD to work on.
+
+    Raises:
+        UserError: V-HACD failed or produced nothing.
     """
-    if mesh.is_watertight and mesh.is_convex:
-        return [trimesh.convex.convex_hull(mesh)]
+    cap = params.max_vertices_per_hull
+    if is_convex_solid(mesh):
+        return [capped_hull(mesh.vertices, cap)]
     from pipeline.sim.bullet import pb as pybullet
 
     with tempfile.TemporaryDirectory(prefix="qdgrasp-vhacd-") as tmp:
         source, target = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
-        mesh.export(source)
+        (mesh if light is None else light).export(source)
         with _quiet_stdout(log_path):
             pybullet.vhacd(str(source), str(target), str(log_path), resolution=params.resolution,
                            concavity=params.concavity,
@@ -109,7 +154,7 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path
         hulls = read_obj_groups(target)
     if not hulls:
         raise UserError("convex decomposition produced no hulls")
-    return hulls
+    return [h if len(h.vertices) <= cap else capped_hull(h.vertices, cap) for h in hulls]
 
 
 def read_obj_groups(path: Path) -> list[trimesh.Trimesh]:
@@ -134,6 +179,7 @@ def read_obj_groups(path: Path) -> list[trimesh.Trimesh]:
 
 
 def write_obj_groups(path: Path, hulls: list[trimesh.Trimesh]) -> None:
+    """Write ``hulls`` as one OBJ with an ``o`` group per hull (atomically)."""
     lines, offset = [], 1
     for i, hull in enumerate(hulls):
         lines.append(f"o hull_{i}")
@@ -167,10 +213,12 @@ def mass_properties(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh], mass: f
 
 
 def urdf_text(name: str, props: MassProperties, visual: str, collision: str) -> str:
-    """URDF for a mesh already centred on its COM (so the base frame is the COM frame)."""
+    """URDF for a mesh already centred on its COM (so the base frame is the COM frame); names
+    are XML-escaped (a mesh file may be called ``a "b" & <c>.stl``)."""
     i = props.inertia
+    name, visual, collision = quoteattr(name), quoteattr(visual), quoteattr(collision)
     return f"""<?xml version="1.0"?>
-<robot name="{name}">
+<robot name={name}>
   <link name="object">
     <contact>
       <lateral_friction value="0.5"/>
@@ -184,11 +232,11 @@ def urdf_text(name: str, props: MassProperties, visual: str, collision: str) -> 
                iyy="{i[1, 1]:.9g}" iyz="{i[1, 2]:.9g}" izz="{i[2, 2]:.9g}"/>
     </inertial>
     <visual>
-      <geometry><mesh filename="{visual}"/></geometry>
+      <geometry><mesh filename={visual}/></geometry>
       <material name="object"><color rgba="0.8 0.5 0.2 1"/></material>
     </visual>
     <collision>
-      <geometry><mesh filename="{collision}"/></geometry>
+      <geometry><mesh filename={collision}/></geometry>
     </collision>
   </link>
 </robot>
@@ -196,4 +244,5 @@ def urdf_text(name: str, props: MassProperties, visual: str, collision: str) -> 
 
 
 def params_dict(params: DecompositionParams) -> dict:
+    """The decomposition's settings as the manifest records them."""
     return {"method": "pybullet.vhacd", **asdict(params)}

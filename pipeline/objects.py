@@ -16,6 +16,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from pipeline.atomic import replace_dir, write_json, write_text
 from pipeline.catalogue import MeshSource, default_density, file_sha256, resolve
@@ -29,17 +30,22 @@ from pipeline.mesh import (
     urdf_text,
     write_obj_groups,
 )
+from pipeline.meshops import simplified
 from pipeline.paths import cache_dir
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, RobotConfig
 from pipeline.sim.scene import ObjectAsset, add_floor_and_table, add_object, configure_physics
 
 FORMAT = "object-v1"  #: bump when the asset layout or its computation changes
+BUILD = 2  #: the cache key's version of how assets are computed (see ``ingest_object``)
 SETTLE_MIN_STEPS = 700  #: (ref) 700 settle steps before the robot is loaded
 SETTLE_MAX_SECONDS = 5.0
 REST_LINEAR_SPEED = 2e-3  #: m/s
 REST_ANGULAR_SPEED = 2e-2  #: rad/s
 REST_STEPS = 60  #: consecutive quiet steps (0.25 s) that count as resting
+#: Triangles V-HACD and the visual mesh get at most (YCB meshes have 16-30k); a finer mesh is
+#: simplified (``pipeline.meshops.simplified``); mass properties use the full mesh.
+MAX_FACES = 200_000
 
 
 def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
@@ -60,8 +66,12 @@ def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
         raise UserError(f"--density must be a positive number of kg/m^3, got {density}")
     chosen_mass = mass if mass is not None else (source.mass if density is None else None)
     chosen_density = density if density is not None else default_density()
-    key_fields = {"format": FORMAT, "sha256": checksum, "scale": scale, "mass": chosen_mass,
-                  "density": chosen_density, "decomposition": asdict(decomposition)}
+    # build 2: convexity from the geometry, hulls capped, huge meshes simplified. Objects built
+    # the same either way (every catalogue object) keep their identity; only the cache
+    # folder is new, so that a mesh the old rules got wrong is rebuilt.
+    key_fields = {"format": FORMAT, "build": BUILD, "sha256": checksum, "scale": scale,
+                  "mass": chosen_mass, "density": chosen_density,
+                  "decomposition": asdict(decomposition)}
     key = hashlib.sha256(json.dumps(key_fields, sort_keys=True).encode()).hexdigest()[:12]
     folder = cache_dir() / "objects" / f"{source.name}-{key}"
     manifest_path = folder / "manifest.json"
@@ -79,41 +89,34 @@ def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
 def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: float | None,
            density: float, decomposition: DecompositionParams, log, replace: bool) -> dict:
     started = time.perf_counter()
-    mesh, notes = load_mesh(source.path, scale)
-    # Each process builds in its own staging folder; concurrent ingestions of one object (two
-    # workers, two runs) must not delete each other's files.
-    staging = folder.with_name(f"{folder.name}.partial-{os.getpid()}")
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
-    log(f"ingest: {source.name}: {len(mesh.faces)} triangles, extents "
-        f"{np.round(mesh.extents, 3).tolist()} m; convex decomposition (V-HACD)…")
-    hulls = decompose(mesh, decomposition, staging / "vhacd.log")
-    props = mass_properties(mesh, hulls, mass, density)
-    # Centre everything on the COM so the URDF base frame is the COM frame (SPEC §10: with the
-    # COM at the mesh origin, pybullet reports positions 4-12 cm off on these meshes).
-    mesh.apply_translation(-props.com)
-    for hull in hulls:
-        hull.apply_translation(-props.com)
-    mesh.export(staging / "visual.obj")
-    write_obj_groups(staging / "collision.obj", hulls)
-    urdf = urdf_text(source.name, props, "visual.obj", "collision.obj")
-    write_text(staging / "object.urdf", urdf)
-    extents = [float(x) for x in mesh.extents]
-    manifest = {
-        "format": FORMAT, "name": source.name,
-        "source": {"spec": str(source.path), "origin": source.origin, "ycb_id": source.ycb_id,
-                   "licence": source.licence, "sha256": checksum},
-        "scale": scale, "mass": props.mass, "density": props.mass / props.volume,
-        "mass_from": "given" if mass is not None else "density",
-        "com_in_source_frame": props.com.tolist(), "inertia": props.inertia.tolist(),
-        "volume": props.volume, "extents": extents,
-        "watertight": bool(mesh.is_watertight), "notes": notes,
-        "decomposition": {**params_dict(decomposition), "hulls": len(hulls)},
-        "urdf": str(folder / "object.urdf"),
-    }
-    asset = ObjectAsset(source.name, staging / "object.urdf", (0.0, 0.0, 0.0, 1.0),
-                        0.0, props.mass, tuple(extents))
-    manifest["resting_pose"] = settle(asset, source.name)
+    # A progress bar on a terminal: a huge mesh takes a while at each step.
+    with tqdm(total=4, desc=f"ingest {source.name}", unit="step", disable=None,
+              leave=False) as bar:
+        mesh, notes = load_mesh(source.path, scale)
+        bar.update()
+        # Each process builds in its own staging folder; concurrent ingestions of one object
+        # (two workers, two runs) must not delete each other's files.
+        staging = folder.with_name(f"{folder.name}.partial-{os.getpid()}")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        log(f"ingest: {source.name}: {len(mesh.faces)} triangles, extents "
+            f"{np.round(mesh.extents, 3).tolist()} m; convex decomposition (V-HACD)…")
+        light = simplified(mesh, MAX_FACES)  # what V-HACD and the visual mesh get
+        if light is not mesh:
+            notes.append(f"simplified from {len(mesh.faces)} to {len(light.faces)} triangles "
+                         f"for the convex decomposition and the visual mesh")
+            log(f"ingest: {source.name}: {notes[-1]}")
+        hulls = decompose(mesh, decomposition, staging / "vhacd.log", light=light)
+        bar.update()
+        props = mass_properties(mesh, hulls, mass, density)  # the full mesh: exact
+        _write_asset(staging, source.name, mesh, light, hulls, props)
+        bar.update()
+        manifest = _manifest(source, folder, checksum, scale, mass, mesh, hulls, props, notes,
+                             decomposition)
+        asset = ObjectAsset(source.name, staging / "object.urdf", (0.0, 0.0, 0.0, 1.0),
+                            0.0, props.mass, tuple(manifest["extents"]))
+        manifest["resting_pose"] = settle(asset, source.name)
+        bar.update()
     manifest["ingest_seconds"] = round(time.perf_counter() - started, 2)
     write_json(staging / "manifest.json", manifest)
     if replace:
@@ -129,6 +132,33 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
         f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
         f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")
     return manifest
+
+
+def _write_asset(staging: Path, name: str, mesh, light, hulls: list, props) -> None:
+    """visual.obj, collision.obj and object.urdf, all centred on the COM (SPEC §10: with the
+    COM at the mesh origin, pybullet reports positions 4-12 cm off on these meshes)."""
+    for part in (mesh, *hulls) if light is mesh else (mesh, light, *hulls):
+        part.apply_translation(-props.com)
+    light.export(staging / "visual.obj")
+    write_obj_groups(staging / "collision.obj", hulls)
+    write_text(staging / "object.urdf", urdf_text(name, props, "visual.obj", "collision.obj"))
+
+
+def _manifest(source: MeshSource, folder: Path, checksum: str, scale: float,
+              mass: float | None, mesh, hulls: list, props, notes: list[str],
+              decomposition: DecompositionParams) -> dict:
+    return {
+        "format": FORMAT, "name": source.name,
+        "source": {"spec": str(source.path), "origin": source.origin, "ycb_id": source.ycb_id,
+                   "licence": source.licence, "sha256": checksum},
+        "scale": scale, "mass": props.mass, "density": props.mass / props.volume,
+        "mass_from": "given" if mass is not None else "density",
+        "com_in_source_frame": props.com.tolist(), "inertia": props.inertia.tolist(),
+        "volume": props.volume, "extents": [float(x) for x in mesh.extents],
+        "watertight": bool(mesh.is_watertight), "notes": notes,
+        "decomposition": {**params_dict(decomposition), "hulls": len(hulls)},
+        "urdf": str(folder / "object.urdf"),
+    }
 
 
 def settle(asset: ObjectAsset, name: str) -> dict:

@@ -45,3 +45,12 @@ def flat_mesh(folder: Path) -> Path:
     """Two triangles in a plane: zero volume."""
     vertices = [(0, 0, 0), (0.1, 0, 0), (0.1, 0.1, 0), (0, 0.1, 0)]
     return write_obj(Path(folder) / "flat.obj", vertices, [(0, 1, 2), (0, 2, 3)])
+
+
+def torus(folder: Path, sections: int = 48, name: str = "torus.stl") -> Path:
+    """A 13 cm ring (tube radius 1.5 cm): watertight, genus 1, about 62 % of its hull."""
+    mesh = trimesh.creation.torus(major_radius=0.05, minor_radius=0.015,
+                                  major_sections=sections, minor_sections=sections // 2)
+    path = Path(folder) / name
+    mesh.export(path)
+    return path

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import trimesh
 from pipeline import objects
 from pipeline.catalogue import catalogue_names, resolve
 from pipeline.errors import UserError
+from pipeline.mesh import read_obj_groups
 from pipeline.objects import ingest_object
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, load_robot_config
@@ -113,8 +115,12 @@ def test_scale_option_converts_millimetres(tmp_path):
 @pytest.mark.parametrize("make, message", [
     (lambda d: d / "missing.stl", "not found"),
     (lambda d: _write(d / "notes.txt", "hello"), "unsupported mesh format"),
-    (lambda d: _write(d / "garbage.stl", "\x00\x01 not a mesh"), "cannot read mesh|empty"),
-    (lambda d: _write(d / "empty.obj", ""), "cannot read mesh|empty"),
+    (lambda d: _write(d / "garbage.stl", "\x00\x01 not a mesh"), "not an STL file"),
+    (lambda d: _write(d / "notes.stl", "solid notes\nthese are my notes\n" * 3),
+     "not an STL file"),
+    (lambda d: _write(d / "empty.stl", ""), "the file is empty"),
+    (lambda d: _write(d / "text.ply", "hello"), "not a PLY file"),
+    (lambda d: _write(d / "empty.obj", ""), "the file is empty"),
     (meshes.nan_mesh, "NaN|empty|cannot read"),
     (meshes.flat_mesh, "zero volume"),
     (lambda d: meshes.box(d, extents=(30.0, 10.0, 10.0), name="huge.stl"), "--scale"),
@@ -170,3 +176,112 @@ def test_manifest_is_json_with_resting_pose(tmp_path):
     manifest = ingest_object(str(meshes.box(tmp_path)), mass=0.2, log=lambda *a: None)
     text = json.dumps(manifest)
     assert "resting_pose" in text and len(manifest["resting_pose"]["orientation"]) == 4
+
+
+def test_a_text_file_named_stl_is_not_an_stl_file(tmp_path):
+    path = _write(tmp_path / "part.stl", "this is a text file, not a mesh\n")
+    with pytest.raises(UserError, match=r"part.stl: not an STL file \(neither binary nor ASCII"):
+        ingest_object(str(path), log=lambda *a: None)
+
+
+def test_ascii_and_binary_stl_both_pass_the_format_check(tmp_path):
+    from pipeline.mesh import check_format
+
+    mesh = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
+    (tmp_path / "ascii.stl").write_bytes(trimesh.exchange.stl.export_stl_ascii(mesh).encode())
+    (tmp_path / "binary.stl").write_bytes(trimesh.exchange.stl.export_stl(mesh))
+    for name in ("ascii.stl", "binary.stl"):
+        check_format(tmp_path / name)
+
+
+def _inside_any(hulls: list, point) -> bool:
+    """Whether ``point`` lies inside one of the convex ``hulls`` (behind all its faces)."""
+    point = np.asarray(point, dtype=float)
+    return any(np.all(np.einsum("ij,ij->i", h.face_normals, point - h.triangles[:, 0]) <= 1e-9)
+               for h in hulls)
+
+
+def test_convexity_is_decided_from_the_geometry_not_the_tessellation(tmp_path, monkeypatch):
+    """On a 2M-face torus trimesh's local test says "convex" (the hole became one 501,000-vertex
+    hull); simulate that verdict on a small torus: the decision must not follow it."""
+    from pipeline.meshops import is_convex_solid
+
+    ring = trimesh.load(meshes.torus(tmp_path), force="mesh")
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.04)
+    monkeypatch.setattr(trimesh.Trimesh, "is_convex", property(lambda self: True))
+    assert not is_convex_solid(ring) and is_convex_solid(sphere)
+    manifest = ingest_object(str(meshes.torus(tmp_path)), mass=0.2, log=lambda *a: None)
+    hulls = read_obj_groups(manifest["urdf"].replace("object.urdf", "collision.obj"))
+    assert len(hulls) > 1 and manifest["decomposition"]["hulls"] == len(hulls)
+    centre = -np.asarray(manifest["com_in_source_frame"])  # the ring's centre, COM-centred
+    assert not _inside_any(hulls, centre)  # the hole is not filled
+    assert _inside_any(hulls, centre + [0.05, 0.0, 0.0])  # the tube is there
+
+
+def test_a_convex_mesh_is_one_hull_capped_in_vertices(tmp_path):
+    path = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=4, radius=0.04).export(path)  # 2,562 vertices
+    manifest = ingest_object(str(path), density=1000.0, log=lambda *a: None)
+    hulls = read_obj_groups(manifest["urdf"].replace("object.urdf", "collision.obj"))
+    assert len(hulls) == 1 and len(hulls[0].vertices) <= 64
+    assert hulls[0].volume > 0.8 * 4 / 3 * np.pi * 0.04 ** 3  # still about the ball
+    assert manifest["mass"] == pytest.approx(4 / 3 * np.pi * 0.04 ** 3 * 1000, rel=0.01)
+
+
+def test_a_mesh_over_the_face_limit_is_simplified_and_keeps_its_hole(tmp_path, monkeypatch):
+    monkeypatch.setattr(objects, "MAX_FACES", 1500)  # the torus below has 48 × 24 × 2 = 2,304
+    messages = []
+    manifest = ingest_object(str(meshes.torus(tmp_path, sections=48)), density=1000.0,
+                             log=messages.append)
+    assert any(n.startswith("simplified from 2304 to") for n in manifest["notes"])
+    assert any("simplified from 2304 to" in m for m in messages)
+    folder = Path(manifest["urdf"]).parent
+    assert len(trimesh.load(folder / "visual.obj", force="mesh").faces) <= 1500
+    hulls = read_obj_groups(folder / "collision.obj")
+    assert len(hulls) > 1
+    assert not _inside_any(hulls, -np.asarray(manifest["com_in_source_frame"]))
+    # mass properties come from the full mesh: the ring's exact volume
+    ring = trimesh.load(meshes.torus(tmp_path, sections=48), force="mesh")
+    assert manifest["mass"] == pytest.approx(ring.volume * 1000, rel=1e-6)
+
+
+def test_simplification_is_bounded_and_leaves_small_meshes_alone():
+    from pipeline.meshops import simplified
+
+    small = trimesh.creation.icosphere(subdivisions=2)
+    assert simplified(small, 10_000) is small
+    fine = trimesh.creation.torus(major_radius=0.05, minor_radius=0.015, major_sections=400,
+                                  minor_sections=200)  # 160,000 faces
+    light = simplified(fine, 8_000)
+    assert 2_000 < len(light.faces) <= 8_000
+    assert light.euler_number == fine.euler_number == 0  # still a ring
+    assert abs(light.volume / fine.volume - 1) < 0.02
+
+
+@pytest.mark.slow
+def test_a_two_million_face_mesh_is_ingested_in_bounded_time(tmp_path):
+    import time
+
+    path = meshes.torus(tmp_path, sections=1000, name="fine_torus.stl")  # 1000 × 500 × 2 faces
+    started = time.perf_counter()
+    manifest = ingest_object(str(path), mass=0.2, log=lambda *a: None)
+    assert time.perf_counter() - started < 180
+    hulls = read_obj_groups(Path(manifest["urdf"]).parent / "collision.obj")
+    assert len(hulls) > 1 and max(len(h.vertices) for h in hulls) <= 64
+    assert not _inside_any(hulls, -np.asarray(manifest["com_in_source_frame"]))
+
+
+def test_a_mesh_file_name_with_xml_characters_makes_a_valid_urdf(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    path = meshes.box(tmp_path, name='my "best" part & <v2>.stl')
+    manifest = ingest_object(str(path), mass=0.2, log=lambda *a: None)
+    root = ET.parse(manifest["urdf"]).getroot()
+    assert root.get("name") == 'my "best" part & <v2>'
+    client = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(manifest["urdf"], physicsClientId=client)
+        assert pb.getBodyInfo(body, physicsClientId=client)[1].decode() == \
+            'my "best" part & <v2>'
+    finally:
+        pb.disconnect(client)

@@ -46,6 +46,13 @@ class _Recording(ToyExecutor):
         return results
 
 
+def _archive(state) -> dict:
+    """The outcome archive's elites by field, sorted by cell."""
+    data = state.tracker.outcome.data()
+    order = np.argsort(data["index"])
+    return {key: np.asarray(value)[order] for key, value in data.items()}
+
+
 def _digest(chunks: list[bytes]) -> str:
     return hashlib.sha256(b"".join(chunks)).hexdigest()
 
@@ -185,3 +192,20 @@ def test_a_checkpoint_of_another_method_is_not_restored_into_this_one(tmp_path):
     run_generation(_state("ns"), ToyExecutor(), 40, tmp_path)
     with pytest.raises(CheckpointError, match="state of ns"):
         load_checkpoint(tmp_path).restore(_state("me_scs"))
+
+
+def test_a_cma_run_cut_by_its_budget_then_extended_searches_as_a_longer_run(tmp_path):
+    """The budget ended inside a 540-genome CMA generation; extending finishes that generation
+    (pyribs refused to ask again before), so archives and emitters equal a longer run's."""
+    longer = run_generation(_state("cma_mae"), ToyExecutor(), 1200, tmp_path / "longer")
+    cut = run_generation(_state("cma_mae"), ToyExecutor(), 600, tmp_path)
+    assert cut.truncated
+    extended = run_generation(_resume(tmp_path, "cma_mae"), ToyExecutor(), 1200, tmp_path)
+    assert_same_state(extended.method.state_dict(), longer.method.state_dict())
+    # The outcome tracker took that generation in two batches: the same elites (in another
+    # insertion order; the archive files are sorted by cell), and a metrics row where the
+    # first budget ended.
+    got, expected = (_archive(s) for s in (extended, longer))
+    assert_same_state(got, expected)
+    assert [r["evaluations"] for r in extended.rows] == [540, 600, 1080, 1200]
+    assert [r["evaluations"] for r in longer.rows] == [540, 1080, 1200]

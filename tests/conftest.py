@@ -38,3 +38,55 @@ def ingested():
         return assets[spec]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def make_run_dir():
+    """make_run_dir(folder, genomes) → a run directory whose ingest (the drill, kuka_wsg50) and
+    generate stages are as if the search had found ``genomes`` (one success-archive cell each,
+    recorded in generate's manifest as the real stage would)."""
+    import json
+
+    import pandas as pd
+
+    from pipeline.catalogue import file_sha256
+    from pipeline.objects import ingest_object
+    from pipeline.rundir import RunDir
+    from pipeline.sim.robot_config import load_robot_config
+
+    def make(folder: Path, genomes) -> Path:
+        run = RunDir(Path(folder) / "run")
+        run.ingest.path.mkdir(parents=True)
+        run.generate.path.mkdir()
+        manifest = ingest_object("power_drill", robot=load_robot_config("kuka_wsg50"),
+                                 log=lambda *a: None)
+        run.ingest.object.write_text(json.dumps(manifest))
+        frame = pd.DataFrame({"cell": list(range(len(genomes))), "success": True,
+                              "fitness": 0.5})
+        for k in range(18):
+            frame[f"gene_{k}"] = [g[k] for g in genomes]
+        frame.to_csv(run.generate.success_archive, index=False)
+        outputs = {"success_archive_sha256": file_sha256(run.generate.success_archive),
+                   "success_cells": len(genomes)}
+        run.generate.manifest.write_text(json.dumps({"config": {}, "outputs": outputs}))
+        return run.root
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def run_replay():
+    """run_replay(run_dir, log=…, **robustness options) → the replay stage's outputs, run in
+    this process (serial executor)."""
+    from pipeline.replay import RobustnessOptions
+    from pipeline.rundir import RunDir
+    from pipeline.stage import Execution, StageContext
+    from stages.replay import Replay, ReplayConfig
+
+    def run(run_dir: Path, log=lambda *a: None, **options) -> dict:
+        config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
+                              Execution("serial"))
+        RunDir(run_dir).replay.path.mkdir(exist_ok=True)
+        return Replay().run(config, StageContext(RunDir(run_dir), log=log))
+
+    return run

@@ -18,7 +18,10 @@ INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shel
 
 
 def default_run_dir(robot: str, object_spec: str) -> Path:
-    return Path("runs") / robot / Path(object_spec).stem
+    """``runs/<robot>/<object>``: where a command works unless given ``--run-dir``."""
+    from pipeline.sim.robot_config import robot_name
+
+    return Path("runs") / robot_name(robot) / Path(object_spec).stem
 
 
 def _registry():
@@ -44,6 +47,8 @@ def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command: one per stage (with its required stages' flags), dataset,
+    evaluate, compare and objects."""
     from pipeline.cli.compare import add_compare_parser
 
     all_stages, by_name = _registry()
@@ -107,7 +112,13 @@ def _forced(args, own: tuple[str, ...], chain: tuple[str, ...]) -> frozenset[str
 
 def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
               force: frozenset[str] = frozenset(), log=print) -> dict:
-    """Run the named stages in order with their configs; returns the last one's manifest."""
+    """Run the named stages in order with their configs, holding the run folder's lock; returns
+    the last one's manifest.
+
+    Raises:
+        UserError: another command holds the run folder, or a stage refused to run.
+    """
+    from pipeline.lock import exclusive
     from pipeline.rundir import RunDir
     from pipeline.runner import run_stage
     from pipeline.stage import StageContext
@@ -115,8 +126,9 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     _, by_name = _registry()
     context = StageContext(RunDir(run_dir), force, log, by_name)
     manifest: dict = {}
-    for name in names:
-        manifest = run_stage(by_name[name], configs[name], context)
+    with exclusive(Path(run_dir), "run folder"):
+        for name in names:
+            manifest = run_stage(by_name[name], configs[name], context)
     return manifest
 
 
@@ -131,6 +143,7 @@ def _configs(args, names: tuple[str, ...]) -> dict:
 
 
 def cmd_stage(args) -> None:
+    """Run one stage and the stages it requires (finished ones are skipped)."""
     chain = (*_registry()[1][args.command].requires, args.command)
     configs = _configs(args, chain)
     forced = _forced(args, (args.command,), chain)
@@ -138,6 +151,7 @@ def cmd_stage(args) -> None:
 
 
 def cmd_dataset(args) -> None:
+    """Run the whole pipeline, object to dataset, and say where the dataset is."""
     chain = tuple(stage.name for stage in _registry()[0])
     configs = _configs(args, chain)
     forced = _forced(args, chain, chain)
@@ -152,6 +166,11 @@ def cmd_dataset(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
+    """Simulate one genome and print its result as JSON.
+
+    Raises:
+        UserError: a malformed genome, or genes outside [-1, 1].
+    """
     import numpy as np
 
     from pipeline.objects import asset_from_manifest
@@ -168,6 +187,9 @@ def cmd_evaluate(args) -> None:
     if genome.shape != (cfg.genome_size,) or not np.isfinite(genome).all():
         raise UserError(f"--genome needs {cfg.genome_size} finite genes for {cfg.name}, "
                         f"got {genome.size}")
+    if np.abs(genome).max() > 1.0:
+        raise UserError(f"genes must lie in [-1, 1]; gene {int(np.abs(genome).argmax())} is "
+                        f"{genome[np.abs(genome).argmax()]}")
     config = _registry()[1]["ingest"].configure(args)
     asset = asset_from_manifest(ingest(config, log=lambda *a: None))
     with World(cfg, asset) as world:
@@ -176,6 +198,7 @@ def cmd_evaluate(args) -> None:
 
 
 def cmd_objects(_args) -> None:
+    """Print the catalogue: every object name and the YCB id it resolves to."""
     from pipeline.catalogue import catalogue_names
 
     for name, ycb_id in sorted(catalogue_names().items()):

@@ -20,6 +20,7 @@ COMPARE_HELP = ("The comparison study: one generate run per (method, seed) in "
 
 
 def add_compare_parser(sub, common) -> None:
+    """Add the ``compare`` command to the subparsers ``sub`` (``common`` adds --robot/--object)."""
     from stages.common import add_executor_arguments
 
     compare = sub.add_parser("compare", help="run several methods × seeds on one domain and "
@@ -57,6 +58,7 @@ def add_compare_parser(sub, common) -> None:
 
 def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
     from pipeline.qd.methods import METHODS, method_key
+    from stages.common import check_seed
 
     methods = (list(METHODS) if args.methods == "all"
                else [method_key(m) for m in args.methods.split(",") if m])
@@ -66,6 +68,8 @@ def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
         raise UserError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
     if not methods or not seeds:
         raise UserError("--methods and --seeds must name at least one each")
+    for seed in seeds:
+        check_seed(seed, "--seeds")
     return methods, seeds
 
 
@@ -112,6 +116,11 @@ def _check_kept(runs: list, args: argparse.Namespace, results: Path) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> None:
+    """Run every (method, seed) of the study that has not finished, then write the report.
+
+    Raises:
+        UserError: bad methods, seeds or settings, or a run that fails or conflicts.
+    """
     from pipeline.cli import run_chain
     from pipeline.comparison import kept_methods, seeds_on_disk, study_runs
     from pipeline.qd.methods import METHODS

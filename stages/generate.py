@@ -17,10 +17,12 @@ from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
+    Checkpoint,
     GenerationState,
     extend,
     load_checkpoint,
     new_state,
+    remove_checkpoints,
     run_generation,
 )
 from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
@@ -124,38 +126,49 @@ class Generate(Stage):
     def continues(self, previous: dict, current: dict, config: GenerateConfig,
                   context: StageContext) -> bool:
         """Whether the finished run ``previous`` may be continued (--extend). Checked before
-        the runner touches the folder: extending needs the finished run's checkpoint."""
+        the runner touches the folder: extending needs the finished run's checkpoint.
+
+        Raises:
+            UserError: not --extend, or no usable checkpoint of the finished run (a pickled or
+                damaged one raises its own line).
+        """
         old_budget = previous.get("budget", 0)
         if {**previous, "budget": current["budget"]} != current or old_budget >= config.budget:
             return False
         folder = context.run.generate.path
         if not config.extend:
             raise _finished_run(folder, old_budget, config.budget)
-        state = load_checkpoint(folder)
-        if (state is None or state.evaluations != old_budget
-                or state.config_hash != config_hash(previous)):
+        saved = load_checkpoint(folder)
+        if (saved is None or saved.evaluations != old_budget
+                or saved.config_hash != config_hash(previous)):
             raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing "
                             f"or from an older format); pass --force generate to start over")
         return True
 
     def _state(self, config: GenerateConfig, context: StageContext, method) -> GenerationState:
-        """The checkpointed state to go on from under this config, or a new one."""
+        """The checkpointed state to go on from under this config, or a new one.
+
+        Raises:
+            UserError: a pickled, damaged or foreign checkpoint (--force generate removes it),
+                or one of another config.
+        """
         folder, log = context.run.generate.path, context.log
         digest = config_hash(_settings(config))
         upstream = upstream_sha256(context.run, self.requires, context.stages)
-        state = load_checkpoint(folder)
-        if state is None and context.run.generate.checkpoint.exists():
+        fresh = new_state(digest, method, load_robot_config(config.robot), config.seed)
+        saved = None
+        if context.forced(self.name):  # --force generate searches again, whatever is there
+            remove_checkpoints(folder)
+        else:
+            saved = load_checkpoint(folder)
+        if saved is not None and not saved.current(method):
             log("generate: the checkpoint was written by an older version of the search code; "
                 "starting over")
-        if state is not None and state.upstream not in (None, upstream):
+            saved = None
+        if saved is not None and saved.upstream not in (None, upstream):
             log("generate: the object changed since the checkpoint was written; starting over")
-            state = None
-        if state is not None and not context.forced(self.name):
-            state = _resumable(state, config, digest, folder, log)
-        else:
-            state = None
-        if state is None:
-            state = new_state(digest, method, load_robot_config(config.robot), config.seed)
+            saved = None
+        state = fresh if saved is None else _resumable(saved, fresh, config, digest, folder, log)
         state.budget = config.budget  # lets a later rerun name the budget it was heading for
         state.upstream = upstream
         return state
@@ -193,36 +206,39 @@ class Generate(Stage):
                 "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"]))}
 
 
-def _resumable(state: GenerationState, config: GenerateConfig, digest: str, folder: Path,
-               log) -> GenerationState:
-    """``state`` if this config may go on from it (resume, or --extend a finished run).
+def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig, digest: str,
+               folder: Path, log) -> GenerationState:
+    """``fresh`` restored from ``saved`` if this config may go on from it (resume, or --extend
+    a finished run).
 
     Raises:
         UserError: it is another config's, or a finished run that needs --extend.
     """
-    if state.config_hash == digest:
+    if saved.config_hash == digest:
+        state = saved.restore(fresh)
         if state.evaluations > 0:
             log(f"generate: resuming at {state.evaluations}/{config.budget} evaluations")
         return state
     ours = _settings(config)
     # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = state.config_hash == config_hash({**ours, "budget": state.evaluations})
-    if finished and state.evaluations < config.budget:
+    finished = saved.config_hash == config_hash({**ours, "budget": saved.evaluations})
+    if finished and saved.evaluations < config.budget:
         if not config.extend:
-            raise _finished_run(folder, state.evaluations, config.budget)
-        log(f"generate: extending the finished {state.evaluations}-evaluation run to "
+            raise _finished_run(folder, saved.evaluations, config.budget)
+        log(f"generate: extending the finished {saved.evaluations}-evaluation run to "
             f"{config.budget}" + {True: " (its last generation was cut short, so the result "
                                         "will differ from a run started with this budget)",
                                   None: " (an older checkpoint: whether the result equals a "
                                         "run started with this budget is unknown)",
-                                  False: ""}[state.truncated])
+                                  False: ""}[saved.truncated])
+        state = saved.restore(fresh)
         extend(state, digest)
         return state
-    heading_for = state.budget
-    if heading_for is not None and state.config_hash == config_hash(
+    heading_for = saved.budget
+    if heading_for is not None and saved.config_hash == config_hash(
             {**ours, "budget": heading_for}):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
-                        f"{heading_for} ({state.evaluations} evaluations done); rerun with "
+                        f"{heading_for} ({saved.evaluations} evaluations done); rerun with "
                         f"--budget {heading_for} to finish it, or pass --force generate to "
                         f"discard it")
     raise UserError(f"{folder} holds an unfinished run with another config; pass --force "

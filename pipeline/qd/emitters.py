@@ -11,6 +11,7 @@ import numpy as np
 from ribs.emitters import EmitterBase
 
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_among
+from pipeline.qd.state import array, restore_rng, rng_state
 from pipeline.qd.variation import mutate, uniform_genomes
 
 #: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
@@ -93,6 +94,8 @@ class ParentSelectionEmitter(EmitterBase):
         return order[np.argsort(-novelty, kind="stable")]
 
     def ask(self) -> np.ndarray:
+        """λ mutated parents, or uniform genomes while the archive is empty or the initial
+        population is not all asked."""
         if self.asked < self.initial_population or self.archive.empty:
             n = self.initial_population if self.asked == 0 else self.batch_size
             self.asked += n
@@ -104,6 +107,23 @@ class ParentSelectionEmitter(EmitterBase):
         children = mutate(parents, self.rng, self.sigma, self.gene_probability)
         self.asked += len(children)
         return children
+
+    def state_dict(self) -> dict:
+        """The emitter's generator, counter and last parents, as plain data."""
+        return {"rng": rng_state(self.rng), "asked": self.asked,
+                "last_parents": self.last_parents}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue from ``state_dict()``'s data.
+
+        Raises:
+            StateError: a malformed state.
+        """
+        self.rng = restore_rng(state["rng"])
+        self.asked = int(state["asked"])
+        parents = state["last_parents"]
+        self.last_parents = None if parents is None else array(parents, shape=(-1,),
+                                                               name="last_parents")
 
 
 def pareto_order(a: np.ndarray, b: np.ndarray, needed: int) -> np.ndarray:

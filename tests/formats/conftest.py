@@ -7,6 +7,8 @@ import pytest
 from tests.sim.grasps import GRASPS
 
 GENOME = GRASPS[("kuka_wsg50", "power_drill")]
+REPO = "qd-grasp/test_power_drill"
+JOINTS = [f"j{i}" for i in range(11)]
 
 
 @pytest.fixture(scope="session")
@@ -59,3 +61,23 @@ def episodes(grasps_h5, initial):
     from pipeline.formats.episodes import read_replay
 
     return lambda **options: read_replay(grasps_h5, initial, **options)
+
+
+@pytest.fixture(scope="session")
+def lerobot_root(grasps_h5, initial, tmp_path_factory):
+    """The fixture's two episodes as a LeRobot dataset (one train, one valid)."""
+    from pipeline.formats.episodes import read_replay
+    from pipeline.formats.lerobot import write_lerobot
+
+    root = tmp_path_factory.mktemp("lr") / "lerobot"
+    n = write_lerobot(root, read_replay(grasps_h5, initial, valid_fraction=0.5), repo_id=REPO,
+                      fps=24, robot_type="kuka_wsg50", task="grasp the power drill and lift it",
+                      joint_names=JOINTS)
+    assert n == 2
+    return root
+
+
+@pytest.fixture(scope="session")
+def lerobot_repo_id() -> str:
+    """The repo id ``lerobot_root`` was written under."""
+    return REPO

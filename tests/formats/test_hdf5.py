@@ -10,7 +10,7 @@ import pytest
 
 from pipeline.formats.episodes import OBS_KEYS
 from pipeline.formats.hdf5 import action_limits, env_args, raw_actions, write_robomimic
-from tests.formats.conftest import GENOME
+from tests.sim.grasps import GRASPS
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
@@ -42,7 +42,7 @@ def test_robomimic_layout(episodes, world, tmp_path):
                 shape = demo[f"{group}/{key}"].shape
                 assert len(shape) == 2 and shape[0] == steps and shape[1] >= 1, (key, shape)
         assert np.array_equal(demo["obs/ee_pose"][1:], demo["next_obs/ee_pose"][:-1])
-        assert np.allclose(demo.attrs["genome"], GENOME)
+        assert np.allclose(demo.attrs["genome"], GRASPS[("kuka_wsg50", "power_drill")])
         for key in ("fitness", "descriptor", "robustness", "cell"):
             assert key in demo.attrs
         train = [x.decode() for x in h5["mask/train"]]

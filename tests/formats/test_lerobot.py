@@ -10,31 +10,15 @@ import pytest
 import torch
 
 from pipeline.formats.hdf5 import write_robomimic
-from pipeline.formats.lerobot import EPISODES_META, SPLITS, write_lerobot
+from pipeline.formats.lerobot import EPISODES_META, SPLITS
 from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
-REPO = "qd-grasp/test_power_drill"
-JOINTS = [f"j{i}" for i in range(11)]
-
-
-@pytest.fixture(scope="session")
-def lerobot_root(grasps_h5, initial, tmp_path_factory):
-    from pipeline.formats.episodes import read_replay
-
-    root = tmp_path_factory.mktemp("lr") / "lerobot"
-    n = write_lerobot(root, read_replay(grasps_h5, initial, valid_fraction=0.5), repo_id=REPO,
-                      fps=24, robot_type="kuka_wsg50", task="grasp the power drill and lift it",
-                      joint_names=JOINTS)
-    assert n == 2
-    return root
-
-
-def test_reloads_with_lerobot_dataset(lerobot_root, episodes):
+def test_reloads_with_lerobot_dataset(lerobot_root, episodes, lerobot_repo_id):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    dataset = LeRobotDataset(REPO, root=lerobot_root)
+    dataset = LeRobotDataset(lerobot_repo_id, root=lerobot_root)
     expected = list(episodes(valid_fraction=0.5))
     assert dataset.num_episodes == 2 and dataset.fps == 24
     assert dataset.num_frames == sum(len(e) for e in expected)
@@ -59,12 +43,12 @@ def test_reloads_with_lerobot_dataset(lerobot_root, episodes):
     assert info["splits"] == {"train": "0:1", "valid": "1:2"}  # as LeRobot writes ranges
 
 
-def test_lerobot_frames_loader_honours_the_split(lerobot_root):
-    train = LeRobotFrames(lerobot_root, REPO, split="train")
+def test_lerobot_frames_loader_honours_the_split(lerobot_root, lerobot_repo_id):
+    train = LeRobotFrames(lerobot_root, lerobot_repo_id, split="train")
     item = train[0]
     assert item["observation"].shape == (1, 11 + 7 + 7) and item["action"].shape == (1, 8)
     assert item["observation"].dtype == torch.float32
-    sequences = LeRobotFrames(lerobot_root, REPO, split="valid", seq_len=5)
+    sequences = LeRobotFrames(lerobot_root, lerobot_repo_id, split="valid", seq_len=5)
     assert sequences[0]["action"].shape == (5, 8)
 
 

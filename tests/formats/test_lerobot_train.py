@@ -10,7 +10,6 @@ import sys
 import pytest
 
 from pipeline.formats.lerobot import SPLITS
-from tests.formats.test_lerobot import REPO, lerobot_root  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
@@ -26,10 +25,11 @@ TINY = {  # a few thousand parameters: the point is that the data loads and a st
 
 @pytest.mark.slow
 @pytest.mark.parametrize("policy", sorted(TINY))
-def test_lerobot_train_runs_on_the_export(policy, lerobot_root, tmp_path):  # noqa: F811
+def test_lerobot_train_runs_on_the_export(policy, lerobot_root, tmp_path, lerobot_repo_id):
     # The card's and README's command: the train split only (episode 0 of the fixture's two).
     train = json.loads((lerobot_root / SPLITS).read_text())["train"]
-    command = [sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={REPO}",
+    command = [sys.executable, "-m", "lerobot.scripts.lerobot_train",
+               f"--dataset.repo_id={lerobot_repo_id}",
                f"--dataset.root={lerobot_root}", f"--dataset.episodes={train}",
                f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false",
                "--steps=2", "--batch_size=4", "--num_workers=0", "--save_checkpoint=false",

@@ -1,4 +1,4 @@
-"""Generate and difficulty stages: outputs, resume after kill -9, bad input, config guard."""
+"""Generate stage: outputs, resume after kill -9 and SIGTERM, --extend, checkpoints, bad input."""
 
 from __future__ import annotations
 
@@ -15,9 +15,8 @@ from pipeline.cli import main
 from pipeline.paths import REPO_ROOT
 from pipeline.qd.generation import CHECKPOINT, LEGACY_CHECKPOINT
 from pipeline.qd.state import pack, unpack
-from pipeline.rundir import RunDir
-from pipeline.stage import Stage, StageContext
 
+pytestmark = pytest.mark.slow  # real searches, killed and resumed
 SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "30",
          "--batch-size", "10", "--initial-population", "10", "--checkpoint-every", "10"]
 
@@ -280,116 +279,3 @@ def test_a_damaged_checkpoint_is_one_line_and_force_generate_gets_past_it(
         assert str(path) in line and "--force generate" in line
     assert main(_small(tmp_path / "r", 30, "--force", "generate")) == 0
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
-
-
-class _ToyStage(Stage):
-    """A stage whose config is a dict and whose run records what it was given."""
-
-    def __init__(self, name: str, requires: tuple[str, ...] = (), settings=None) -> None:
-        self.name, self.help, self.requires, self.calls = name, name, requires, []
-        self._settings = settings or (lambda config: config)
-
-    def add_arguments(self, parser) -> None:
-        pass
-
-    def configure(self, args):
-        return dict(vars(args))
-
-    def settings(self, config, run) -> dict:
-        return self._settings(config)
-
-    def run(self, config, context) -> dict:
-        self.calls.append(config)
-        return {}
-
-
-def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
-    from pipeline.errors import UserError
-    from pipeline.runner import run_stage
-
-    # a tuple, as in the replay stage's options: it reloads from the manifest as a list
-    stage = _ToyStage("toy", settings=lambda c: {"k": c["k"], "cameras": ("front",),
-                                                 "input_sha256": c["sha"]})
-    context = StageContext(RunDir(tmp_path), log=print)
-    run_stage(stage, {"k": 1, "sha": "a"}, context)
-    run_stage(stage, {"k": 1, "sha": "a"}, context)  # up to date
-    run_stage(stage, {"k": 1, "sha": "b"}, context)  # upstream reran
-    assert [c["sha"] for c in stage.calls] == ["a", "b"]
-    # a user choice changed too
-    with pytest.raises(UserError, match="input_sha256 changed; k: 1 → 2"):
-        run_stage(stage, {"k": 2, "sha": "c"}, context)
-
-
-def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path):
-    from pipeline.runner import run_stage
-
-    upstream = _ToyStage("up")
-    stage = _ToyStage("down", requires=("up",))
-    context = StageContext(RunDir(tmp_path), log=print,
-                           stages={"up": upstream, "down": stage})
-    run_stage(upstream, {"k": 1}, context)
-    run_stage(stage, {"k": 1}, context)
-    path = tmp_path / "down" / "manifest.json"
-    manifest = json.loads(path.read_text())
-    assert manifest["config"]["upstream_sha256"]
-    del manifest["config"]["upstream_sha256"]  # as the previous version wrote it
-    path.write_text(json.dumps(manifest))
-    run_stage(stage, {"k": 1}, context)
-    assert len(stage.calls) == 1  # not rerun: hours of search are not thrown away by an upgrade
-    run_stage(upstream, {"k": 2}, StageContext(RunDir(tmp_path), frozenset({"up"}), print,
-                                               context.stages))
-    run_stage(stage, {"k": 1}, context)
-    assert len(stage.calls) == 1  # still unknown what it was made from: kept, as before
-
-
-def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_path, capsys,
-                                                                           monkeypatch):
-    import stages.difficulty as stage
-    from pipeline.executors import make_executor
-
-    run_dir = tmp_path / "r"
-    base = ["difficulty", *SMALL[:4], "--n-ed", "8", "--executor", "serial"]
-    assert main([*base, "--run-dir", str(tmp_path / "ref")]) == 0  # the reference
-    expected = json.loads((tmp_path / "ref" / "difficulty" / "difficulty.json").read_text())
-    monkeypatch.setattr(stage, "BATCH", 4)
-
-    def interrupted_on_second_batch(*args):
-        inner, calls = make_executor(*args), []
-        real = inner.map
-
-        def map_(items):
-            calls.append(1)
-            if len(calls) == 2:
-                raise KeyboardInterrupt
-            return real(items)
-        inner.map = map_
-        return inner
-
-    monkeypatch.setattr(stage, "make_executor", interrupted_on_second_batch)
-    assert main([*base, "--run-dir", str(run_dir)]) == 130
-    monkeypatch.setattr(stage, "make_executor", make_executor)
-    partial = run_dir / "difficulty" / "difficulty.partial.json"
-    saved = partial.read_text()
-    capsys.readouterr()
-    assert main([*base, "--run-dir", str(run_dir)]) == 0
-    assert "difficulty: resuming at 4/8 genomes" in capsys.readouterr().out
-    assert json.loads((run_dir / "difficulty" / "difficulty.json").read_text()) == expected
-    assert not partial.exists()
-    # A truncated progress file is not trusted: the count starts over, and says so.
-    partial.write_text(saved[: len(saved) // 2])
-    (run_dir / "difficulty" / "difficulty.json").unlink()  # so that the stage runs again
-    assert main([*base, "--run-dir", str(run_dir)]) == 0
-    out = capsys.readouterr().out
-    assert "is unreadable" in out and "resuming" not in out
-    assert json.loads((run_dir / "difficulty" / "difficulty.json").read_text()) == expected
-
-
-def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
-    run_dir = tmp_path / "d"
-    assert main(["difficulty", "--robot", "kuka_wsg50", "--object", "mug", "--n-ed", "12",
-                 "--executor", "serial", "--run-dir", str(run_dir)]) == 0
-    result = json.loads((run_dir / "difficulty" / "difficulty.json").read_text())
-    assert result["n_ed"] == 12
-    lo, hi = result["eta_o_ci95"]
-    assert 0 <= lo <= result["eta_o"] <= hi <= 1
-    assert not (run_dir / "difficulty" / "difficulty.partial.json").exists()

@@ -201,6 +201,7 @@ def _inside_any(hulls: list, point) -> bool:
                for h in hulls)
 
 
+@pytest.mark.slow
 def test_convexity_is_decided_from_the_geometry_not_the_tessellation(tmp_path, monkeypatch):
     """On a 2M-face torus trimesh's local test says "convex" (the hole became one 501,000-vertex
     hull); simulate that verdict on a small torus: the decision must not follow it."""
@@ -228,6 +229,7 @@ def test_a_convex_mesh_is_one_hull_capped_in_vertices(tmp_path):
     assert manifest["mass"] == pytest.approx(4 / 3 * np.pi * 0.04 ** 3 * 1000, rel=0.01)
 
 
+@pytest.mark.slow
 def test_a_mesh_over_the_face_limit_is_simplified_and_keeps_its_hole(tmp_path, monkeypatch):
     monkeypatch.setattr(objects, "MAX_FACES", 1500)  # the torus below has 48 × 24 × 2 = 2,304
     messages = []

@@ -99,6 +99,7 @@ def test_a_damaged_ingested_object_is_made_again(tmp_path, capsys):
     assert json.loads(obj.read_text())["urdf"] == good["urdf"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["cut at a row boundary", "cut mid-row", "edited"])
 def test_replay_refuses_a_success_archive_generate_did_not_write(tmp_path, capsys, damage):
     from pipeline.catalogue import file_sha256

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pipeline.executors import (
     DaskExecutor,
@@ -32,6 +33,7 @@ def _dicts(results):
     return [r.to_dict() for r in results]
 
 
+@pytest.mark.slow
 def test_serial_processes_and_dask_agree_bit_for_bit():
     manifest, genomes = _setup()
     serial = _dicts(SerialExecutor(EvaluateTask("kuka_wsg50", manifest)).map(genomes))
@@ -68,6 +70,7 @@ class _StallsOnce(EvaluateTask):
         raise AssertionError("the stalled worker was not killed")
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_batch_is_replaced_and_its_batch_rerun(tmp_path):
     manifest, genomes = _setup()
     serial = _dicts(SerialExecutor(EvaluateTask("kuka_wsg50", manifest)).map(genomes))

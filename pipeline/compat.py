@@ -50,3 +50,14 @@ def is_our_dataset(folder: Path) -> bool:
     if not isinstance(info, dict):
         return False
     return info.get("producer") == PRODUCER or {"formats", "lerobot_repo_id", "stages"} <= set(info)
+
+
+def unrecorded_input(key: str, previous: dict, suffix: str) -> bool:
+    """Whether ``key`` is an input hash (``suffix``) that an older manifest did not record yet:
+    not a change, or upgrading would rerun every finished search."""
+    return key.endswith(suffix) and key not in previous
+
+
+def recorded_archive_hash(generate_outputs: dict) -> str | None:
+    """The success archive's hash generate recorded; None for runs from before it did."""
+    return generate_outputs.get("success_archive_sha256")

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from pipeline import compat
 from pipeline.atomic import write_json
 from pipeline.errors import UserError
 from pipeline.provenance import provenance
@@ -158,8 +159,6 @@ def stage_config(config: dict) -> dict:
 
 def _changed(previous: dict, config: dict) -> list[str]:
     missing = object()  # a key that is absent differs from one that is None
-    # An input hash that an older manifest lacks was not recorded then; it is not a change
-    # (otherwise upgrading would rerun every finished search).
     return sorted(k for k in config.keys() | previous.keys()
                   if previous.get(k, missing) != config.get(k, missing)
-                  and not (k.endswith(INPUT_SUFFIX) and k not in previous))
+                  and not compat.unrecorded_input(k, previous, INPUT_SUFFIX))

@@ -63,11 +63,11 @@ def _elites(run: RunDir) -> pd.DataFrame:
     if not path.exists():
         raise UserError(f"no success archive at {path}; run the generate stage first")
     outputs = (read_manifest(run, "generate") or {}).get("outputs", {})
-    recorded = outputs.get("success_archive_sha256")
+    recorded = compat.recorded_archive_hash(outputs)
     damaged = UserError(f"{path} is not the archive generate wrote (edited or damaged); delete "
                         f"it and rerun to have generate rewrite it from its checkpoint, or "
                         f"pass --force generate to search again")
-    if recorded is not None and file_sha256(path) != recorded:  # older runs recorded no hash
+    if recorded is not None and file_sha256(path) != recorded:
         raise damaged
     try:
         elites = pd.read_csv(path)

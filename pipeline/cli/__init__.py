@@ -111,9 +111,9 @@ def _forced(args, own: tuple[str, ...], chain: tuple[str, ...]) -> frozenset[str
 
 
 def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
-              force: frozenset[str] = frozenset(), log=print) -> dict:
+              force: frozenset[str] = frozenset(), log=print) -> dict[str, dict]:
     """Run the named stages in order with their configs, holding the run folder's lock; returns
-    the last one's manifest.
+    every stage's manifest, by name.
 
     Raises:
         UserError: another command holds the run folder, or a stage refused to run.
@@ -125,11 +125,11 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
 
     _, by_name = _registry()
     context = StageContext(RunDir(run_dir), force, log, by_name)
-    manifest: dict = {}
+    manifests: dict[str, dict] = {}
     with exclusive(Path(run_dir), "run folder"):
         for name in names:
-            manifest = run_stage(by_name[name], configs[name], context)
-    return manifest
+            manifests[name] = run_stage(by_name[name], configs[name], context)
+    return manifests
 
 
 def _configs(args, names: tuple[str, ...]) -> dict:
@@ -155,8 +155,15 @@ def cmd_dataset(args) -> None:
     chain = tuple(stage.name for stage in _registry()[0])
     configs = _configs(args, chain)
     forced = _forced(args, chain, chain)
+    import time
+
+    from pipeline.cli.summary import summary_table
+
     run_dir = args.run_dir or default_run_dir(args.robot, args.object)
-    outputs = run_chain(chain, configs, run_dir, forced).get("outputs", {})
+    started = time.time()
+    manifests = run_chain(chain, configs, run_dir, forced)
+    outputs = manifests["export"].get("outputs", {})
+    print(summary_table(manifests, started))
     print(f"dataset: {outputs.get('demos', 0)} validated grasps in {outputs.get('dataset')} "
           f"(run directory {run_dir})")
     if not outputs.get("demos"):

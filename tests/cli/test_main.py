@@ -78,7 +78,14 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     assert "# Grasp demonstrations" in card
     assert "Difficulty (4 uniform random genomes): η_o = " in card and "Wilson" in card
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
-    assert capsys.readouterr().out.count("skipped") == 5  # finished stages are reused
+    out = capsys.readouterr().out
+    assert out.count("skipped") == 5  # finished stages are reused
+    # The closing table: one line per stage, what it did (reused here), where the files are.
+    table = out[out.index("stage "):].splitlines()
+    assert [line.split()[0] for line in table[1:6]] == ["ingest", "difficulty", "generate",
+                                                        "replay", "export"]
+    assert all("reused" in line for line in table[1:6])
+    assert "8 evaluations" in table[3] and f"0 grasps → {tmp_path / 'dataset'}" in table[5]
     base = ["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]
     assert main([*base, "--force", "export"]) == 0  # the search is kept, the export redone
     out = capsys.readouterr().out

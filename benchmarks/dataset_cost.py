@@ -25,7 +25,7 @@ def cost(run_dir: Path) -> dict:
     wall = {s: manifests[s]["wall_seconds"] for s in STAGES}
     replay = manifests["replay"]
     trials = replay["config"]["robustness"]["trials"]
-    elites = replay["outputs"]["elites"]
+    elites = replay["outputs"]["candidates"]
     reproduced = replay["outputs"]["reproduced"]
     evaluations = {
         "difficulty": manifests["difficulty"]["config"]["n_ed"],

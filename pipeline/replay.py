@@ -39,7 +39,8 @@ class RobustnessOptions:
 
 
 def perturbations(options: RobustnessOptions, key: int) -> list[Perturbation]:
-    """The trials of the grasp with archive cell ``key``: the same whichever worker runs them."""
+    """The trials of the grasp ``key`` (its cell, or its evaluation number): the same whichever
+    worker runs them."""
     rng = np.random.default_rng([options.seed, key])
     return [Perturbation(dx=rng.normal(0, options.position_sigma),
                          dy=rng.normal(0, options.position_sigma),
@@ -57,6 +58,7 @@ class ReplayRecord:
     result: dict
     trajectory: dict
     robustness: float | None  #: fraction of perturbed trials that succeed (None if dropped)
+    key: int = -1  #: the cell of an elite, or the evaluation number of any success
 
     @property
     def clean(self) -> bool:
@@ -67,7 +69,8 @@ class ReplayRecord:
 
 
 class ReplayTask(WorldTask):
-    """Items ``(cell, genome)`` → :class:`ReplayRecord`."""
+    """Items ``(key, cell, genome)`` → :class:`ReplayRecord`; ``key`` seeds the grasp's
+    perturbations (its cell when only elites are replayed, its evaluation number otherwise)."""
 
     def __init__(self, robot: str, manifest: dict, options: RobustnessOptions) -> None:
         super().__init__(robot, manifest)
@@ -78,16 +81,17 @@ class ReplayTask(WorldTask):
 
     def run(self, world, items) -> list[ReplayRecord]:
         records = []
-        for cell, genome in items:
+        for key, cell, genome in items:
             result = evaluate(world, genome, record=True, cameras=self.options.cameras,
                               image_size=self.options.image_size)
             robustness = None
             if result.success:
                 trials = [evaluate(world, genome, perturbation=p).success
-                          for p in perturbations(self.options, int(cell))]
+                          for p in perturbations(self.options, int(key))]
                 robustness = float(np.mean(trials)) if trials else None
             records.append(ReplayRecord(int(cell), np.asarray(genome), result.success,
-                                        result.to_dict(), result.trajectory, robustness))
+                                        result.to_dict(), result.trajectory, robustness,
+                                        int(key)))
         return records
 
 

@@ -6,7 +6,8 @@ spelled out by hand: the layout lives here, and nowhere else. ::
     <run-dir>/
       ingest/      object.json                          manifest.json
       difficulty/  difficulty.json  difficulty.partial.json    manifest.json
-      generate/    metrics.csv  outcome_archive.csv  success_archive.csv  summary.json
+      generate/    metrics.csv  outcome_archive.csv  success_archive.csv  successes.csv
+                   summary.json
                    checkpoint (pipeline.qd.generation)  manifest.json
       replay/      grasps.h5  .grasps.h5.partial  .grasps.h5.progress.json  summary.json
                    manifest.json
@@ -69,6 +70,11 @@ class GenerateFolder(StageFolder):
         return self.path / "success_archive.csv"
 
     @property
+    def successes(self) -> Path:
+        """Every successful evaluation, in the order found (each cell's elite and the rest)."""
+        return self.path / "successes.csv"
+
+    @property
     def summary(self) -> Path:
         return self.path / "summary.json"
 
@@ -80,7 +86,8 @@ class GenerateFolder(StageFolder):
 
     @property
     def outputs(self) -> tuple[Path, ...]:
-        return self.metrics, self.outcome_archive, self.success_archive, self.summary
+        return (self.metrics, self.outcome_archive, self.success_archive, self.successes,
+                self.summary)
 
 
 @dataclass(frozen=True)

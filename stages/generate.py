@@ -7,6 +7,7 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
@@ -200,10 +201,12 @@ class Generate(Stage):
         context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
                     f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
                     f"{summary['evals_per_second']:.2f} evals/s")
-        # What replay checks the archive against before trusting it.
+        # What replay checks the archive and the successes against before trusting them.
         return {"summary": summary, "success_archive": str(files.success_archive),
                 "success_archive_sha256": file_sha256(files.success_archive),
-                "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"]))}
+                "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"])),
+                "successes_sha256": file_sha256(files.successes),
+                "successes": len(state.tracker.found)}
 
 
 def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig, digest: str,
@@ -251,16 +254,28 @@ def _finished_run(folder: Path, done: int, budget: int) -> UserError:
                      f"or choose another --run-dir")
 
 
-def _archive_csv(data: dict, genome_size: int) -> str:
-    frame = pd.DataFrame({"cell": data["index"], "success": data["success"],
+def _archive_csv(data: dict, genome_size: int, first: dict | None = None,
+                 sort: bool = True) -> str:
+    frame = pd.DataFrame({**(first or {}), "cell": data["index"], "success": data["success"],
                           "fitness": data["fitness"]})
     for k, name in enumerate("xyz"):
         frame[f"descriptor_{name}"] = data["measures"][:, k]
     for k in range(genome_size):
         frame[f"gene_{k}"] = data["solution"][:, k]
     buffer = io.StringIO()
-    frame.sort_values("cell").to_csv(buffer, index=False, float_format="%.17g")
+    (frame.sort_values("cell") if sort else frame).to_csv(buffer, index=False,
+                                                          float_format="%.17g")
     return buffer.getvalue()
+
+
+def _successes_csv(tracker, genome_size: int) -> str:
+    """Every successful evaluation in the order found, with its cell (not only the elites)."""
+    found = tracker.found_arrays()
+    cells = (tracker.outcome.index_of(found["descriptors"]) if len(found["at"])
+             else np.zeros(0, np.int64))
+    data = {"index": cells, "success": np.ones(len(cells), bool), "fitness": found["fitness"],
+            "measures": found["descriptors"], "solution": found["genomes"]}
+    return _archive_csv(data, genome_size, first={"evaluation": found["at"]}, sort=False)
 
 
 def _write_results(state: GenerationState, config: GenerateConfig, files, workers: int,
@@ -270,6 +285,7 @@ def _write_results(state: GenerationState, config: GenerateConfig, files, worker
     outcome = state.tracker.outcome
     write_text(files.outcome_archive, _archive_csv(outcome.data(), genome_size))
     write_text(files.success_archive, _archive_csv(success_elites(outcome), genome_size))
+    write_text(files.successes, _successes_csv(state.tracker, genome_size))
     summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),

@@ -36,6 +36,7 @@ class ReplayConfig:
     robot: str
     object: str
     robustness: RobustnessOptions = RobustnessOptions()
+    grasps: str = "all"  #: every distinct success the search found, or only the archive elites
     execution: Execution = Execution()
 
 
@@ -53,32 +54,58 @@ def _options(args: argparse.Namespace) -> RobustnessOptions:
                              image_size=args.image_size)
 
 
-def _elites(run: RunDir) -> pd.DataFrame:
-    """The success archive, once checked against what generate recorded of it.
+GRASPS = ("all", "elites")
+
+
+def _checked_csv(path: Path, recorded: str | None, rows: int | None) -> pd.DataFrame:
+    """A CSV generate wrote, once checked against its recorded hash and row count.
 
     Raises:
         UserError: it is missing, or not the file generate wrote (edited, truncated, damaged).
     """
-    path = run.generate.success_archive
     if not path.exists():
-        raise UserError(f"no success archive at {path}; run the generate stage first")
-    outputs = (read_manifest(run, "generate") or {}).get("outputs", {})
-    recorded = compat.recorded_archive_hash(outputs)
-    damaged = UserError(f"{path} is not the archive generate wrote (edited or damaged); delete "
+        raise UserError(f"no {path.name} at {path.parent}; run the generate stage first")
+    damaged = UserError(f"{path} is not the file generate wrote (edited or damaged); delete "
                         f"it and rerun to have generate rewrite it from its checkpoint, or "
                         f"pass --force generate to search again")
     if recorded is not None and file_sha256(path) != recorded:
         raise damaged
     try:
-        elites = pd.read_csv(path)
+        frame = pd.read_csv(path)
     except (ValueError, pd.errors.ParserError):
         raise damaged from None
-    genes = [c for c in elites.columns if c.startswith("gene_")]
-    if "cell" not in elites or not genes or elites[genes].isna().any().any():
+    genes = [c for c in frame.columns if c.startswith("gene_")]
+    if "cell" not in frame or not genes or frame[genes].isna().any().any():
         raise damaged
-    if outputs.get("success_cells", len(elites)) != len(elites):
+    if rows is not None and rows != len(frame):
         raise damaged
-    return elites
+    return frame
+
+
+def _candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarray]]:
+    """(key, cell, genome) of every grasp to replay: each success-archive elite (key: its
+    cell), or every distinct successful genome the search found (key: its evaluation).
+
+    Raises:
+        UserError: the archive or the successes file is missing or damaged.
+    """
+    outputs = (read_manifest(run, "generate") or {}).get("outputs", {})
+    if grasps == "elites":
+        frame = _checked_csv(run.generate.success_archive,
+                             compat.recorded_archive_hash(outputs), outputs.get("success_cells"))
+        keys = frame["cell"]
+    else:
+        frame = _checked_csv(run.generate.successes, outputs.get("successes_sha256"),
+                             outputs.get("successes"))
+        keys = frame["evaluation"]
+    genes = frame[[c for c in frame.columns if c.startswith("gene_")]].to_numpy()
+    items, seen = [], set()
+    for key, cell, genome in zip(keys.astype(int), frame["cell"].astype(int), genes,
+                                 strict=True):
+        if genome.tobytes() not in seen:  # the same genome found twice is one demonstration
+            seen.add(genome.tobytes())
+            items.append((int(key), int(cell), genome))
+    return items
 
 
 class Replay(Stage):
@@ -95,17 +122,25 @@ class Replay(Stage):
                                 "(TinyRenderer; default none)")
         group.add_argument("--image-size", type=int, default=128,
                            help="image width and height in pixels (default %(default)s)")
+        group.add_argument("--grasps", choices=GRASPS, default="all",
+                           help="replay every distinct successful genome the search found "
+                                "(all, the default: several per cell) or only each cell's "
+                                "elite of the success archive (elites, the paper's A_s)")
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> ReplayConfig:
-        return ReplayConfig(args.robot, args.object, _options(args), execution(args))
+        return ReplayConfig(args.robot, args.object, _options(args), grasps=args.grasps,
+                            execution=execution(args))
 
     def settings(self, config: ReplayConfig, run: RunDir) -> dict:
-        archive = run.generate.success_archive
-        return {"robot": config.robot, "object": config.object,
+        source = (run.generate.success_archive if config.grasps == "elites"
+                  else run.generate.successes)
+        ours = {"robot": config.robot, "object": config.object,
                 "robustness": vars(config.robustness),
-                "success_archive_sha256": file_sha256(archive) if archive.exists() else None,
+                "success_archive_sha256": file_sha256(source) if source.exists() else None,
                 "evaluation_version": EVALUATION_VERSION}
+        # Replaying only the elites is what replay always did: its settings read as before.
+        return ours if config.grasps == "elites" else {**ours, "grasps": config.grasps}
 
     def normalize(self, settings: dict) -> dict:
         return compat.evaluation_settings(settings)
@@ -116,9 +151,7 @@ class Replay(Stage):
     def run(self, config: ReplayConfig, context: StageContext) -> dict:
         run, options, log = context.run, config.robustness, context.log
         manifest = ingested_object(run)
-        elites = _elites(run)
-        genes = elites[[c for c in elites.columns if c.startswith("gene_")]].to_numpy()
-        items = list(zip(elites["cell"].astype(int).tolist(), genes, strict=True))
+        items = _candidates(run, config.grasps)
         # The upstream stages too: a partial file made on another object must not be resumed.
         digest = config_hash({**self.settings(config, run),
                               "upstream": upstream_sha256(run, self.requires, context.stages)})
@@ -128,14 +161,14 @@ class Replay(Stage):
             state = _replay(h5, state, progress, items, config, manifest, log)
             h5.attrs["robot"], h5.attrs["object"] = config.robot, manifest["name"]
             h5.attrs["cameras"] = ",".join(options.cameras)
-            summary = _summary(h5, state, options)
+            summary = _summary(h5, state, config)
         finally:
             h5.close()
         os.replace(run.replay.partial, run.replay.grasps)
         progress.clear()
         write_json(run.replay.summary, summary)
         rate, robust = summary["reproduction_rate"], summary["mean_robustness"]
-        log(f"replay: {summary['reproduced']}/{summary['elites']} grasps reproduced"
+        log(f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
             + (f" ({rate:.1%})" if rate is not None else "")
             + (f", mean robustness {robust:.2f}" if robust is not None else ""))
         if rate is not None and rate < 0.99:
@@ -150,7 +183,7 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
     the final progress."""
     done = state["done"]
     if done:
-        log(f"replay: resuming at {done}/{len(items)} elites")
+        log(f"replay: resuming at {done}/{len(items)} grasps")
     ex = config.execution
     executor = make_executor(ex.executor, ReplayTask(config.robot, manifest, config.robustness),
                              ex.workers, ex.scheduler)
@@ -168,7 +201,7 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
     return state
 
 
-FRESH = {"done": 0, "kept": 0, "dropped_cells": []}  #: elites replayed, grasps kept, cells dropped
+FRESH = {"done": 0, "kept": 0, "dropped": []}  #: grasps replayed, kept, keys dropped
 
 
 def _open_partial(path: Path, progress: Progress, fresh: bool, log) -> tuple[h5py.File, dict]:
@@ -196,14 +229,15 @@ def _append(h5: h5py.File, records: list[ReplayRecord], state: dict) -> dict:
     """Write the reproduced grasps of ``records`` into ``h5``; returns the new progress (the
     caller saves it once the file is flushed: a crash before that leaves groups that a resume
     deletes)."""
-    kept, dropped = state["kept"], list(state["dropped_cells"])
+    kept, dropped = state["kept"], list(state["dropped"])
     for record in records:
         if not record.reproduced:
-            dropped.append(record.cell)
+            dropped.append(record.key)
             continue
         group = h5.create_group(f"grasp_{kept:05d}")
         kept += 1
         group.attrs["cell"] = record.cell
+        group.attrs["key"] = record.key
         group.attrs["genome"] = record.genome
         group.attrs["fitness"] = record.result["fitness"]
         group.attrs["descriptor"] = np.asarray(record.result["descriptor"], float)
@@ -213,19 +247,20 @@ def _append(h5: h5py.File, records: list[ReplayRecord], state: dict) -> dict:
         for key, values in record.trajectory.items():
             group.create_dataset(key, data=values, compression="gzip")
     h5.flush()
-    return {"done": state["done"] + len(records), "kept": kept, "dropped_cells": dropped}
+    return {"done": state["done"] + len(records), "kept": kept, "dropped": dropped}
 
 
-def _summary(h5: h5py.File, progress: dict, options: RobustnessOptions) -> dict:
+def _summary(h5: h5py.File, progress: dict, config: ReplayConfig) -> dict:
     groups = [h5[name] for name in h5]
     robust = [float(g.attrs["robustness"]) for g in groups
               if not np.isnan(g.attrs["robustness"])]
-    elites = progress["done"]
-    return {"elites": elites, "reproduced": len(groups),
-            "reproduction_rate": len(groups) / elites if elites else None,
-            "dropped_cells": progress["dropped_cells"],
+    candidates = progress["done"]
+    return {"grasps": config.grasps, "candidates": candidates, "reproduced": len(groups),
+            "cells": len({int(g.attrs["cell"]) for g in groups}),
+            "reproduction_rate": len(groups) / candidates if candidates else None,
+            "dropped": progress["dropped"],
             "mean_robustness": float(np.mean(robust)) if robust else None,
             "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
-            "robustness": vars(options)}
+            "robustness": vars(config.robustness)}
 
 

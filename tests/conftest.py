@@ -66,8 +66,12 @@ def make_run_dir():
         for k in range(18):
             frame[f"gene_{k}"] = [g[k] for g in genomes]
         frame.to_csv(run.generate.success_archive, index=False)
+        frame.insert(0, "evaluation", [10 * (k + 1) for k in range(len(genomes))])
+        frame.to_csv(run.generate.successes, index=False)
         outputs = {"success_archive_sha256": file_sha256(run.generate.success_archive),
-                   "success_cells": len(genomes)}
+                   "success_cells": len(genomes),
+                   "successes_sha256": file_sha256(run.generate.successes),
+                   "successes": len(genomes)}
         run.generate.manifest.write_text(json.dumps({"config": {}, "outputs": outputs}))
         return run.root
 
@@ -76,16 +80,16 @@ def make_run_dir():
 
 @pytest.fixture(scope="session")
 def run_replay():
-    """run_replay(run_dir, log=…, **robustness options) → the replay stage's outputs, run in
-    this process (serial executor)."""
+    """run_replay(run_dir, log=…, grasps="elites", **robustness options) → the replay stage's
+    outputs, run in this process (serial executor)."""
     from pipeline.replay import RobustnessOptions
     from pipeline.rundir import RunDir
     from pipeline.stage import Execution, StageContext
     from stages.replay import Replay, ReplayConfig
 
-    def run(run_dir: Path, log=lambda *a: None, **options) -> dict:
+    def run(run_dir: Path, log=lambda *a: None, grasps: str = "elites", **options) -> dict:
         config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
-                              Execution("serial"))
+                              grasps, Execution("serial"))
         RunDir(run_dir).replay.path.mkdir(exist_ok=True)
         return Replay().run(config, StageContext(RunDir(run_dir), log=log))
 
@@ -94,9 +98,9 @@ def run_replay():
 
 @pytest.fixture(scope="session")
 def plant_archive():
-    """plant_archive(run_dir, frame) → write ``frame`` as generate's success archive and record
-    it in generate's manifest, as if the search had found those grasps (short test searches
-    find none)."""
+    """plant_archive(run_dir, frame) → write ``frame`` as generate's success archive and as its
+    list of successes (evaluations 1, 2, …), recorded in generate's manifest, as if the search
+    had found those grasps (short test searches find none)."""
     import json
 
     from pipeline.catalogue import file_sha256
@@ -105,9 +109,13 @@ def plant_archive():
     def plant(run_dir: Path, frame) -> None:
         files = RunDir(run_dir).generate
         frame.to_csv(files.success_archive, index=False)
+        frame.insert(0, "evaluation", list(range(1, len(frame) + 1)))
+        frame.to_csv(files.successes, index=False)
         manifest = json.loads(files.manifest.read_text())
         manifest["outputs"].update(success_archive_sha256=file_sha256(files.success_archive),
-                                   success_cells=len(frame))
+                                   success_cells=len(frame),
+                                   successes_sha256=file_sha256(files.successes),
+                                   successes=len(frame))
         files.manifest.write_text(json.dumps(manifest))
 
     return plant

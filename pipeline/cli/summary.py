@@ -21,7 +21,7 @@ def _generate(o: dict) -> str:
 
 def _replay(o: dict) -> str:
     robust = o.get("mean_robustness")
-    return (f"{o.get('reproduced')}/{o.get('elites')} reproduced"
+    return (f"{o.get('reproduced')}/{o.get('candidates')} reproduced in {o.get('cells')} cells"
             + (f", mean robustness {robust:.2f}" if robust is not None else ""))
 
 

@@ -30,6 +30,9 @@ class Tracker:
     invalid: int = 0
     first_success_at: int | None = None
     top: list = field(default_factory=list)  #: min-heap of the TOP_N best fitnesses
+    #: Every successful evaluation in the order found: (evaluation number, genome, descriptor,
+    #: fitness). Not only each cell's elite: each one can become a demonstration.
+    found: list = field(default_factory=list)
 
     def add(self, batch: Batch) -> None:
         """Count ``batch`` and offer its eligible evaluations to the outcome archive."""
@@ -43,6 +46,8 @@ class Tracker:
             self.evaluations += 1
             if batch.success[i]:
                 self.successes += 1
+                self.found.append((self.evaluations, batch.genomes[i].copy(),
+                                   batch.descriptors[i].copy(), float(batch.fitness[i])))
                 if self.first_success_at is None:
                     self.first_success_at = self.evaluations
                 heapq.heappush(self.top, float(batch.fitness[i]))
@@ -53,9 +58,11 @@ class Tracker:
 
     def state_dict(self) -> dict:
         """The outcome archive and counters as plain data."""
+        found = self.found_arrays()
         return {"outcome": archive_state(self.outcome), "evaluations": self.evaluations,
                 "touched": self.touched, "successes": self.successes, "invalid": self.invalid,
-                "first_success_at": self.first_success_at, "top": list(self.top)}
+                "first_success_at": self.first_success_at, "top": list(self.top),
+                **{f"found_{key}": value for key, value in found.items()}}
 
     def load_state_dict(self, state: dict) -> None:
         """Continue from ``state_dict()``'s data (into a tracker with an empty outcome archive).
@@ -69,6 +76,19 @@ class Tracker:
         first = state["first_success_at"]
         self.first_success_at = None if first is None else int(first)
         self.top = [float(f) for f in state["top"]]
+        if "found_at" in state:  # checkpoints of the first npz format did not keep them
+            self.found = [(int(at), np.asarray(g, float), np.asarray(d, float), float(f))
+                          for at, g, d, f in zip(state["found_at"], state["found_genomes"],
+                                                 state["found_descriptors"],
+                                                 state["found_fitness"], strict=True)]
+
+    def found_arrays(self) -> dict:
+        """``found`` as arrays: at (n,), genomes (n, genome size), descriptors (n, 3), fitness."""
+        size = self.outcome.solution_dim
+        return {"at": np.array([f[0] for f in self.found], dtype=np.int64),
+                "genomes": np.array([f[1] for f in self.found], float).reshape(-1, size),
+                "descriptors": np.array([f[2] for f in self.found], float).reshape(-1, 3),
+                "fitness": np.array([f[3] for f in self.found], float)}
 
     def row(self) -> dict:
         """The metrics now: coverages, QD-score of A_s, ratios, top-10 (JSON values)."""

@@ -101,25 +101,32 @@ def test_a_damaged_ingested_object_is_made_again(tmp_path, capsys):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("damage", ["cut at a row boundary", "cut mid-row", "edited"])
-def test_replay_refuses_a_success_archive_generate_did_not_write(tmp_path, capsys, damage):
+@pytest.mark.parametrize("grasps, name, recorded", [
+    ("elites", "success_archive.csv", ("success_archive_sha256", "success_cells")),
+    ("all", "successes.csv", ("successes_sha256", "successes"))])
+def test_replay_refuses_search_results_generate_did_not_write(tmp_path, capsys, damage, grasps,
+                                                              name, recorded):
     from pipeline.catalogue import file_sha256
 
     run_dir = tmp_path / "run"
     assert main(["generate", *SMALL, "--run-dir", str(run_dir)]) == 0
-    # As if generate had found two successes: the archive and what its manifest records of it.
-    archive = run_dir / "generate" / "success_archive.csv"
-    header = archive.read_text().splitlines(keepends=True)[0]
-    rows = [f"{cell},True,0.5," + ",".join(["0.1"] * (header.count(",") - 2)) + "\n"
+    # As if generate had found two successes: the file and what its manifest records of it.
+    path = run_dir / "generate" / name
+    header = path.read_text().splitlines(keepends=True)[0]
+    first = "12," if name == "successes.csv" else ""  # the evaluation number
+    rows = [f"{first}{cell},True,0.5," + ",".join(["0.1"] * (header.count(",") - 2
+                                                              - bool(first))) + "\n"
             for cell in (7, 9)]
-    archive.write_text(header + "".join(rows))
+    path.write_text(header + "".join(rows))
     manifest_path = run_dir / "generate" / "manifest.json"
     manifest = json.loads(manifest_path.read_text())
-    manifest["outputs"].update(success_archive_sha256=file_sha256(archive), success_cells=2)
+    manifest["outputs"].update({recorded[0]: file_sha256(path), recorded[1]: 2})
     manifest_path.write_text(json.dumps(manifest))
-    archive.write_text({"cut at a row boundary": header + rows[0],
-                        "cut mid-row": header + rows[0] + rows[1][:9],
-                        "edited": header + rows[0] + rows[1].replace("0.5", "0.9")}[damage])
+    path.write_text({"cut at a row boundary": header + rows[0],
+                     "cut mid-row": header + rows[0] + rows[1][:9],
+                     "edited": header + rows[0] + rows[1].replace("0.5", "0.9")}[damage])
     capsys.readouterr()
-    assert main(["replay", *SMALL, "--run-dir", str(run_dir), "--robustness-trials", "0"]) == 2
-    assert "is not the archive generate wrote" in _error(capsys)
+    assert main(["replay", *SMALL, "--run-dir", str(run_dir), "--robustness-trials", "0",
+                 "--grasps", grasps]) == 2
+    assert f"{path} is not the file generate wrote" in _error(capsys)
     assert not (run_dir / "replay" / "manifest.json").exists()

@@ -134,3 +134,24 @@ def test_default_mutation_is_the_papers_sigma_0_5_on_30_percent_of_genes():
     moved = changes[changes != 0]
     assert 0.28 < len(moved) / changes.size < 0.32
     assert 0.45 < moved.std() < 0.5  # σ = 0.5, a little less after clipping at ±1
+
+
+def test_the_tracker_keeps_every_success_in_order_and_through_its_state():
+    from pipeline.qd.archives import grid_archive
+    from pipeline.qd.metrics import Tracker
+    from pipeline.sim.robot_config import load_robot_config
+    from tests.qd.toy import toy_batch
+
+    cfg = load_robot_config("kuka_wsg50")
+    genomes = np.random.default_rng(3).uniform(-1, 1, (400, cfg.genome_size))
+    batch = toy_batch(genomes)
+    tracker = Tracker(grid_archive(cfg, seed=0))
+    tracker.add(batch)
+    wins = np.flatnonzero(batch.success)
+    assert len(wins) > 1 and len(tracker.found) == len(wins) == tracker.successes
+    assert [at for at, *_ in tracker.found] == [int(i) + 1 for i in wins]
+    assert np.array_equal(tracker.found_arrays()["genomes"], genomes[wins])
+    again = Tracker(grid_archive(cfg, seed=0))
+    again.load_state_dict(tracker.state_dict())
+    for name, values in tracker.found_arrays().items():
+        assert np.array_equal(values, again.found_arrays()[name]), name

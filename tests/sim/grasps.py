@@ -15,9 +15,13 @@ GRASPS = {
     ("kuka_allegro", "mug"): [  # eval 3 of 150, fitness 0.602
         0.0296, -0.2355, 0.1786, 0.4393, 0.2333, -0.283, 0.0296, -0.2355, 0.578, 0.477, 0.2106,
         -0.283, -0.0289, -0.0616, 1.0, 0.3928, 0.1967, -0.283, 0.8543],
-    ("kuka_allegro", "bowl"): [  # eval 107 of 200, fitness 0.914
-        -0.1325, -0.286, 0.1901, 0.5122, 0.1828, -0.2759, -0.1048, -0.1214, 0.5631, 0.4707,
-        0.1995, -0.2246, -0.0391, -0.2723, 1.0, 0.4299, 0.2687, -0.2528, -0.6136],
+    # Mutant 13 of benchmarks/reflex_timing.py (σ = 0.1) of the grasp found by
+    # find_grasp_genomes.py (eval 107 of 200): that one needed the reflex at the touch's
+    # simulation step; this one grasps with the reflex on the control step, fitness 0.923.
+    ("kuka_allegro", "bowl"): [
+        -0.1325, -0.286, 0.1901, 0.5122, 0.1828, -0.2759, -0.1555060067291555, -0.1214,
+        0.5714657978962925, 0.4707, 0.1995, -0.2246, -0.17953285465488286, -0.2723, 1.0, 0.4299,
+        0.2687, -0.2528, -0.6136],
 }
 
 # All three waypoints in the far corner of the workspace: the gripper never reaches the object.

@@ -7,6 +7,7 @@ import json
 
 import h5py
 import numpy as np
+import pandas as pd
 import pytest
 
 from pipeline.replay import RobustnessOptions, perturbations
@@ -25,8 +26,8 @@ def test_replay_keeps_reproducing_grasps_drops_others_and_scores_robustness(tmp_
     folder = run_dir / "replay"
     folder.mkdir()
     out = run_replay(run_dir, trials=2)
-    assert out["elites"] == 2 and out["reproduced"] == 1
-    assert out["reproduction_rate"] == 0.5 and out["dropped_cells"] == [1]
+    assert out["candidates"] == 2 and out["reproduced"] == 1 and out["cells"] == 1
+    assert out["reproduction_rate"] == 0.5 and out["dropped"] == [1]
     with h5py.File(folder / "grasps.h5") as h5:
         assert list(h5) == ["grasp_00000"]
         g = h5["grasp_00000"]
@@ -85,7 +86,7 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     out = run_replay(run_dir, log=lines.append, trials=1)
     assert "replay: resuming at 1/3 elites" in lines
     assert out == {**expected, "grasps": str(folder / "grasps.h5")}
-    assert out["reproduced"] == 2 and out["dropped_cells"] == [1]
+    assert out["reproduced"] == 2 and out["dropped"] == [1]
     assert _contents(folder / "grasps.h5") == _contents(reference / "replay" / "grasps.h5")
     assert not partial.exists()
 
@@ -155,3 +156,32 @@ def test_recorded_actions_replay_the_rollout_exactly(robot, obj, ingested):
     assert result.success and played["held"]
     assert np.array_equal(played["object_position"], t["object_pose"][-1, :3])
     assert np.array_equal(played["object_orientation"], t["object_pose"][-1, 3:])
+
+
+def test_every_distinct_success_is_replayed_not_only_each_cells_elite(tmp_path, make_run_dir,
+                                                                       run_replay):
+    from pipeline.catalogue import file_sha256
+
+    grasp = np.array(GRASPS[("kuka_wsg50", "power_drill")])
+    twin = grasp.copy()
+    twin[5] += 1e-9  # another genome of the same grasp, in the same cell
+    run_dir = make_run_dir(tmp_path, [grasp])
+    files = RunDir(run_dir).generate
+    # The search found the grasp, the same genome again, and its twin: three successes, one cell.
+    rows = pd.DataFrame({"evaluation": [3, 40, 77], "cell": 5, "success": True,
+                         "fitness": 0.5, "descriptor_x": 0.0, "descriptor_y": 0.0,
+                         "descriptor_z": 0.0})
+    for k in range(18):
+        rows[f"gene_{k}"] = [grasp[k], grasp[k], twin[k]]
+    rows.to_csv(files.successes, index=False, float_format="%.17g")
+    manifest = json.loads(files.manifest.read_text())
+    manifest["outputs"].update(successes_sha256=file_sha256(files.successes), successes=3)
+    files.manifest.write_text(json.dumps(manifest))
+    out = run_replay(run_dir, grasps="all", trials=1)
+    assert out["grasps"] == "all" and out["candidates"] == 2  # the repeated genome once
+    assert out["reproduced"] == 2 and out["cells"] == 1
+    with h5py.File(RunDir(run_dir).replay.grasps) as h5:
+        assert [int(h5[g].attrs["key"]) for g in h5] == [3, 77]  # labelled by evaluation
+        assert {int(h5[g].attrs["cell"]) for g in h5} == {5}
+    elites = run_replay(make_run_dir(tmp_path / "elites", [grasp]), trials=1)
+    assert elites["grasps"] == "elites" and elites["candidates"] == 1

@@ -87,7 +87,7 @@ def card_text(info: dict, manifest: dict) -> str:
         f"{gen.get('cvg_success', float('nan')):.4f}, cvg(A_o) = "
         f"{gen.get('cvg_outcome', float('nan')):.4f}.",
         f"- Replay: {rep.get('reproduced', '?')} of {rep.get('candidates', '?')} "
-        f"{'elites' if rep.get('grasps') == 'elites' else 'distinct successes'} reproduced, in "
+        f"{'elites' if rep.get('grasp_set') == 'elites' else 'distinct successes'} reproduced, in "
         f"{rep.get('cells', '?')} distinct cells of the success archive; "
         f"mean robustness {_number(rep.get('mean_robustness'), '.2f')} (share of "
         f"{rep.get('robustness', {}).get('trials', '?')} perturbed re-runs that still grasp).",

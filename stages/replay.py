@@ -102,7 +102,8 @@ def _candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarray]]:
     items, seen = [], set()
     for key, cell, genome in zip(keys.astype(int), frame["cell"].astype(int), genes,
                                  strict=True):
-        if genome.tobytes() not in seen:  # the same genome found twice is one demonstration
+        # The same genome found twice is one demonstration (elites are one per cell already).
+        if grasps == "elites" or genome.tobytes() not in seen:
             seen.add(genome.tobytes())
             items.append((int(key), int(cell), genome))
     return items
@@ -255,7 +256,7 @@ def _summary(h5: h5py.File, progress: dict, config: ReplayConfig) -> dict:
     robust = [float(g.attrs["robustness"]) for g in groups
               if not np.isnan(g.attrs["robustness"])]
     candidates = progress["done"]
-    return {"grasps": config.grasps, "candidates": candidates, "reproduced": len(groups),
+    return {"grasp_set": config.grasps, "candidates": candidates, "reproduced": len(groups),
             "cells": len({int(g.attrs["cell"]) for g in groups}),
             "reproduction_rate": len(groups) / candidates if candidates else None,
             "dropped": progress["dropped"],

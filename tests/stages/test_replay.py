@@ -84,7 +84,7 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     monkeypatch.setattr(stage, "make_executor", make_executor)
     lines = []
     out = run_replay(run_dir, log=lines.append, trials=1)
-    assert "replay: resuming at 1/3 elites" in lines
+    assert "replay: resuming at 1/3 grasps" in lines
     assert out == {**expected, "grasps": str(folder / "grasps.h5")}
     assert out["reproduced"] == 2 and out["dropped"] == [1]
     assert _contents(folder / "grasps.h5") == _contents(reference / "replay" / "grasps.h5")
@@ -178,10 +178,10 @@ def test_every_distinct_success_is_replayed_not_only_each_cells_elite(tmp_path, 
     manifest["outputs"].update(successes_sha256=file_sha256(files.successes), successes=3)
     files.manifest.write_text(json.dumps(manifest))
     out = run_replay(run_dir, grasps="all", trials=1)
-    assert out["grasps"] == "all" and out["candidates"] == 2  # the repeated genome once
+    assert out["grasp_set"] == "all" and out["candidates"] == 2  # the repeated genome once
     assert out["reproduced"] == 2 and out["cells"] == 1
     with h5py.File(RunDir(run_dir).replay.grasps) as h5:
         assert [int(h5[g].attrs["key"]) for g in h5] == [3, 77]  # labelled by evaluation
         assert {int(h5[g].attrs["cell"]) for g in h5} == {5}
     elites = run_replay(make_run_dir(tmp_path / "elites", [grasp]), trials=1)
-    assert elites["grasps"] == "elites" and elites["candidates"] == 1
+    assert elites["grasp_set"] == "elites" and elites["candidates"] == 1

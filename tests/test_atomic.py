@@ -56,3 +56,19 @@ def test_replace_dir_puts_the_old_folder_back_when_the_move_fails(tmp_path, monk
         replace_dir(staging, destination)
     assert (destination / "info.json").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == [".dataset.partial", "dataset"]
+
+
+def test_atomic_path_renames_on_success_and_leaves_nothing_on_failure(tmp_path):
+    import pytest
+
+    from pipeline.atomic import atomic_path
+
+    target = tmp_path / "out.bin"
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(b"done")
+        assert not target.exists()  # only complete files appear
+    assert target.read_bytes() == b"done"
+    with pytest.raises(RuntimeError), atomic_path(tmp_path / "failed.bin") as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("killed mid-write")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.bin"]

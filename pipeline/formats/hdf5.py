@@ -14,13 +14,13 @@ joint limits and the gripper command's [0, 1], widened to the data where a targe
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
 
 #: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
@@ -94,25 +94,20 @@ def write_robomimic(path: Path, episodes: Iterable[Episode], env_meta: dict,
     path = Path(path)
     if path.exists():
         raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     masks: dict[str, list[str]] = {"train": [], "valid": []}
     names: list[str] = []
     total = 0
-    try:
-        with h5py.File(tmp, "w") as h5:
-            data = h5.create_group("data")
-            for i, episode in enumerate(episodes):
-                name = f"demo_{i}"
-                _write_demo(data, name, episode)
-                names.append(name)
-                masks[episode.split].append(name)
-                total += len(episode)
-            _normalize(data, names, action_bounds)
-            data.attrs["total"] = total
-            data.attrs["env_args"] = json.dumps(env_meta)
-            for key, members in masks.items():
-                h5.create_dataset(f"mask/{key}", data=np.array(members, dtype="S"))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as h5:
+        data = h5.create_group("data")
+        for i, episode in enumerate(episodes):
+            name = f"demo_{i}"
+            _write_demo(data, name, episode)
+            names.append(name)
+            masks[episode.split].append(name)
+            total += len(episode)
+        _normalize(data, names, action_bounds)
+        data.attrs["total"] = total
+        data.attrs["env_args"] = json.dumps(env_meta)
+        for key, members in masks.items():
+            h5.create_dataset(f"mask/{key}", data=np.array(members, dtype="S"))
     return len(names)

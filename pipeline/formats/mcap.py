@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import base64
 import json
-import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import Writer
 
+from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
@@ -112,21 +112,16 @@ def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path:
     robot = _Robot.of(world)
     mesh = base64.b64encode(Path(mesh_path).read_bytes()).decode()
     step_ns = int(1e9 * SIM_STEPS_PER_CONTROL / SIM_HZ)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     start = 0
-    try:
-        with open(tmp, "wb") as handle:
-            log = _Log(handle)
-            # Once: its entities never expire (lifetime 0), and Foxglove backfills the latest
-            # message of a topic on seek. Per episode, the mesh was half of the file.
-            log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
-            for index, episode in enumerate(episodes):
-                _episode(log, robot, index, episode, start, step_ns)
-                start += (len(episode) + 1) * step_ns + GAP_NS
-            log.writer.finish()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        log = _Log(handle)
+        # Once: its entities never expire (lifetime 0), and Foxglove backfills the latest
+        # message of a topic on seek. Per episode, the mesh was half of the file.
+        log.add("/scene", start, _scene(start, mesh, world.robot_config.table_top_z))
+        for index, episode in enumerate(episodes):
+            _episode(log, robot, index, episode, start, step_ns)
+            start += (len(episode) + 1) * step_ns + GAP_NS
+        log.writer.finish()
     return log.count
 
 

@@ -16,6 +16,7 @@ from multiprocessing.connection import wait
 
 from pipeline.errors import UserError
 from pipeline.sim.evaluation import EvalResult
+from pipeline.sim.fidelity import FULL, Fidelity
 
 EXECUTORS = ("serial", "processes", "dask")
 MAX_RETRIES = 3  #: times a batch is re-sent after its worker died
@@ -25,12 +26,13 @@ class WorldTask:
     """Work on one robot and object; the scene is built on first use, in whichever process runs
     the task, and kept for the life of that process. Subclasses define ``run(world, items)``."""
 
-    def __init__(self, robot: str, manifest: dict) -> None:
-        self.robot, self.manifest = robot, manifest
+    def __init__(self, robot: str, manifest: dict, fidelity: Fidelity = FULL) -> None:
+        self.robot, self.manifest, self.fidelity = robot, manifest, fidelity
         self._world = None
 
     def __getstate__(self) -> dict:
-        return {"robot": self.robot, "manifest": self.manifest, "_world": None}
+        return {"robot": self.robot, "manifest": self.manifest, "fidelity": self.fidelity,
+                "_world": None}
 
     def __call__(self, items) -> list:
         if self._world is None:
@@ -38,7 +40,8 @@ class WorldTask:
             from pipeline.sim.robot_config import load_robot_config
             from pipeline.sim.scene import World
 
-            self._world = World(load_robot_config(self.robot), asset_from_manifest(self.manifest))
+            self._world = World(load_robot_config(self.robot), asset_from_manifest(self.manifest),
+                                fidelity=self.fidelity)
         return self.run(self._world, items)
 
     def run(self, world, items) -> list:

@@ -11,7 +11,15 @@ from urllib.parse import urlsplit
 from pipeline.errors import UserError
 from pipeline.executors import EXECUTORS
 from pipeline.rundir import RunDir
+from pipeline.sim.fidelity import FIDELITIES, FULL, Fidelity, fidelity
 from pipeline.stage import Execution
+
+#: What each protocol sets when its flags are not given. ``paper`` is the paper's protocol
+#: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
+#: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
+#: at full fidelity before it ships.
+PROTOCOLS = {"paper": {"fidelity": "full"}, "fast": {"fidelity": "fast"}}
+DEFAULT_PROTOCOL = "fast"
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,6 +31,29 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--scheduler", default=None,
                        help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a "
                             "LocalCluster on this machine)")
+
+
+def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("protocol (results depend on these)")
+    group.add_argument("--protocol", choices=tuple(PROTOCOLS), default=DEFAULT_PROTOCOL,
+                       help="paper: the paper's protocol exactly (full-fidelity search "
+                            "evaluations), for reproduction; fast: cheaper search evaluations, "
+                            "every shipped grasp still validated at full fidelity by replay "
+                            "(default %(default)s)")
+    group.add_argument("--fidelity", choices=tuple(FIDELITIES), default=None,
+                       help="physics of the search's evaluations: full (the paper's: 50 "
+                            "solver iterations) or fast (20); default: the protocol's")
+
+
+def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
+    """The search evaluations' fidelity: ``--fidelity``, else the protocol's."""
+    return fidelity(args.fidelity or PROTOCOLS[args.protocol]["fidelity"])
+
+
+def fidelity_settings(value: Fidelity) -> dict:
+    """What a manifest records of the fidelity: nothing at full fidelity, so runs of the
+    paper's protocol keep the settings (and config hashes) they had before fidelity existed."""
+    return {} if value == FULL else {"fidelity": value.to_dict()}
 
 
 MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)

@@ -17,15 +17,19 @@ from pipeline.resume import Progress
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.evaluation import EVALUATION_VERSION
+from pipeline.sim.fidelity import FULL, Fidelity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from pipeline.stats import wilson_interval
 from stages.common import (
     add_executor_arguments,
+    add_protocol_arguments,
     check_count,
     check_seed,
     execution,
+    fidelity_settings,
     ingested_object,
+    protocol_fidelity,
 )
 
 BATCH = 100  #: genomes between two saves of the partial counts
@@ -38,6 +42,7 @@ class DifficultyConfig:
     n_ed: int = 1000
     seed: int = 0
     execution: Execution = Execution()
+    fidelity: Fidelity = FULL  #: of the evaluations (the protocol's)
 
 
 class Difficulty(Stage):
@@ -52,15 +57,17 @@ class Difficulty(Stage):
                                 "400k)")
         group.add_argument("--seed", type=int, default=0,
                            help="random seed (default %(default)s)")
+        add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
         return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
-                                check_seed(args.seed), execution(args))
+                                check_seed(args.seed), execution(args), protocol_fidelity(args))
 
     def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
         return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
-                "seed": config.seed, "evaluation_version": EVALUATION_VERSION}
+                "seed": config.seed, "evaluation_version": EVALUATION_VERSION,
+                **fidelity_settings(config.fidelity)}
 
     def normalize(self, settings: dict) -> dict:
         return compat.evaluation_settings(settings)
@@ -85,7 +92,8 @@ class Difficulty(Stage):
             context.log(f"difficulty: resuming at {counts['done']}/{config.n_ed} genomes")
         counts = counts or {"done": 0, "touched": 0, "successes": 0, "invalid": 0}
         ex = config.execution
-        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest), ex.workers,
+        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest, config.fidelity),
+                                 ex.workers,
                                  ex.scheduler)
         try:
             with tqdm(total=config.n_ed, initial=counts["done"], unit="eval", desc="difficulty",

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
@@ -16,7 +14,7 @@ from pipeline.atomic import write_json, write_text
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
-from pipeline.qd.archives import success_elites
+from pipeline.qd.archives import archive_csv, success_elites, successes_csv
 from pipeline.qd.generation import (
     Checkpoint,
     GenerationState,
@@ -30,14 +28,18 @@ from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.evaluation import EVALUATION_VERSION
+from pipeline.sim.fidelity import FULL, Fidelity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import (
     add_executor_arguments,
+    add_protocol_arguments,
     check_count,
     check_seed,
     execution,
+    fidelity_settings,
     ingested_object,
+    protocol_fidelity,
 )
 
 
@@ -51,6 +53,7 @@ class GenerateConfig:
     params: MethodParams = MethodParams()
     checkpoint_every: int = 500
     extend: bool = False  #: continue a finished run to a larger budget
+    fidelity: Fidelity = FULL  #: of the search's evaluations (the protocol's)
     execution: Execution = field(default=Execution(), compare=False)
 
 
@@ -80,7 +83,7 @@ def _settings(config: GenerateConfig) -> dict:
     """What the manifest records: the search's settings, not how or where it ran."""
     return {"robot": config.robot, "object": config.object, "method": config.method,
             "budget": config.budget, "seed": config.seed, "params": vars(config.params),
-            "evaluation_version": EVALUATION_VERSION}
+            "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
 
 
 class Generate(Stage):
@@ -107,13 +110,14 @@ class Generate(Stage):
                            help="continue the finished run in --run-dir to a larger --budget, "
                                 "keeping its evaluations; the result equals a run started with "
                                 "that budget when the old budget ended on a generation boundary")
+        add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> GenerateConfig:
         return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
                                args.batch_size, args.initial_population,
                                checkpoint_every=args.checkpoint_every, extend=args.extend,
-                               execution=execution(args))
+                               execution=execution(args), fidelity=protocol_fidelity(args))
 
     def settings(self, config: GenerateConfig, run: RunDir) -> dict:
         return _settings(config)
@@ -180,7 +184,8 @@ class Generate(Stage):
         manifest = ingested_object(context.run)
         state = self._state(config, context, method)
         ex = config.execution
-        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest), ex.workers,
+        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest, config.fidelity),
+                                 ex.workers,
                                  ex.scheduler)
         bar = tqdm(total=config.budget, initial=state.evaluations, unit="eval",
                    desc=config.method, dynamic_ncols=True)
@@ -254,38 +259,14 @@ def _finished_run(folder: Path, done: int, budget: int) -> UserError:
                      f"or choose another --run-dir")
 
 
-def _archive_csv(data: dict, genome_size: int, first: dict | None = None,
-                 sort: bool = True) -> str:
-    frame = pd.DataFrame({**(first or {}), "cell": data["index"], "success": data["success"],
-                          "fitness": data["fitness"]})
-    for k, name in enumerate("xyz"):
-        frame[f"descriptor_{name}"] = data["measures"][:, k]
-    for k in range(genome_size):
-        frame[f"gene_{k}"] = data["solution"][:, k]
-    buffer = io.StringIO()
-    (frame.sort_values("cell") if sort else frame).to_csv(buffer, index=False,
-                                                          float_format="%.17g")
-    return buffer.getvalue()
-
-
-def _successes_csv(tracker, genome_size: int) -> str:
-    """Every successful evaluation in the order found, with its cell (not only the elites)."""
-    found = tracker.found_arrays()
-    cells = (tracker.outcome.index_of(found["descriptors"]) if len(found["at"])
-             else np.zeros(0, np.int64))
-    data = {"index": cells, "success": np.ones(len(cells), bool), "fitness": found["fitness"],
-            "measures": found["descriptors"], "solution": found["genomes"]}
-    return _archive_csv(data, genome_size, first={"evaluation": found["at"]}, sort=False)
-
-
 def _write_results(state: GenerationState, config: GenerateConfig, files, workers: int,
                    genome_size: int) -> dict:
     """Metrics, both archives and the summary from the final state; returns the summary."""
     write_text(files.metrics, pd.DataFrame(state.rows).to_csv(index=False))
     outcome = state.tracker.outcome
-    write_text(files.outcome_archive, _archive_csv(outcome.data(), genome_size))
-    write_text(files.success_archive, _archive_csv(success_elites(outcome), genome_size))
-    write_text(files.successes, _successes_csv(state.tracker, genome_size))
+    write_text(files.outcome_archive, archive_csv(outcome.data(), genome_size))
+    write_text(files.success_archive, archive_csv(success_elites(outcome), genome_size))
+    write_text(files.successes, successes_csv(state.tracker, genome_size))
     summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),

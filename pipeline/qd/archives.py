@@ -7,7 +7,10 @@ only on a strictly larger objective, so a later failure never evicts an earlier 
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
+import pandas as pd
 from ribs.archives import GridArchive
 
 from pipeline.sim.robot_config import RobotConfig
@@ -42,3 +45,30 @@ def success_elites(archive: GridArchive) -> dict:
     data = archive.data()
     keep = np.asarray(data["success"], dtype=bool)
     return {key: np.asarray(value)[keep] for key, value in data.items()}
+
+
+def archive_csv(data: dict, genome_size: int, first: dict | None = None,
+                sort: bool = True) -> str:
+    """An archive's rows as CSV: ``first`` columns, cell, success, fitness, descriptor, genes
+    (full precision, so a reader gets the very genomes back); sorted by cell unless not
+    ``sort``."""
+    frame = pd.DataFrame({**(first or {}), "cell": data["index"], "success": data["success"],
+                          "fitness": data["fitness"]})
+    for k, name in enumerate("xyz"):
+        frame[f"descriptor_{name}"] = data["measures"][:, k]
+    for k in range(genome_size):
+        frame[f"gene_{k}"] = data["solution"][:, k]
+    buffer = io.StringIO()
+    (frame.sort_values("cell") if sort else frame).to_csv(buffer, index=False,
+                                                          float_format="%.17g")
+    return buffer.getvalue()
+
+
+def successes_csv(tracker, genome_size: int) -> str:
+    """Every successful evaluation in the order found, with its cell (not only the elites)."""
+    found = tracker.found_arrays()
+    cells = (tracker.outcome.index_of(found["descriptors"]) if len(found["at"])
+             else np.zeros(0, np.int64))
+    data = {"index": cells, "success": np.ones(len(cells), bool), "fitness": found["fitness"],
+            "measures": found["descriptors"], "solution": found["genomes"]}
+    return archive_csv(data, genome_size, first={"evaluation": found["at"]}, sort=False)

@@ -15,6 +15,7 @@ import numpy as np
 import pybullet_data
 
 from pipeline.sim.bullet import pb
+from pipeline.sim.fidelity import FULL, FULL_SOLVER_ITERATIONS, Fidelity
 from pipeline.sim.robot_config import SIM_HZ, RobotConfig
 from pipeline.sim.robots import Robot, load_robot
 
@@ -43,13 +44,13 @@ def connect() -> int:
     return pb.connect(pb.DIRECT)
 
 
-def configure_physics(client: int) -> None:
+def configure_physics(client: int, solver_iterations: int = FULL_SOLVER_ITERATIONS) -> None:
     """Reset the simulation and apply the reference settings (240 Hz, deterministic overlapping
-    pairs, gravity)."""
+    pairs, gravity); fewer solver iterations only for a reduced-fidelity screen."""
     pb.resetSimulation(physicsClientId=client)
     # (ref) settings; pybullet's defaults for the rest (240 Hz, 50 solver iterations).
     pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / SIM_HZ, deterministicOverlappingPairs=1,
-                                 physicsClientId=client)
+                                 numSolverIterations=solver_iterations, physicsClientId=client)
     pb.setGravity(0, 0, -9.81, physicsClientId=client)
     pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
 
@@ -90,12 +91,13 @@ class World:
     """One pybullet client holding the grasping scene for one robot and one object."""
 
     def __init__(self, robot_config: RobotConfig, asset: ObjectAsset,
-                 reset_mode: str = "rebuild") -> None:
+                 reset_mode: str = "rebuild", fidelity: Fidelity = FULL) -> None:
         if reset_mode not in RESET_MODES:
             raise ValueError(f"reset_mode must be one of {RESET_MODES}, got {reset_mode!r}")
         self.robot_config = robot_config
         self.asset = asset
         self.reset_mode = reset_mode
+        self.fidelity = fidelity
         self.client = connect()
         self._saved_state: int | None = None
         self.plane = self.table = self.object = -1
@@ -111,7 +113,7 @@ class World:
 
     def _build(self, perturbation: Perturbation | None = None) -> None:
         cfg, c = self.robot_config, self.client
-        configure_physics(c)
+        configure_physics(c, self.fidelity.solver_iterations)
         self.plane, self.table = add_floor_and_table(c, cfg.table_top_z)
         position, orientation = self.object_rest_position, self.asset.rest_orientation
         if perturbation is not None:

@@ -1,0 +1,45 @@
+"""How faithfully a search evaluation simulates: the paper's physics, or a cheaper screen.
+
+Search may screen genomes at reduced fidelity (``fast``); everything that ships is replayed and
+validated at full fidelity (``full``) by the replay stage, whatever the search used, so a
+dataset never holds a low-fidelity artefact. ``benchmarks/throughput.py`` measures what the
+cheaper screen costs in false negatives and in grasps that fail to validate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+#: pybullet's default number of constraint-solver iterations per simulation step (the paper's
+#: and the reference code's setting: neither changes it).
+FULL_SOLVER_ITERATIONS = 50
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """Simulation settings of one evaluation; ``Fidelity()`` is the paper's."""
+
+    name: str = "full"
+    solver_iterations: int = FULL_SOLVER_ITERATIONS
+
+    def __post_init__(self) -> None:
+        if self.solver_iterations < 1:
+            raise ValueError(f"solver_iterations must be ≥ 1, got {self.solver_iterations}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+FULL = Fidelity()
+FIDELITIES = {"full": FULL, "fast": Fidelity("fast", solver_iterations=20)}
+
+
+def fidelity(name: str) -> Fidelity:
+    """The named fidelity.
+
+    Raises:
+        ValueError: an unknown name.
+    """
+    if name not in FIDELITIES:
+        raise ValueError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {name!r}")
+    return FIDELITIES[name]

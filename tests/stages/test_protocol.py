@@ -1,0 +1,60 @@
+"""The protocol switch: what ``--protocol`` / ``--fidelity`` record, without simulating."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline.cli import build_parser
+from pipeline.rundir import RunDir
+from pipeline.sim.fidelity import FULL, FULL_SOLVER_ITERATIONS, Fidelity, fidelity
+from stages.difficulty import Difficulty
+from stages.generate import Generate
+
+
+def _settings(stage, argv: list[str], tmp_path) -> dict:
+    args = build_parser().parse_args([stage.name, "--object", "power_drill", *argv])
+    return stage.settings(stage.configure(args), RunDir(tmp_path))
+
+
+@pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
+def test_paper_protocol_records_what_runs_before_fidelity_recorded(stage, tmp_path):
+    # Runs of the paper's protocol keep their settings (and config hashes): no fidelity key.
+    paper = _settings(stage, ["--protocol", "paper"], tmp_path)
+    assert "fidelity" not in paper
+    assert _settings(stage, ["--protocol", "fast", "--fidelity", "full"], tmp_path) == paper
+
+
+@pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
+def test_fast_protocol_is_the_default_and_records_its_fidelity(stage, tmp_path):
+    default = _settings(stage, [], tmp_path)
+    assert default == _settings(stage, ["--protocol", "fast"], tmp_path)
+    assert default["fidelity"] == fidelity("fast").to_dict()
+    assert default["fidelity"]["solver_iterations"] < FULL_SOLVER_ITERATIONS
+
+
+def test_compare_configs_use_the_papers_fidelity():
+    from stages.generate import generate_config
+
+    assert generate_config("kuka_wsg50", "power_drill", "me_scs", 100, 0).fidelity == FULL
+
+
+def test_fidelity_rejects_unknown_names_and_nonsense():
+    with pytest.raises(ValueError, match="fidelity must be one of"):
+        fidelity("draft")
+    with pytest.raises(ValueError, match="solver_iterations"):
+        Fidelity("broken", solver_iterations=0)
+
+
+@pytest.mark.parametrize("name", ["full", "fast"])
+def test_a_world_simulates_at_its_fidelity_after_every_reset(name, ingested):
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.scene import World
+
+    wanted = fidelity(name).solver_iterations
+    with World(load_robot_config("kuka_wsg50"), ingested("power_drill"),
+               fidelity=fidelity(name)) as world:
+        for _ in range(2):  # the rebuild of every reset keeps it
+            params = pb.getPhysicsEngineParameters(physicsClientId=world.client)
+            assert params["numSolverIterations"] == wanted
+            world.reset()

@@ -18,7 +18,8 @@ from pipeline.stage import Execution
 #: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
 #: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
 #: at full fidelity before it ships.
-PROTOCOLS = {"paper": {"fidelity": "full"}, "fast": {"fidelity": "fast"}}
+PROTOCOLS = {"paper": {"fidelity": "full", "robustness_trials": 10},
+             "fast": {"fidelity": "fast", "robustness_trials": 3}}
 DEFAULT_PROTOCOL = "fast"
 
 
@@ -39,15 +40,21 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                        help="paper: the paper's protocol exactly (full-fidelity search "
                             "evaluations), for reproduction; fast: cheaper search evaluations, "
                             "every shipped grasp still validated at full fidelity by replay "
-                            "(default %(default)s)")
+                            "(default %(default)s); its settings apply where a flag is not given")
     group.add_argument("--fidelity", choices=tuple(FIDELITIES), default=None,
                        help="physics of the search's evaluations: full (the paper's: 50 "
                             "solver iterations) or fast (20); default: the protocol's")
 
 
+def protocol_option(args: argparse.Namespace, name: str):
+    """The value of flag ``name`` (``args.<name>``) if given, else the protocol's."""
+    value = getattr(args, name)
+    return PROTOCOLS[args.protocol][name] if value is None else value
+
+
 def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
     """The search evaluations' fidelity: ``--fidelity``, else the protocol's."""
-    return fidelity(args.fidelity or PROTOCOLS[args.protocol]["fidelity"])
+    return fidelity(protocol_option(args, "fidelity"))
 
 
 def fidelity_settings(value: Fidelity) -> dict:

@@ -26,7 +26,14 @@ from pipeline.runner import config_hash, read_manifest, upstream_sha256
 from pipeline.sim.cameras import check_cameras
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.stage import Execution, Stage, StageContext
-from stages.common import add_executor_arguments, execution, ingested_object
+from stages.common import (
+    PROTOCOLS,
+    add_executor_arguments,
+    add_protocol_arguments,
+    execution,
+    ingested_object,
+    protocol_option,
+)
 
 CHUNK = 20  #: grasps between two commits of the partial file
 
@@ -41,8 +48,9 @@ class ReplayConfig:
 
 
 def _options(args: argparse.Namespace) -> RobustnessOptions:
-    if args.robustness_trials < 0:
-        raise UserError(f"--robustness-trials must be ≥ 0, got {args.robustness_trials}")
+    trials = protocol_option(args, "robustness_trials")
+    if trials < 0:
+        raise UserError(f"--robustness-trials must be ≥ 0, got {trials}")
     names = tuple(n for n in args.cameras.split(",") if n)
     try:
         cameras = check_cameras(names)
@@ -50,7 +58,7 @@ def _options(args: argparse.Namespace) -> RobustnessOptions:
         raise UserError(str(exc)) from None
     if not 16 <= args.image_size <= 1024:
         raise UserError(f"--image-size must be between 16 and 1024, got {args.image_size}")
-    return RobustnessOptions(trials=args.robustness_trials, cameras=cameras,
+    return RobustnessOptions(trials=trials, cameras=cameras,
                              image_size=args.image_size)
 
 
@@ -116,8 +124,11 @@ class Replay(Stage):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         group = parser.add_argument_group("replay")
-        group.add_argument("--robustness-trials", type=int, default=RobustnessOptions.trials,
-                           help="perturbed re-runs per grasp (default %(default)s; 0 disables)")
+        group.add_argument("--robustness-trials", type=int, default=None,
+                           help="perturbed re-runs per grasp (default: the protocol's, "
+                                f"{PROTOCOLS['paper']['robustness_trials']} for paper and "
+                                f"{PROTOCOLS['fast']['robustness_trials']} for fast; 0 "
+                                "disables)")
         group.add_argument("--cameras", default="",
                            help="record RGB images from these cameras, e.g. front,wrist "
                                 "(TinyRenderer; default none)")
@@ -127,6 +138,7 @@ class Replay(Stage):
                            help="replay every distinct successful genome the search found "
                                 "(all, the default: several per cell) or only each cell's "
                                 "elite of the success archive (elites, the paper's A_s)")
+        add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> ReplayConfig:
@@ -172,7 +184,12 @@ class Replay(Stage):
         log(f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
             + (f" ({rate:.1%})" if rate is not None else "")
             + (f", mean robustness {robust:.2f}" if robust is not None else ""))
-        if rate is not None and rate < 0.99:
+        screen = ((read_manifest(run, "generate") or {}).get("config", {})
+                  .get("fidelity") or {}).get("name", "full")
+        if screen != "full" and summary["candidates"] > summary["reproduced"]:
+            log(f"replay: {summary['candidates'] - summary['reproduced']} successes of the "
+                f"search's {screen} screen did not hold at full fidelity and were dropped")
+        elif rate is not None and rate < 0.99:
             log("replay: WARNING reproduction below 99 % — evaluation is meant to be "
                 "deterministic")
         return {"grasps": str(run.replay.grasps), **summary}

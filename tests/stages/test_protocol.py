@@ -32,6 +32,18 @@ def test_fast_protocol_is_the_default_and_records_its_fidelity(stage, tmp_path):
     assert default["fidelity"]["solver_iterations"] < FULL_SOLVER_ITERATIONS
 
 
+def test_robustness_trials_follow_the_protocol_unless_given():
+    from stages.replay import Replay
+
+    def trials(argv):
+        args = build_parser().parse_args(["replay", "--object", "mug", *argv])
+        return Replay().configure(args).robustness.trials
+
+    assert trials(["--protocol", "paper"]) == 10
+    assert trials([]) == trials(["--protocol", "fast"]) < 10
+    assert trials(["--protocol", "fast", "--robustness-trials", "7"]) == 7
+
+
 def test_compare_configs_use_the_papers_fidelity():
     from stages.generate import generate_config
 

@@ -135,7 +135,7 @@ def test_unknown_camera_is_a_user_error(tmp_path):
 
     args = argparse.Namespace(robot="kuka_wsg50", object="mug", robustness_trials=1,
                               cameras="top", image_size=64, executor="serial", workers=None,
-                              scheduler=None)
+                              scheduler=None, protocol="paper")
     with pytest.raises(UserError, match="unknown camera"):
         Replay().configure(args)
 

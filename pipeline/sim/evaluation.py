@@ -231,7 +231,8 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
     """Reset the world, roll out ``genome`` and return the result.
 
     With ``record``, the result carries the trajectory at the control rate, plus one RGB image
-    per step for each of ``cameras`` (rendering does not touch the physics).
+    per step for each of ``cameras`` (rendering does not touch the physics); with a
+    ``perturbation`` too, its first row is the initial state (``control_step`` −1).
 
     Raises:
         ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``
@@ -240,6 +241,10 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
     world.reset(perturbation)
     rollout = Rollout(world, genome, schedule, limits, reflex)
     recorder = Recorder(cameras, image_size) if record else None
+    if recorder is not None and perturbation is not None:
+        # A perturbed scene is not the reset scene exports read frame 0 from: record its own
+        # initial state (control step -1, before any action).
+        recorder.record_step(world, -1, motors.arm_positions(world), False, False, [])
     for step in range(rollout.total_steps):
         arm_targets = rollout.arm_targets(step)
         motors.command_arm(world, arm_targets)

@@ -29,6 +29,18 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach
 EPISODES_META = "episodes_qd.parquet"
 SPLITS = "splits.json"
 POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+#: Recorded quantity → LeRobot feature (and ``image_<camera>`` → ``observation.images.<camera>``);
+#: the Gymnasium environment (``pipeline.env``) observes through the same table.
+OBSERVATIONS = {"joint_positions": "observation.state",
+                "object_pose": "observation.environment_state",
+                "ee_pose": "observation.ee_pose"}
+
+
+def observation(row: dict[str, np.ndarray], cameras: list[str] = ()) -> dict[str, np.ndarray]:
+    """One frame's LeRobot observation from a recorded row (arrays by recorded name)."""
+    return {**{feature: np.asarray(row[key], dtype=np.float32)
+               for key, feature in OBSERVATIONS.items()},
+            **{f"observation.images.{name}": row[f"image_{name}"] for name in cameras}}
 
 
 def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None
@@ -53,15 +65,12 @@ def features(joint_names: list[str], cameras: list[str] = (), image_size: int | 
 
 
 def _frame(episode: Episode, t: int, task: str, cameras: list[str]) -> dict:
-    obs = episode.obs
-    return {"observation.state": obs["joint_positions"][t].astype(np.float32),
-            "observation.environment_state": obs["object_pose"][t].astype(np.float32),
-            "observation.ee_pose": obs["ee_pose"][t].astype(np.float32),
+    row = {key: values[t] for key, values in episode.obs.items()}
+    return {**observation(row, cameras),
             "action": episode.actions[t].astype(np.float32),
             "next.reward": np.array([episode.rewards[t]], dtype=np.float32),
             "next.done": np.array([episode.dones[t] > 0.5]),
-            "task": task,
-            **{f"observation.images.{name}": obs[f"image_{name}"][t] for name in cameras}}
+            "task": task}
 
 
 def _row(index: int, episode: Episode) -> dict:

@@ -7,10 +7,13 @@ from pathlib import Path
 from pipeline.rundir import RunDir
 
 PLOTS = ("coverage.png", "success_heatmap.png", "touch_points.png", "trajectories.png")
+POSE_PLOT = "pose_distribution.png"  #: only when replay made pose-diverse demos
 
 
 def write_plots(run: RunDir, staging: Path) -> None:
     """The card's PNGs from the generate and replay artifacts of ``run``."""
+    import json
+
     import pandas as pd
 
     from pipeline import plots
@@ -21,6 +24,9 @@ def write_plots(run: RunDir, staging: Path) -> None:
     plots.success_heatmap(pd.read_csv(generate.success_archive), GRID_DIMS, staging / PLOTS[1])
     plots.touch_points(pd.read_csv(generate.outcome_archive), staging / PLOTS[2])
     plots.trajectories(run.replay.grasps, staging / PLOTS[3])
+    summary = json.loads(run.replay.summary.read_text()) if run.replay.summary.exists() else {}
+    if summary.get("pose_transfer"):
+        plots.pose_distribution(summary["pose_transfer"], staging / POSE_PLOT)
 
 
 def card_text(info: dict, manifest: dict) -> str:
@@ -78,6 +84,7 @@ def card_text(info: dict, manifest: dict) -> str:
         "the demonstration exactly.",
         "",
         *_gallery(info.get("pictures", [])),
+        *_poses(rep),
         "## Plots",
         *[f"![{name[:-4]}]({name})" for name in PLOTS],
         "",
@@ -154,6 +161,28 @@ def _gallery(pictures: list[str]) -> list[str]:
     for name in pictures:
         lines += [f"{captions.get(name, name)}:", "", f"![{name[:-4]}]({name})", ""]
     return lines
+
+
+def _poses(replay: dict) -> list[str]:
+    """The card's section on pose-diverse demos, when replay made them."""
+    transfer = replay.get("pose_transfer")
+    if not transfer:
+        return []
+    low, high = transfer["transfer_ci95"]
+    region = transfer["region"]
+    return ["## Object poses",
+            f"Besides the search's grasps (object at its resting pose), each reproduced grasp "
+            f"was re-targeted to {transfer['count']} object poses (uniform: dx "
+            f"{region['dx'][0]:+.3f}…{region['dx'][1]:+.3f} m, dy {region['dy'][0]:+.3f}…"
+            f"{region['dy'][1]:+.3f} m, yaw {region['dyaw'][0]:+.2f}…{region['dyaw'][1]:+.2f} "
+            "rad; seed " f"{transfer['seed']}): its waypoints moved with the object, re-encoded "
+            "as a genome and simulated there; only the ones that grasp are kept "
+            f"({replay.get('posed_demos', '?')} demos). Transfer rate "
+            f"{_number(transfer['transfer_rate'], '.1%')} of {transfer['attempts']} attempts "
+            f"(95 % Wilson [{low:.1%}, {high:.1%}]). Each episode's starting pose is `pose` "
+            "(dx, dy, dyaw) in `lerobot/episodes_qd.parquet` and in the HDF5 demo attributes; "
+            "`retargeted_from` names the grasp it came from.", "",
+            f"![pose distribution]({POSE_PLOT})", ""]
 
 
 def _number(value, spec: str) -> str:

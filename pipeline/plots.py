@@ -100,3 +100,30 @@ def decomposition(visual_obj: Path, collision_obj: Path, path: Path,
         axis.set_title(title)
         axis.set_axis_off()
     save_png(figure, path)
+
+
+def pose_distribution(transfer: dict, path: Path) -> None:
+    """The object poses of the pose-diverse demos, seen from above: each pose's offset from the
+    resting position (arrow: its yaw), coloured by the share of grasps that transferred there."""
+    poses = transfer["per_pose"]
+    dx = np.array([p["dx"] for p in poses]) * 100
+    dy = np.array([p["dy"] for p in poses]) * 100
+    yaw = np.array([p["dyaw"] for p in poses])
+    rate = np.array([np.nan if p["rate"] is None else p["rate"] for p in poses])
+    figure, axis = plt.subplots(figsize=(5, 4.2))
+    axis.quiver(dx, dy, np.cos(yaw), np.sin(yaw), color="0.6", width=0.004, scale=25)
+    points = axis.scatter(dx, dy, c=rate, cmap="viridis", vmin=0, vmax=1, s=40, zorder=3)
+    axis.scatter([0], [0], marker="+", color="k", s=80, label="resting pose")
+    figure.colorbar(points, label="transfer rate (share of grasps)")
+    region = transfer["region"]
+    axis.add_patch(plt.Rectangle((region["dx"][0] * 100, region["dy"][0] * 100),
+                                 (region["dx"][1] - region["dx"][0]) * 100,
+                                 (region["dy"][1] - region["dy"][0]) * 100, fill=False,
+                                 linestyle="--", color="0.4", label="pose region"))
+    axis.set_xlabel("dx (cm)")
+    axis.set_ylabel("dy (cm)")
+    axis.set_aspect("equal", adjustable="datalim")
+    axis.set_title(f"{len(poses)} object poses, yaw {region['dyaw'][0]:.2f}…"
+                   f"{region['dyaw'][1]:.2f} rad (arrows)")
+    axis.legend(loc="upper right", fontsize=8)
+    save_png(figure, path)

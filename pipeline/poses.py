@@ -72,6 +72,22 @@ class PoseRegion:
                                                         strict=True))
 
 
+DEFAULT_REGION = "dx=-0.05:0.05,dy=-0.05:0.05,dyaw=-0.4:0.4"  #: replay --pose-region default
+
+
+@dataclass(frozen=True)
+class PoseOptions:
+    """Pose-diverse demonstrations of replay: ``count`` poses (0: none) drawn in ``region``
+    with ``seed``, the same set for every validated grasp."""
+
+    count: int = 0
+    region: PoseRegion = PoseRegion.parse(DEFAULT_REGION)
+    seed: int = 0
+
+    def poses(self) -> list[Perturbation]:
+        return sample_poses(self.region, self.count, self.seed)
+
+
 def sample_poses(region: PoseRegion, n: int, seed: int) -> list[Perturbation]:
     """The ``n`` poses of seed ``seed``: the same set for every grasp, whichever worker runs it,
     so transfer can be read per grasp and per pose."""

@@ -8,11 +8,14 @@ fraction that still succeeds.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 
+import h5py
 import numpy as np
 
 from pipeline.executors import WorldTask
+from pipeline.poses import PoseOptions, Transferred, transfer
 from pipeline.sim import checks, motors
 from pipeline.sim.bullet import pb
 from pipeline.sim.evaluation import evaluate
@@ -59,52 +62,105 @@ class ReplayRecord:
     trajectory: dict
     robustness: float | None  #: fraction of perturbed trials that succeed (None if dropped)
     key: int = -1  #: the cell of an elite, or the evaluation number of any success
+    #: the grasp re-targeted to each pose of ``PoseOptions`` (trajectories of successes only)
+    variants: list[Transferred] = field(default_factory=list)
 
     @property
     def clean(self) -> bool:
-        shift = self.result["object_shift_at_touch"]
-        tilt = self.result["object_tilt_at_touch"]
-        return (shift is not None and shift <= CLEAN_MAX_SHIFT
-                and tilt is not None and tilt <= CLEAN_MAX_TILT)
+        return is_clean(self.result)
+
+
+def is_clean(result: dict) -> bool:
+    """Whether the object barely moved before the gripper closed (see ``CLEAN_MAX_*``)."""
+    shift, tilt = result["object_shift_at_touch"], result["object_tilt_at_touch"]
+    return (shift is not None and shift <= CLEAN_MAX_SHIFT
+            and tilt is not None and tilt <= CLEAN_MAX_TILT)
+
+
+def write_grasp(h5: h5py.File, name: str, record: ReplayRecord) -> list[str]:
+    """Write a reproduced grasp as group ``name`` of the replay artifact, then each successful
+    pose variant as ``<name>_pose<k>`` (sorting right after it); returns the groups written."""
+    groups = [name]
+    _group(h5, name, record.cell, record.key, record.genome, record.result, record.trajectory,
+           record.robustness)
+    for variant in record.variants:
+        if not variant.result.success:
+            continue
+        vname = f"{name}_pose{variant.pose_index:03d}"
+        pose = variant.pose
+        group = _group(h5, vname, record.cell, record.key, variant.genome,
+                       variant.result.to_dict(), variant.result.trajectory, None)
+        group.attrs["retargeted_from"] = name
+        group.attrs["pose"] = np.array([pose.dx, pose.dy, pose.dyaw])
+        group.attrs["pose_index"], group.attrs["clipped"] = variant.pose_index, variant.clipped
+        groups.append(vname)
+    return groups
+
+
+def _group(h5: h5py.File, name: str, cell: int, key: int, genome, result: dict,
+           trajectory: dict, robustness: float | None) -> h5py.Group:
+    group = h5.create_group(name)
+    group.attrs["cell"], group.attrs["key"], group.attrs["genome"] = cell, key, genome
+    group.attrs["fitness"] = result["fitness"]
+    group.attrs["descriptor"] = np.asarray(result["descriptor"], float)
+    group.attrs["robustness"] = np.nan if robustness is None else robustness
+    group.attrs["clean"] = is_clean(result)
+    group.attrs["result"] = json.dumps(result)
+    for key_, values in trajectory.items():
+        group.create_dataset(key_, data=values, compression="gzip")
+    return group
 
 
 class ReplayTask(WorldTask):
     """Items ``(key, cell, genome)`` → :class:`ReplayRecord`; ``key`` seeds the grasp's
     perturbations (its cell when only elites are replayed, its evaluation number otherwise)."""
 
-    def __init__(self, robot: str, manifest: dict, options: RobustnessOptions) -> None:
+    def __init__(self, robot: str, manifest: dict, options: RobustnessOptions,
+                 poses: PoseOptions | None = None) -> None:
         super().__init__(robot, manifest)
-        self.options = options
+        self.options, self.poses = options, poses or PoseOptions()
 
     def __getstate__(self) -> dict:
-        return {**super().__getstate__(), "options": self.options}
+        return {**super().__getstate__(), "options": self.options, "poses": self.poses}
 
     def run(self, world, items) -> list[ReplayRecord]:
         records = []
         for key, cell, genome in items:
             result = evaluate(world, genome, record=True, cameras=self.options.cameras,
                               image_size=self.options.image_size)
-            robustness = None
+            robustness, variants = None, []
             if result.success:
                 trials = [evaluate(world, genome, perturbation=p).success
                           for p in perturbations(self.options, int(key))]
                 robustness = float(np.mean(trials)) if trials else None
+                variants = self._variants(world, genome)
             records.append(ReplayRecord(int(cell), np.asarray(genome), result.success,
                                         result.to_dict(), result.trajectory, robustness,
-                                        int(key)))
+                                        int(key), variants))
         return records
 
+    def _variants(self, world, genome) -> list[Transferred]:
+        """The grasp re-targeted to every pose, recorded; failures keep no trajectory."""
+        variants = transfer(world, genome, self.poses.poses(), record=True,
+                            cameras=self.options.cameras, image_size=self.options.image_size)
+        for variant in variants:
+            if not variant.result.success:
+                variant.result.trajectory = None
+        return variants
 
-def play_actions(world, actions: np.ndarray, primitive: int, *, reset: bool = True) -> dict:
+
+def play_actions(world, actions: np.ndarray, primitive: int, *, reset: bool = True,
+                 pose: Perturbation | None = None) -> dict:
     """Open-loop playback of exported actions (arm targets + gripper command) in ``world``.
 
     Returns the object's final pose and whether the robot still holds it off the table: the
     check a downstream user runs to see that a demonstration's actions reproduce its grasp.
     Only motor commands (the same ``pipeline.sim.motors`` calls as the search) and stepping
-    happen per step (the speed benchmark's "bare physics").
+    happen per step (the speed benchmark's "bare physics"). A pose-diverse demo plays from its
+    ``pose`` (the ``pose`` attribute of its group, as a ``Perturbation``).
     """
     if reset:
-        world.reset()
+        world.reset(pose)
     robot = world.robot
     for arm, closed in zip(actions[:, :7], actions[:, 7], strict=True):
         motors.command_arm(world, arm)

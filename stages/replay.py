@@ -19,7 +19,8 @@ from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import make_executor
-from pipeline.replay import ReplayRecord, ReplayTask, RobustnessOptions
+from pipeline.poses import DEFAULT_REGION, PoseOptions, PoseRegion, sample_poses, transfer_table
+from pipeline.replay import ReplayRecord, ReplayTask, RobustnessOptions, write_grasp
 from pipeline.resume import Progress
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, upstream_sha256
@@ -38,6 +39,7 @@ class ReplayConfig:
     robustness: RobustnessOptions = RobustnessOptions()
     grasps: str = "all"  #: every distinct success the search found, or only the archive elites
     execution: Execution = Execution()
+    poses: PoseOptions = PoseOptions()  #: pose-diverse demos of every kept grasp (count 0: none)
 
 
 def _options(args: argparse.Namespace) -> RobustnessOptions:
@@ -55,6 +57,19 @@ def _options(args: argparse.Namespace) -> RobustnessOptions:
 
 
 GRASPS = ("all", "elites")
+MAX_POSES = 1000  #: --poses: each pose is one more full evaluation of every kept grasp
+
+
+def _poses(args: argparse.Namespace) -> PoseOptions:
+    if not 0 <= args.poses <= MAX_POSES:
+        raise UserError(f"--poses must be between 0 and {MAX_POSES}, got {args.poses}")
+    if args.pose_seed < 0:
+        raise UserError(f"--pose-seed must be ≥ 0, got {args.pose_seed}")
+    try:
+        region = PoseRegion.parse(args.pose_region)
+    except ValueError as exc:
+        raise UserError(f"--pose-region: {exc}") from None
+    return PoseOptions(args.poses, region, args.pose_seed)
 
 
 def _checked_csv(path: Path, recorded: str | None, rows: int | None) -> pd.DataFrame:
@@ -127,11 +142,19 @@ class Replay(Stage):
                            help="replay every distinct successful genome the search found "
                                 "(all, the default: several per cell) or only each cell's "
                                 "elite of the success archive (elites, the paper's A_s)")
+        group.add_argument("--poses", type=int, default=0,
+                           help="also re-target every kept grasp to this many object poses "
+                                "and keep the ones that grasp there (default 0: none)")
+        group.add_argument("--pose-region", default=DEFAULT_REGION,
+                           help="offsets of those poses from the resting pose, uniform: "
+                                "dx, dy in m, dyaw in rad (default %(default)s)")
+        group.add_argument("--pose-seed", type=int, default=0,
+                           help="seed of the pose draws (default %(default)s)")
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> ReplayConfig:
         return ReplayConfig(args.robot, args.object, _options(args), grasps=args.grasps,
-                            execution=execution(args))
+                            execution=execution(args), poses=_poses(args))
 
     def settings(self, config: ReplayConfig, run: RunDir) -> dict:
         source = (run.generate.success_archive if config.grasps == "elites"
@@ -140,6 +163,9 @@ class Replay(Stage):
                 "robustness": vars(config.robustness),
                 "success_archive_sha256": file_sha256(source) if source.exists() else None,
                 "evaluation_version": EVALUATION_VERSION}
+        if config.poses.count:  # without poses, the settings read as before they existed
+            ours["poses"] = {"count": config.poses.count, "seed": config.poses.seed,
+                             "region": vars(config.poses.region)}
         # Replaying only the elites is what replay always did: its settings read as before.
         return ours if config.grasps == "elites" else {**ours, "grasps": config.grasps}
 
@@ -186,8 +212,8 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
     if done:
         log(f"replay: resuming at {done}/{len(items)} grasps")
     ex = config.execution
-    executor = make_executor(ex.executor, ReplayTask(config.robot, manifest, config.robustness),
-                             ex.workers, ex.scheduler)
+    task = ReplayTask(config.robot, manifest, config.robustness, config.poses)
+    executor = make_executor(ex.executor, task, ex.workers, ex.scheduler)
     try:
         with tqdm(total=len(items), initial=done, unit="grasp", desc="replay",
                   dynamic_ncols=True) as bar:
@@ -202,7 +228,8 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
     return state
 
 
-FRESH = {"done": 0, "kept": 0, "dropped": []}  #: grasps replayed, kept, keys dropped
+#: grasps replayed, groups written, keys dropped, grasps reproduced, [key, successes per pose]
+FRESH = {"done": 0, "kept": 0, "dropped": [], "reproduced": 0, "transfer": []}
 
 
 def _open_partial(path: Path, progress: Progress, fresh: bool, log) -> tuple[h5py.File, dict]:
@@ -231,37 +258,41 @@ def _append(h5: h5py.File, records: list[ReplayRecord], state: dict) -> dict:
     caller saves it once the file is flushed: a crash before that leaves groups that a resume
     deletes)."""
     kept, dropped = state["kept"], list(state["dropped"])
+    reproduced = state.get("reproduced", kept)  # progress files of before pose variants
+    transfer = list(state.get("transfer", []))
     for record in records:
         if not record.reproduced:
             dropped.append(record.key)
             continue
-        group = h5.create_group(f"grasp_{kept:05d}")
-        kept += 1
-        group.attrs["cell"] = record.cell
-        group.attrs["key"] = record.key
-        group.attrs["genome"] = record.genome
-        group.attrs["fitness"] = record.result["fitness"]
-        group.attrs["descriptor"] = np.asarray(record.result["descriptor"], float)
-        group.attrs["robustness"] = np.nan if record.robustness is None else record.robustness
-        group.attrs["clean"] = record.clean
-        group.attrs["result"] = json.dumps(record.result)
-        for key, values in record.trajectory.items():
-            group.create_dataset(key, data=values, compression="gzip")
+        kept += len(write_grasp(h5, f"grasp_{reproduced:05d}", record))
+        reproduced += 1
+        if record.variants:
+            transfer.append([record.key, [v.result.success for v in record.variants]])
     h5.flush()
-    return {"done": state["done"] + len(records), "kept": kept, "dropped": dropped}
+    return {"done": state["done"] + len(records), "kept": kept, "dropped": dropped,
+            "reproduced": reproduced, "transfer": transfer}
 
 
 def _summary(h5: h5py.File, progress: dict, config: ReplayConfig) -> dict:
-    groups = [h5[name] for name in h5]
+    groups = [h5[name] for name in h5 if "retargeted_from" not in h5[name].attrs]
     robust = [float(g.attrs["robustness"]) for g in groups
               if not np.isnan(g.attrs["robustness"])]
     candidates = progress["done"]
-    return {"grasp_set": config.grasps, "candidates": candidates, "reproduced": len(groups),
-            "cells": len({int(g.attrs["cell"]) for g in groups}),
-            "reproduction_rate": len(groups) / candidates if candidates else None,
-            "dropped": progress["dropped"],
-            "mean_robustness": float(np.mean(robust)) if robust else None,
-            "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
-            "robustness": vars(config.robustness)}
+    summary = {"grasp_set": config.grasps, "candidates": candidates, "reproduced": len(groups),
+               "cells": len({int(g.attrs["cell"]) for g in groups}),
+               "reproduction_rate": len(groups) / candidates if candidates else None,
+               "dropped": progress["dropped"],
+               "mean_robustness": float(np.mean(robust)) if robust else None,
+               "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
+               "robustness": vars(config.robustness)}
+    poses = config.poses
+    if poses.count:
+        rows = progress.get("transfer", [])
+        summary["posed_demos"] = len(h5) - len(groups)
+        summary["pose_transfer"] = {
+            "count": poses.count, "seed": poses.seed, "region": vars(poses.region),
+            **transfer_table([key for key, _ in rows], [row for _, row in rows],
+                             sample_poses(poses.region, poses.count, poses.seed))}
+    return summary
 
 

@@ -80,16 +80,19 @@ def make_run_dir():
 
 @pytest.fixture(scope="session")
 def run_replay():
-    """run_replay(run_dir, log=…, grasps="elites", **robustness options) → the replay stage's
-    outputs, run in this process (serial executor)."""
+    """run_replay(run_dir, log=…, grasps="elites", poses=PoseOptions(…), **robustness options)
+    → the replay stage's outputs, run in this process (serial executor)."""
     from pipeline.replay import RobustnessOptions
     from pipeline.rundir import RunDir
     from pipeline.stage import Execution, StageContext
     from stages.replay import Replay, ReplayConfig
 
-    def run(run_dir: Path, log=lambda *a: None, grasps: str = "elites", **options) -> dict:
+    def run(run_dir: Path, log=lambda *a: None, grasps: str = "elites", poses=None,
+            **options) -> dict:
+        from pipeline.poses import PoseOptions
+
         config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
-                              grasps, Execution("serial"))
+                              grasps, Execution("serial"), poses or PoseOptions())
         RunDir(run_dir).replay.path.mkdir(exist_ok=True)
         return Replay().run(config, StageContext(RunDir(run_dir), log=log))
 

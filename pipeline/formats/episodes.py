@@ -131,7 +131,11 @@ def _episode(name: str, group: h5py.Group, initial: dict | None, part: str) -> E
                "robustness": float(group.attrs["robustness"]),
                "clean": bool(group.attrs["clean"]), "primitive": int(result["primitive"]),
                "object_shift_at_touch": result["object_shift_at_touch"],
-               "object_tilt_at_touch": result["object_tilt_at_touch"]})
+               "object_tilt_at_touch": result["object_tilt_at_touch"],
+               # Where the object started (dx, dy, dyaw from its resting pose) and the grasp a
+               # pose-diverse demo was re-targeted from ("" for the search's own grasps).
+               "pose": np.asarray(group.attrs.get("pose", np.zeros(3)), dtype=float),
+               "retargeted_from": str(group.attrs.get("retargeted_from", ""))})
 
 
 def grasp_order(path: Path, clean_only: bool = False, valid_fraction: float = 0.0,

@@ -7,7 +7,8 @@ One episode per grasp at the control rate, features named as LeRobot's policies 
 ``t`` holds the observation before action ``t``. The train episodes come first, then the valid
 ones; ``meta/info.json`` records them as LeRobot does (``"splits": {"train": "0:k", "valid":
 "k:n"}``), ``splits.json`` lists the same episode indices. Per-episode metadata that LeRobot
-has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag) goes to
+has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag, the object's
+starting pose and the grasp a pose-diverse demo was re-targeted from) goes to
 ``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``.
 """
 
@@ -79,7 +80,9 @@ def _row(index: int, episode: Episode) -> dict:
             "cell": attrs["cell"], "fitness": attrs["fitness"],
             "robustness": attrs["robustness"], "clean": attrs["clean"],
             "primitive": attrs["primitive"], "genome": [float(g) for g in attrs["genome"]],
-            "descriptor": [float(d) for d in attrs["descriptor"]]}
+            "descriptor": [float(d) for d in attrs["descriptor"]],
+            "pose": [float(v) for v in attrs["pose"]],
+            "retargeted_from": attrs["retargeted_from"]}
 
 
 def _write_splits(root: Path, parts: list[str]) -> None:

@@ -22,8 +22,12 @@ import pybullet_data
 HERE = Path(__file__).resolve().parent
 
 
-def build(scene: dict, client: int) -> dict:
-    """Build floor, table, object and robot (in that order); returns their body ids."""
+def build(scene: dict, client: int, pose=None) -> dict:
+    """Build floor, table, object and robot (in that order); returns their body ids.
+
+    ``pose`` (dx, dy, dyaw) moves the object from its resting pose, for a pose-diverse demo:
+    shifted, and turned about the vertical through its resting position (as qd-grasp does).
+    """
     sim, table, obj, robot = scene["simulation"], scene["table"], scene["object"], scene["robot"]
     pb.resetSimulation(physicsClientId=client)
     pb.setPhysicsEngineParameter(**sim["engine"], physicsClientId=client)
@@ -39,7 +43,12 @@ def build(scene: dict, client: int) -> dict:
                                   physicsClientId=client)
     pb.changeDynamics(table_id, -1, lateralFriction=table["lateralFriction"],
                       physicsClientId=client)
-    obj_id = pb.loadURDF(str(HERE / obj["urdf"]), obj["position"], obj["orientation"],
+    position, orientation = obj["position"], obj["orientation"]
+    if pose is not None and any(pose):
+        position = [position[0] + pose[0], position[1] + pose[1], position[2]]
+        turn = pb.getQuaternionFromEuler([0.0, 0.0, pose[2]])
+        orientation = pb.multiplyTransforms([0, 0, 0], turn, [0, 0, 0], orientation)[1]
+    obj_id = pb.loadURDF(str(HERE / obj["urdf"]), position, orientation,
                          useMaximalCoordinates=obj["useMaximalCoordinates"],
                          physicsClientId=client)
     pb.changeDynamics(obj_id, -1, **obj["dynamics"], physicsClientId=client)
@@ -94,12 +103,15 @@ def play(scene: dict, bodies: dict, actions: np.ndarray, primitive: int, client:
             "object_position": list(position), "object_orientation": list(orientation)}
 
 
-def demo_actions(path: Path, demo: str) -> tuple[np.ndarray, int]:
-    """A demo's raw actions (the file stores them scaled into [-1, 1]) and grasp primitive."""
+def demo_actions(path: Path, demo: str) -> tuple[np.ndarray, int, list[float]]:
+    """A demo's raw actions (the file stores them scaled into [-1, 1]), grasp primitive and
+    object pose (dx, dy, dyaw from the resting pose; zeros for most demos)."""
     with h5py.File(path, "r") as h5:
         data = h5["data"]
         actions = data[demo]["actions"][:] * data.attrs["action_scale"]
-        return actions + data.attrs["action_offset"], int(data[demo].attrs["primitive"])
+        pose = [float(v) for v in data[demo].attrs.get("pose", [0.0, 0.0, 0.0])]
+        return (actions + data.attrs["action_offset"], int(data[demo].attrs["primitive"]),
+                pose)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,8 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     client = pb.connect(pb.GUI if args.gui else pb.DIRECT)
     lifted = 0
     for demo in demos:
-        actions, primitive = demo_actions(args.hdf5, demo)
-        outcome = play(scene, build(scene, client), actions, primitive, client)
+        actions, primitive, pose = demo_actions(args.hdf5, demo)
+        outcome = play(scene, build(scene, client, pose), actions, primitive, client)
         ok = outcome["held"] and outcome["lifted_by"] > 0.02
         lifted += ok
         print(json.dumps({"demo": demo, "lifted": ok, **outcome}))

@@ -50,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The parser of every command: one per stage (with its required stages' flags), dataset,
     evaluate, compare and objects."""
     from pipeline.cli.compare import add_compare_parser
+    from pipeline.cli.policy import add_policy_parser
 
     all_stages, by_name = _registry()
     parser = argparse.ArgumentParser(
@@ -85,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
                           default="interpolate", help="waypoint schedule (default %(default)s)")
     add_compare_parser(sub, _common)
+    add_policy_parser(sub, _common)
     sub.add_parser("objects", help="list the object catalogue",
                    description="List every catalogue name and the YCB id it resolves to.")
     return parser
@@ -221,12 +223,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (0, 2 for a UserError, 130 when
     interrupted)."""
     from pipeline.cli.compare import cmd_compare
+    from pipeline.cli.policy import cmd_policy_eval
     from pipeline.provenance import code_version
 
     code_version()  # pinned now: manifests written hours later name the code that ran
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
-                "compare": cmd_compare}
+                "compare": cmd_compare, "policy-eval": cmd_policy_eval}
     # SIGTERM (kill, CI timeouts, schedulers) stops a run the way Ctrl-C does: the last
     # completed generation is saved, so a rerun resumes from there.
     in_main_thread = threading.current_thread() is threading.main_thread()

@@ -88,6 +88,7 @@ class GraspEnv(gym.Env):
         low, high = action_limits(self.world)
         self.action_space = gym.spaces.Box(low.astype(np.float32), high.astype(np.float32),
                                            dtype=np.float32)
+        self.manifest = manifest
         self.task = f"grasp the {manifest['name'].replace('_', ' ')} and lift it"
         self.horizon = EpisodeJudge(self.world).horizon
         self.pose: Perturbation | None = None

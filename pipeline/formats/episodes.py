@@ -112,19 +112,31 @@ def _aligned(data: dict[str, np.ndarray], initial: dict | None) -> tuple[dict, d
     return rows, before, after
 
 
-def _episode(name: str, group: h5py.Group, initial: dict | None, part: str) -> Episode:
-    data = {key: np.asarray(group[key]) for key in group}
+def _built(name: str, data: dict[str, np.ndarray], initial: dict | None, part: str,
+           attrs: dict) -> Episode:
     rows, obs, next_obs = _aligned(data, initial)
     closed = rows["gripper_closed"].reshape(-1, 1)
     dones = np.zeros(len(closed), dtype=np.float32)
     dones[-1] = 1.0
-    result = json.loads(group.attrs["result"])
     return Episode(
         name=name, split=part,
         actions=np.hstack([rows["arm_targets"], closed]).astype(np.float32),
         rewards=rows["grasp_ok"].astype(np.float32), dones=dones,
         states=np.hstack([obs["joint_positions"], obs["object_pose"]]),
-        obs=obs, next_obs=next_obs,
+        obs=obs, next_obs=next_obs, attrs=attrs)
+
+
+def trajectory_episode(name: str, data: dict[str, np.ndarray], attrs: dict) -> Episode:
+    """An episode from a recording that starts with its initial state (``control_step`` −1),
+    such as ``GraspEnv.trajectory()`` of a policy's rollout."""
+    return _built(name, data, None, "valid", attrs)
+
+
+def _episode(name: str, group: h5py.Group, initial: dict | None, part: str) -> Episode:
+    data = {key: np.asarray(group[key]) for key in group}
+    result = json.loads(group.attrs["result"])
+    return _built(
+        name, data, initial, part,
         attrs={"cell": int(group.attrs["cell"]), "genome": np.asarray(group.attrs["genome"]),
                "fitness": float(group.attrs["fitness"]),
                "descriptor": np.asarray(group.attrs["descriptor"]),

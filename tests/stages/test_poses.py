@@ -103,3 +103,21 @@ def test_replay_keeps_the_poses_a_grasp_transfers_to_and_reports_the_rate(tmp_pa
     assert episodes[name].attrs["retargeted_from"] == "grasp_00000"
     assert np.array_equal(episodes["grasp_00000"].attrs["pose"], [0, 0, 0])
     assert played["held"] and np.array_equal(played["object_position"], final[:3])
+
+
+def test_the_card_describes_and_plots_the_pose_distribution(tmp_path):
+    from pipeline.card import POSE_PLOT, _poses
+    from pipeline.plots import pose_distribution
+    from pipeline.poses import transfer_table
+
+    poses = sample_poses(PoseRegion(), 4, seed=0)
+    table = {"count": 4, "seed": 0, "region": vars(PoseRegion()),
+             **transfer_table([7, 9], [[True, False, True, True], [False, False, True, False]],
+                              poses)}
+    assert table["transfer_rate"] == 0.5 and table["per_grasp"] == {"7": 0.75, "9": 0.25}
+    assert [p["rate"] for p in table["per_pose"]] == [0.5, 0.0, 1.0, 0.5]
+    pose_distribution(table, tmp_path / POSE_PLOT)
+    assert (tmp_path / POSE_PLOT).read_bytes().startswith(b"\x89PNG")
+    text = "\n".join(_poses({"pose_transfer": table, "posed_demos": 4}))
+    assert "Transfer rate 50.0% of 8 attempts" in text and POSE_PLOT in text
+    assert _poses({}) == []

@@ -66,14 +66,15 @@ def train(dataset: Path, info: dict, episodes: list[int], out: Path, args) -> fl
 
 def evaluate(dataset: Path, info: dict, out: Path, args) -> dict:
     """policy-eval of ``out``'s trained policy (skipped when its report is there)."""
-    report = out / "eval" / "report.json"
+    folder = out / f"eval_step{args.steps}"  # a longer training is evaluated again
+    report = folder / "report.json"
     if not report.is_file():
         subprocess.run([sys.executable, "-m", "pipeline", "policy-eval", "--robot",
                         info["robot"], "--object", info["object"], "--policy",
                         str(out / "train"), "--episodes", str(args.episodes), "--seed",
                         str(args.eval_seed), "--pose-region", args.pose_region, "--dataset",
                         str(dataset), "--record", "2", "--device", args.device, "--out",
-                        str(out / "eval")], check=True)
+                        str(folder)], check=True)
     return json.loads(report.read_text())
 
 

@@ -24,6 +24,7 @@ from pipeline.sim.robot_config import RobotConfig
 from pipeline.sim.scene import Perturbation, World
 from pipeline.stats import wilson_interval
 
+CLIP_TOLERANCE = 1e-9  #: genes beyond ±(1 + this) count as clipped
 POSE_STREAM = 0x9053  #: seeds the pose draws apart from the robustness trials' streams
 
 
@@ -121,7 +122,8 @@ def encode(waypoints: Waypoints, cfg: RobotConfig, primitive_gene: float | None 
     genes = np.hstack([unit, eulers / EULER_BOUND]).reshape(-1)
     if cfg.kind == "allegro":
         genes = np.append(genes, 0.0 if primitive_gene is None else primitive_gene)
-    clipped = bool(np.any(np.abs(genes) > 1.0))
+    # A waypoint on the box's face (a gene of exactly ±1) comes back a rounding error outside.
+    clipped = bool(np.any(np.abs(genes) > 1.0 + CLIP_TOLERANCE))
     return np.clip(genes, -1.0, 1.0), clipped
 
 

@@ -58,6 +58,11 @@ CASES = [
     (["replay", *DRILL, "--robustness-trials", "-1"], "--robustness-trials must be ≥ 0"),
     (["replay", *DRILL, "--cameras", "top"], "unknown camera"),
     (["replay", *DRILL, "--image-size", "8"], "--image-size must be between 16 and 1024"),
+    (["replay", *DRILL, "--poses", "-1"], "--poses must be between 0 and"),
+    (["replay", *DRILL, "--poses", "3", "--pose-region", "dz=0:1"], "--pose-region: pose region"),
+    (["dataset", *DRILL, "--pose-region", "dx=0.1:-0.1"], "--pose-region: pose region dx"),
+    (["policy-eval", *DRILL, "--policy", "PROC", "--episodes", "0"], "--episodes must be"),
+    (["policy-eval", *DRILL, "--policy", "PROC", "--pose-region", "dyaw=x"], "--pose-region"),
     (["export", *DRILL, "--valid-fraction", "1.5"], "--valid-fraction must be in [0, 1)"),
     (["export", *DRILL, "--dataset-dir", "FILE"], "is a file"),
     (["dataset", *DRILL, "--force", "nosuchstage"], "--force names unknown stage"),
@@ -95,7 +100,7 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(argv, message, tmp_path
     if paths["FILE.xyz"] and "FILE.xyz" in argv:
         (tmp_path / "a_file.xyz").write_text("x")
     argv = [paths.get(a, a) for a in argv]
-    if "--run-dir" not in argv and argv[0] not in ("evaluate", "compare"):
+    if "--run-dir" not in argv and argv[0] not in ("evaluate", "compare", "policy-eval"):
         argv += ["--run-dir", paths["RUN"]]
     capsys.readouterr()
     assert main(argv) == 2

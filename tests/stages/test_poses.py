@@ -121,3 +121,16 @@ def test_the_card_describes_and_plots_the_pose_distribution(tmp_path):
     text = "\n".join(_poses({"pose_transfer": table, "posed_demos": 4}))
     assert "Transfer rate 50.0% of 8 attempts" in text and POSE_PLOT in text
     assert _poses({}) == []
+
+
+def test_replay_settings_name_the_poses_only_when_asked_for(tmp_path):
+    # Runs made before pose-diverse demos (or without them) keep their settings: no rerun.
+    from pipeline.rundir import RunDir
+    from stages.replay import Replay, ReplayConfig
+
+    run = RunDir(tmp_path)
+    plain = Replay().settings(ReplayConfig("kuka_wsg50", "power_drill"), run)
+    posed = Replay().settings(ReplayConfig("kuka_wsg50", "power_drill",
+                                           poses=PoseOptions(5, PoseRegion(), seed=2)), run)
+    assert "poses" not in plain
+    assert posed == {**plain, "poses": {"count": 5, "seed": 2, "region": vars(PoseRegion())}}

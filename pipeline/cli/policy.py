@@ -20,7 +20,7 @@ def add_policy_parser(sub, common) -> None:
         description="Load a LeRobot policy checkpoint (lerobot-train's output folder, a "
                     "checkpoint or its pretrained_model/), roll it out closed-loop in "
                     "qdgrasp/Grasp-v0 with the object at held-out poses, and report the "
-                    "success rate with a 95 %% Wilson interval (report.json) and a few "
+                    "success rate with a 95 % Wilson interval (report.json) and a few "
                     "rollouts as MCAP.")
     common(parser, run_dir=False)
     BY_NAME["ingest"].add_arguments(parser)  # the same asset as the dataset's

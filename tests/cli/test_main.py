@@ -21,7 +21,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("command", ["ingest", "difficulty", "generate", "replay", "export",
-                                     "dataset", "evaluate", "objects"])
+                                     "dataset", "evaluate", "objects", "policy-eval"])
 def test_every_command_has_help(command):
     with pytest.raises(SystemExit) as info:
         build_parser().parse_args([command, "--help"])

@@ -12,8 +12,10 @@ named. Success is the environment's ``is_success``; the rate comes with a 95 % W
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -49,7 +51,7 @@ def pretrained_dir(path: Path) -> Path:
                     f"or in checkpoints/last/pretrained_model/)")
 
 
-def load_policy(path: Path, device: str = "cpu"):
+def load_policy(path: Path, device: str = "cpu") -> tuple[Any, Any, Any, Any]:
     """(policy, preprocessor, postprocessor, config) of a saved LeRobot policy, on ``device``."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
@@ -64,7 +66,7 @@ def load_policy(path: Path, device: str = "cpu"):
     return policy, pre, post, config
 
 
-def policy_cameras(config) -> tuple[list[str], int | None]:
+def policy_cameras(config: Any) -> tuple[list[str], int | None]:
     """The cameras a policy looks through (its ``observation.images.<camera>`` inputs)."""
     prefix = "observation.images."
     cameras = [k[len(prefix):] for k in config.input_features if k.startswith(prefix)]
@@ -91,7 +93,7 @@ def policy_batch(obs: dict[str, np.ndarray], task: str) -> dict:
     return batch
 
 
-def rollout(env, policy, pre, post, seed: int) -> dict:
+def rollout(env: Any, policy: Any, pre: Any, post: Any, seed: int) -> dict:
     """One closed-loop episode from ``env.reset(seed=seed)``; its outcome."""
     import torch
 
@@ -134,7 +136,8 @@ def nearest(pose: list[float], seen: np.ndarray) -> dict:
 
 
 def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: PolicyEvalOptions,
-                    out: Path, dataset: Path | None = None, log=print) -> dict:
+                    out: Path, dataset: Path | None = None,
+                    log: Callable[[str], None] = print) -> dict:
     """Roll the policy out on ``options.episodes`` held-out poses; writes ``report.json`` and
     the first ``options.record`` rollouts as ``rollouts.mcap`` into ``out``; returns the report.
     """

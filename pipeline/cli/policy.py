@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.errors import UserError
+
+if TYPE_CHECKING:
+    from pipeline.policy_eval import PolicyEvalOptions
 
 MAX_EPISODES = 100_000
 
 
-def add_policy_parser(sub, common) -> None:
+def add_policy_parser(sub: argparse._SubParsersAction, common: Callable[..., None]) -> None:
     """The ``policy-eval`` command's parser (``common`` adds --robot and --object)."""
     from pipeline.poses import DEFAULT_REGION
     from stages import BY_NAME
@@ -43,7 +48,7 @@ def add_policy_parser(sub, common) -> None:
     parser.add_argument("--device", default="cpu", help="torch device (default %(default)s)")
 
 
-def _options(args: argparse.Namespace):
+def _options(args: argparse.Namespace) -> PolicyEvalOptions:
     from pipeline.policy_eval import PolicyEvalOptions
     from pipeline.poses import PoseRegion
 

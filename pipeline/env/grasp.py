@@ -97,7 +97,8 @@ class GraspEnv(gym.Env):
         self._judge: EpisodeJudge | None = None
         self._step = 0
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict]:
         super().reset(seed=seed)
         options = options or {}
         pose = _pose(options.get("pose"))
@@ -112,7 +113,7 @@ class GraspEnv(gym.Env):
         self.recorder.record_step(world, -1, motors.arm_positions(world), False, False, [])
         return self._observation(), self._info()
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
         if self._judge is None:
             raise RuntimeError("call reset() before step()")
         world, judge, step = self.world, self._judge, self._step

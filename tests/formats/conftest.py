@@ -81,3 +81,14 @@ def lerobot_root(grasps_h5, initial, tmp_path_factory):
 def lerobot_repo_id() -> str:
     """The repo id ``lerobot_root`` was written under."""
     return REPO
+
+
+@pytest.fixture(scope="session")
+def act_training(lerobot_root, lerobot_repo_id, tmp_path_factory):
+    """(output folder, log) of a tiny ACT trained for 2 steps by lerobot-train on
+    ``lerobot_root``, checkpoint saved (the training test reads the log, policy-eval's rolls
+    the policy out)."""
+    from tests.formats.training import lerobot_train
+
+    out = tmp_path_factory.mktemp("act") / "train"
+    return out, lerobot_train("act", lerobot_root, lerobot_repo_id, out, save=True)

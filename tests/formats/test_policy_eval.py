@@ -4,33 +4,16 @@ through lerobot's API and rolled out closed-loop in the environment on held-out 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
-
-from pipeline.formats.lerobot import SPLITS
-from tests.formats.test_lerobot_train import TINY
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) and lerobot-train behind it
 
 
 @pytest.fixture(scope="session")
-def act_checkpoint(lerobot_root, lerobot_repo_id, tmp_path_factory):
+def act_checkpoint(act_training):
     """lerobot-train's output folder of a tiny ACT trained for 2 steps, checkpoint saved."""
-    out = tmp_path_factory.mktemp("act") / "train"
-    train = json.loads((lerobot_root / SPLITS).read_text())["train"]
-    command = [sys.executable, "-m", "lerobot.scripts.lerobot_train",
-               f"--dataset.repo_id={lerobot_repo_id}", f"--dataset.root={lerobot_root}",
-               f"--dataset.episodes={train}", "--policy.type=act", "--policy.device=cpu",
-               "--policy.push_to_hub=false", "--steps=2", "--batch_size=4", "--num_workers=0",
-               "--save_checkpoint=true", "--save_freq=2", "--eval_freq=0", "--log_freq=1",
-               "--wandb.enable=false", f"--output_dir={out}", *TINY["act"]]
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
-    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
-    assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
-    return out
+    return act_training[0]
 
 
 def test_policy_eval_rolls_a_trained_policy_out_and_reports_a_rate(act_checkpoint, tmp_path,

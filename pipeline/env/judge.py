@@ -4,7 +4,9 @@ The search's ``Rollout`` judges a genome; a policy has no genome, so the environ
 same conditions from the same ``pipeline.sim.checks`` functions: validity at every control step
 (no implausible physics, no self-collision), the first touch while the object still stood on
 the table, and ``grasp_holds`` over the last ``SUCCESS_WINDOW`` control steps of the episode and
-again at the end of the 1 s hold.
+again at the end of the 1 s hold. One condition of the search is left out: that contact comes
+back within twice the reflex's hold after the hand starts closing. It times the palmar reflex,
+which a policy does not have (it closes the hand when it chooses); every demonstration meets it.
 """
 
 from __future__ import annotations

@@ -4,7 +4,6 @@ their trajectories and score their robustness under perturbations."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,9 @@ from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import make_executor
-from pipeline.replay import ReplayRecord, ReplayTask, RobustnessOptions
+from pipeline.grasps_file import append_records, grasps_summary, open_partial
+from pipeline.poses import DEFAULT_REGION, PoseOptions, PoseRegion
+from pipeline.replay import ReplayTask, RobustnessOptions
 from pipeline.resume import Progress
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, upstream_sha256
@@ -45,6 +46,7 @@ class ReplayConfig:
     robustness: RobustnessOptions = RobustnessOptions()
     grasps: str = "all"  #: every distinct success the search found, or only the archive elites
     execution: Execution = Execution()
+    poses: PoseOptions = PoseOptions()  #: pose-diverse demos of every kept grasp (count 0: none)
 
 
 def _options(args: argparse.Namespace) -> RobustnessOptions:
@@ -63,6 +65,19 @@ def _options(args: argparse.Namespace) -> RobustnessOptions:
 
 
 GRASPS = ("all", "elites")
+MAX_POSES = 1000  #: --poses: each pose is one more full evaluation of every kept grasp
+
+
+def _poses(args: argparse.Namespace) -> PoseOptions:
+    if not 0 <= args.poses <= MAX_POSES:
+        raise UserError(f"--poses must be between 0 and {MAX_POSES}, got {args.poses}")
+    if args.pose_seed < 0:
+        raise UserError(f"--pose-seed must be ≥ 0, got {args.pose_seed}")
+    try:
+        region = PoseRegion.parse(args.pose_region)
+    except ValueError as exc:
+        raise UserError(f"--pose-region: {exc}") from None
+    return PoseOptions(args.poses, region, args.pose_seed)
 
 
 def _checked_csv(path: Path, recorded: str | None, rows: int | None) -> pd.DataFrame:
@@ -138,12 +153,20 @@ class Replay(Stage):
                            help="replay every distinct successful genome the search found "
                                 "(all, the default: several per cell) or only each cell's "
                                 "elite of the success archive (elites, the paper's A_s)")
+        group.add_argument("--poses", type=int, default=0,
+                           help="also re-target every kept grasp to this many object poses "
+                                "and keep the ones that grasp there (default 0: none)")
+        group.add_argument("--pose-region", default=DEFAULT_REGION,
+                           help="offsets of those poses from the resting pose, uniform: "
+                                "dx, dy in m, dyaw in rad (default %(default)s)")
+        group.add_argument("--pose-seed", type=int, default=0,
+                           help="seed of the pose draws (default %(default)s)")
         add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> ReplayConfig:
         return ReplayConfig(args.robot, args.object, _options(args), grasps=args.grasps,
-                            execution=execution(args))
+                            execution=execution(args), poses=_poses(args))
 
     def settings(self, config: ReplayConfig, run: RunDir) -> dict:
         source = (run.generate.success_archive if config.grasps == "elites"
@@ -152,6 +175,9 @@ class Replay(Stage):
                 "robustness": vars(config.robustness),
                 "success_archive_sha256": file_sha256(source) if source.exists() else None,
                 "evaluation_version": EVALUATION_VERSION}
+        if config.poses.count:  # without poses, the settings read as before they existed
+            ours["poses"] = {"count": config.poses.count, "seed": config.poses.seed,
+                             "region": vars(config.poses.region)}
         # Replaying only the elites is what replay always did: its settings read as before.
         return ours if config.grasps == "elites" else {**ours, "grasps": config.grasps}
 
@@ -169,12 +195,12 @@ class Replay(Stage):
         digest = config_hash({**self.settings(config, run),
                               "upstream": upstream_sha256(run, self.requires, context.stages)})
         progress = Progress(run.replay.progress, digest)
-        h5, state = _open_partial(run.replay.partial, progress, context.forced(self.name), log)
+        h5, state = open_partial(run.replay.partial, progress, context.forced(self.name), log)
         try:
             state = _replay(h5, state, progress, items, config, manifest, log)
             h5.attrs["robot"], h5.attrs["object"] = config.robot, manifest["name"]
             h5.attrs["cameras"] = ",".join(options.cameras)
-            summary = _summary(h5, state, config)
+            summary = grasps_summary(h5, state, config)
         finally:
             h5.close()
         os.replace(run.replay.partial, run.replay.grasps)
@@ -203,82 +229,17 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
     if done:
         log(f"replay: resuming at {done}/{len(items)} grasps")
     ex = config.execution
-    executor = make_executor(ex.executor, ReplayTask(config.robot, manifest, config.robustness),
-                             ex.workers, ex.scheduler)
+    task = ReplayTask(config.robot, manifest, config.robustness, config.poses)
+    executor = make_executor(ex.executor, task, ex.workers, ex.scheduler)
     try:
         with tqdm(total=len(items), initial=done, unit="grasp", desc="replay",
                   dynamic_ncols=True) as bar:
             for start in range(done, len(items), CHUNK):
                 chunk = executor.map(items[start:start + CHUNK])
                 # Written, then forgotten: memory stays one chunk.
-                state = _append(h5, chunk, state)
+                state = append_records(h5, chunk, state)
                 progress.save(state)
                 bar.update(len(chunk))
     finally:
         executor.close()
     return state
-
-
-FRESH = {"done": 0, "kept": 0, "dropped": []}  #: grasps replayed, kept, keys dropped
-
-
-def _open_partial(path: Path, progress: Progress, fresh: bool, log) -> tuple[h5py.File, dict]:
-    """The partial file to go on with and its progress, or a new one (``fresh``, no progress of
-    this config, or a file unreadable after a crash in mid-write)."""
-    state = None if fresh else progress.load(log)
-    if state is not None and path.exists():
-        try:
-            h5 = h5py.File(path, "a")
-        except OSError as exc:
-            if "lock" in str(exc).lower():
-                raise UserError(f"another replay is writing {path}; wait for it or stop "
-                                f"it") from None
-            log("replay: the partial file from an interrupted run is unreadable; starting over")
-        else:
-            for name in list(h5)[state["kept"]:]:
-                del h5[name]  # written after the last committed chunk
-            return h5, state
-    progress.clear()  # before the file it describes is replaced
-    path.unlink(missing_ok=True)
-    return h5py.File(path, "w"), json.loads(json.dumps(FRESH))
-
-
-def _append(h5: h5py.File, records: list[ReplayRecord], state: dict) -> dict:
-    """Write the reproduced grasps of ``records`` into ``h5``; returns the new progress (the
-    caller saves it once the file is flushed: a crash before that leaves groups that a resume
-    deletes)."""
-    kept, dropped = state["kept"], list(state["dropped"])
-    for record in records:
-        if not record.reproduced:
-            dropped.append(record.key)
-            continue
-        group = h5.create_group(f"grasp_{kept:05d}")
-        kept += 1
-        group.attrs["cell"] = record.cell
-        group.attrs["key"] = record.key
-        group.attrs["genome"] = record.genome
-        group.attrs["fitness"] = record.result["fitness"]
-        group.attrs["descriptor"] = np.asarray(record.result["descriptor"], float)
-        group.attrs["robustness"] = np.nan if record.robustness is None else record.robustness
-        group.attrs["clean"] = record.clean
-        group.attrs["result"] = json.dumps(record.result)
-        for key, values in record.trajectory.items():
-            group.create_dataset(key, data=values, compression="gzip")
-    h5.flush()
-    return {"done": state["done"] + len(records), "kept": kept, "dropped": dropped}
-
-
-def _summary(h5: h5py.File, progress: dict, config: ReplayConfig) -> dict:
-    groups = [h5[name] for name in h5]
-    robust = [float(g.attrs["robustness"]) for g in groups
-              if not np.isnan(g.attrs["robustness"])]
-    candidates = progress["done"]
-    return {"grasp_set": config.grasps, "candidates": candidates, "reproduced": len(groups),
-            "cells": len({int(g.attrs["cell"]) for g in groups}),
-            "reproduction_rate": len(groups) / candidates if candidates else None,
-            "dropped": progress["dropped"],
-            "mean_robustness": float(np.mean(robust)) if robust else None,
-            "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
-            "robustness": vars(config.robustness)}
-
-

@@ -7,7 +7,8 @@ One episode per grasp at the control rate, features named as LeRobot's policies 
 ``t`` holds the observation before action ``t``. The train episodes come first, then the valid
 ones; ``meta/info.json`` records them as LeRobot does (``"splits": {"train": "0:k", "valid":
 "k:n"}``), ``splits.json`` lists the same episode indices. Per-episode metadata that LeRobot
-has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag) goes to
+has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag, the object's
+starting pose and the grasp a pose-diverse demo was re-targeted from) goes to
 ``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``.
 """
 
@@ -29,6 +30,18 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach
 EPISODES_META = "episodes_qd.parquet"
 SPLITS = "splits.json"
 POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+#: Recorded quantity → LeRobot feature (and ``image_<camera>`` → ``observation.images.<camera>``);
+#: the Gymnasium environment (``pipeline.env``) observes through the same table.
+OBSERVATIONS = {"joint_positions": "observation.state",
+                "object_pose": "observation.environment_state",
+                "ee_pose": "observation.ee_pose"}
+
+
+def observation(row: dict[str, np.ndarray], cameras: list[str] = ()) -> dict[str, np.ndarray]:
+    """One frame's LeRobot observation from a recorded row (arrays by recorded name)."""
+    return {**{feature: np.asarray(row[key], dtype=np.float32)
+               for key, feature in OBSERVATIONS.items()},
+            **{f"observation.images.{name}": row[f"image_{name}"] for name in cameras}}
 
 
 def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None
@@ -53,15 +66,12 @@ def features(joint_names: list[str], cameras: list[str] = (), image_size: int | 
 
 
 def _frame(episode: Episode, t: int, task: str, cameras: list[str]) -> dict:
-    obs = episode.obs
-    return {"observation.state": obs["joint_positions"][t].astype(np.float32),
-            "observation.environment_state": obs["object_pose"][t].astype(np.float32),
-            "observation.ee_pose": obs["ee_pose"][t].astype(np.float32),
+    row = {key: values[t] for key, values in episode.obs.items()}
+    return {**observation(row, cameras),
             "action": episode.actions[t].astype(np.float32),
             "next.reward": np.array([episode.rewards[t]], dtype=np.float32),
             "next.done": np.array([episode.dones[t] > 0.5]),
-            "task": task,
-            **{f"observation.images.{name}": obs[f"image_{name}"][t] for name in cameras}}
+            "task": task}
 
 
 def _row(index: int, episode: Episode) -> dict:
@@ -70,7 +80,9 @@ def _row(index: int, episode: Episode) -> dict:
             "cell": attrs["cell"], "fitness": attrs["fitness"],
             "robustness": attrs["robustness"], "clean": attrs["clean"],
             "primitive": attrs["primitive"], "genome": [float(g) for g in attrs["genome"]],
-            "descriptor": [float(d) for d in attrs["descriptor"]]}
+            "descriptor": [float(d) for d in attrs["descriptor"]],
+            "pose": [float(v) for v in attrs["pose"]],
+            "retargeted_from": attrs["retargeted_from"]}
 
 
 def _write_splits(root: Path, parts: list[str]) -> None:

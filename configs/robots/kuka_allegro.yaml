@@ -8,6 +8,10 @@ hand_model: robots/allegro_hand_description/urdf/allegro_right_hand.urdf
 hand_mount_offset: 0.149                    # palm_link origin above lbr_iiwa_link_7 (flush on the flange;
                                             # (ref) 0.23 above its own iiwa14 link-7 frame, same world height)
 ee_offset: 0.139                            # end-effector frame 1 cm below the palm origin (ref 0.22)
+# The object prior (--prior object, pipeline/priors.py), in the end-effector frame: the palm
+# faces +x (the fingers curl and the thumb closes towards +x), fingers extend along +z.
+approach_axis: [1.0, 0.0, 0.0]              # palm normal
+grasp_centre: [0.011, 0.0, -0.03]           # centre of the palm's front face
 base_position: [0.0, -0.5, -0.5]            # (ref)
 base_orientation: [0.0, 0.0, 0.0, 1.0]
 arm_joints: [0, 1, 2, 3, 4, 5, 6]

@@ -10,6 +10,10 @@ initial_arm_positions: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # arm vertical (ref
 arm_forces: [50, 100, 50, 50, 50, 50, 1]    # N·m (ref)
 arm_max_velocity: 0.5                       # rad/s (ref)
 ik_link: 6                                  # lbr_iiwa_link_7: IK target and behaviour descriptor (ref)
+# The object prior (--prior object, pipeline/priors.py), in the IK link's frame: the fingers
+# point along +z (tips 0.20 m out), they open along x, and sit 0.024 m off-axis in y.
+approach_axis: [0.0, 0.0, 1.0]
+grasp_centre: [0.0, 0.024, 0.19]            # between the finger tips
 ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
                -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
 # Finger joints: index -> [open target, closed target] (ref: joint limits of the tuned SDF)

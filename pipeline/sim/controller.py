@@ -49,6 +49,35 @@ def decode(genome: np.ndarray, cfg: RobotConfig) -> Waypoints:
     return Waypoints(positions, quats, primitive)
 
 
+def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
+           primitive_gene: np.ndarray | float = 0.0) -> np.ndarray:
+    """Genomes whose ``decode`` gives these waypoints: the inverse of ``decode``, clipped to
+    [-1, 1] (a position outside the workspace box comes back on its boundary).
+
+    Args:
+        positions: (..., 3, 3) world positions of the three waypoints.
+        quaternions: (..., 3, 4) xyzw orientations of the IK link at each waypoint.
+        cfg: the robot whose workspace box and genome size apply.
+        primitive_gene: the Allegro grasp-primitive gene(s) in [-1, 1] (ignored for wsg50).
+
+    Returns:
+        (..., genome_size) genomes.
+    """
+    positions, quaternions = np.asarray(positions, float), np.asarray(quaternions, float)
+    low, high = cfg.workspace.low, cfg.workspace.high
+    unit = 2.0 * (positions - low) / (high - low) - 1.0
+    # pybullet's getQuaternionFromEuler is scipy's extrinsic "xyz"; angles come back in
+    # [-π, π] (pitch in [-π/2, π/2]), i.e. genes within ±0.5.
+    shape = quaternions.shape[:-1]
+    eulers = Rotation.from_quat(quaternions.reshape(-1, 4)).as_euler("xyz").reshape(*shape, 3)
+    blocks = np.concatenate([unit, eulers / EULER_BOUND], axis=-1)
+    genes = blocks.reshape(*blocks.shape[:-2], 18)
+    if cfg.kind == "allegro":
+        extra = np.broadcast_to(np.asarray(primitive_gene, float), genes.shape[:-1])
+        genes = np.concatenate([genes, extra[..., None]], axis=-1)
+    return np.clip(genes, -1.0, 1.0)
+
+
 class Plan:
     """End-effector target as a function of the schedule step (0 … n_steps)."""
 

@@ -38,6 +38,13 @@ class ObjectAsset:
     extents: tuple[float, float, float]
 
 
+def object_rest_position(cfg: RobotConfig, rest_height: float) -> np.ndarray:
+    """Where the object's base (its COM frame) sits at the start of every evaluation: at the
+    robot's object position on the table, ``rest_height`` above the table top."""
+    x, y = cfg.object_position
+    return np.array([x, y, cfg.table_top_z + rest_height])
+
+
 def connect() -> int:
     """A headless pybullet client."""
     return pb.connect(pb.DIRECT)
@@ -106,8 +113,7 @@ class World:
 
     @property
     def object_rest_position(self) -> np.ndarray:
-        x, y = self.robot_config.object_position
-        return np.array([x, y, self.robot_config.table_top_z + self.asset.rest_height])
+        return object_rest_position(self.robot_config, self.asset.rest_height)
 
     def _build(self, perturbation: Perturbation | None = None) -> None:
         cfg, c = self.robot_config, self.client

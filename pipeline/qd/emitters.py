@@ -12,7 +12,7 @@ from ribs.emitters import EmitterBase
 
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_among
 from pipeline.qd.state import array, restore_rng, rng_state
-from pipeline.qd.variation import mutate, uniform_genomes
+from pipeline.qd.variation import Seeding, mutate, parent_sigmas
 
 #: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
 #: novelty_fitness: ME-nov-fit · novelty_success: ME-nov-scs
@@ -23,6 +23,9 @@ SELECTIONS = ("uniform", "success", "fitness", "novelty", "novelty_fitness", "no
 #: too, drawn without replacement, where ours draws with replacement as ME-scs does). With λ
 #: successes, ME-nov-fit cuts its last Pareto front by novelty (the authors: NSGA-II crowding).
 SUCCESS_FIRST = ("success", "novelty_success", "novelty_fitness")
+#: What fills a success-first batch while there are fewer than λ successes: mutants of uniformly
+#: drawn elites (the paper), or fresh genomes from the seeding (e.g. the object prior).
+FILLS = ("elites", "fresh")
 
 
 class ParentSelectionEmitter(EmitterBase):
@@ -44,13 +47,21 @@ class ParentSelectionEmitter(EmitterBase):
         batch_size: λ, offspring per ``ask()``.
         initial_population: uniform random genomes asked first, e.g. ``100``.
         seed: seed of this emitter's generator.
+        seeding: where fresh genomes come from (default: uniform, the paper).
+        success_sigma: σ for children of successful parents; None: ``sigma`` (the paper).
+        fill: ``"elites"`` or ``"fresh"``, see ``FILLS`` (success-first rules only).
     """
 
     def __init__(self, archive, *, selection: str, sigma: float = 0.5,
                  gene_probability: float = 0.3, batch_size: int = 100,
-                 initial_population: int = 100, seed: int | None = None) -> None:
+                 initial_population: int = 100, seed: int | None = None,
+                 seeding: Seeding = Seeding(), success_sigma: float | None = None,
+                 fill: str = "elites") -> None:
         if selection not in SELECTIONS:
             raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
+        if fill not in FILLS or (fill == "fresh" and selection not in SUCCESS_FIRST):
+            raise ValueError(f"fill must be one of {FILLS} ('fresh' only with {SUCCESS_FIRST}), "
+                             f"got {fill!r} for {selection!r}")
         super().__init__(archive, solution_dim=archive.solution_dim,
                          bounds=[(-1.0, 1.0)] * archive.solution_dim,
                          lower_bounds=None, upper_bounds=None)
@@ -59,6 +70,7 @@ class ParentSelectionEmitter(EmitterBase):
         self.gene_probability = gene_probability
         self.batch_size = batch_size
         self.initial_population = initial_population
+        self.seeding, self.success_sigma, self.fill = seeding, success_sigma, fill
         self.rng = np.random.default_rng(seed)
         self.asked = 0
         self.last_parents: np.ndarray | None = None  #: archive indices of the last parents
@@ -97,14 +109,26 @@ class ParentSelectionEmitter(EmitterBase):
         """λ mutated parents, or uniform genomes while the archive is empty or the initial
         population is not all asked."""
         if self.asked < self.initial_population or self.archive.empty:
-            n = self.initial_population if self.asked == 0 else self.batch_size
+            first = self.asked == 0
+            n = self.initial_population if first else self.batch_size
             self.asked += n
             self.last_parents = None
-            return uniform_genomes(self.rng, n, self.solution_dim)
-        rows = self.select_parents()
-        parents = self.archive.data("solution")[rows]
+            if first:
+                return self.seeding.initial_population(self.rng, n, self.solution_dim)
+            return self.seeding.draw(self.rng, n, self.solution_dim)
+        successes = np.flatnonzero(self.archive.data("success"))
+        if self.fill == "fresh" and len(successes) < self.batch_size:
+            rows = successes  # mutants of every success, then fresh genomes
+        else:
+            rows = self.select_parents()
+        data = self.archive.data(["solution", "success"])
         self.last_parents = rows
-        children = mutate(parents, self.rng, self.sigma, self.gene_probability)
+        children = mutate(data["solution"][rows], self.rng,
+                          parent_sigmas(data["success"][rows], self.sigma, self.success_sigma),
+                          self.gene_probability)
+        if len(rows) < self.batch_size:
+            children = np.concatenate([children, self.seeding.draw(
+                self.rng, self.batch_size - len(rows), self.solution_dim)])
         self.asked += len(children)
         return children
 

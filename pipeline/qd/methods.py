@@ -16,35 +16,44 @@ from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.base import Method
 from pipeline.qd.cma import LEARNING_RATES, CmaSearch
-from pipeline.qd.emitters import ParentSelectionEmitter
+from pipeline.qd.emitters import FILLS, SUCCESS_FIRST, ParentSelectionEmitter
 from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
 from pipeline.qd.ribs_state import archive_state, load_archive_state
 from pipeline.qd.serene import Serene
+from pipeline.qd.variation import Seeding
 from pipeline.sim.robot_config import RobotConfig
 
 
 @dataclass(frozen=True)
 class MethodParams:
-    """Paper defaults (§4.3.3): μ = λ = 100, σ = 0.5, per-gene mutation probability 0.3."""
+    """Paper defaults (§4.3.3): μ = λ = 100, σ = 0.5, per-gene mutation probability 0.3.
+
+    Beyond the paper (defaults keep it): ``success_sigma``, σ for children of successful
+    parents (None: ``sigma``); ``fill``, what fills a success-first batch while there are fewer
+    than λ successes (``pipeline.qd.emitters.FILLS``).
+    """
 
     batch_size: int = 100
     initial_population: int = 100
     sigma: float = 0.5
     gene_probability: float = 0.3
+    success_sigma: float | None = None
+    fill: str = "elites"
 
 
 class MapElites(Method):
     """MAP-Elites on the 24 × 25 × 25 grid with a parent-selection rule (ME-rand, ME-scs)."""
 
     def __init__(self, name: str, selection: str, cfg: RobotConfig, seed: int,
-                 params: MethodParams) -> None:
+                 params: MethodParams, seeding: Seeding = Seeding()) -> None:
         super().__init__(name)
         self.archive = grid_archive(cfg, seed=seed)
         self.emitter = ParentSelectionEmitter(
             self.archive, selection=selection, sigma=params.sigma,
             gene_probability=params.gene_probability, batch_size=params.batch_size,
-            initial_population=params.initial_population, seed=seed + 1)
+            initial_population=params.initial_population, seed=seed + 1, seeding=seeding,
+            success_sigma=params.success_sigma, fill=params.fill)
 
     def _ask(self) -> np.ndarray:
         return self.emitter.ask()
@@ -66,25 +75,32 @@ class MapElites(Method):
 
 
 def _map_elites(name: str, selection: str):
-    return lambda cfg, seed, p: MapElites(name, selection, cfg, seed, p)
+    return lambda cfg, seed, p, seeding: MapElites(name, selection, cfg, seed, p, seeding)
 
 
 def _population(name: str, survival: str):
-    return lambda cfg, seed, p: PopulationSearch(
+    return lambda cfg, seed, p, seeding: PopulationSearch(
         name, survival, cfg.genome_size, seed, population_size=p.batch_size, sigma=p.sigma,
-        gene_probability=p.gene_probability)
+        gene_probability=p.gene_probability, seeding=seeding, success_sigma=p.success_sigma)
 
 
 def _cma(name: str):
-    return lambda cfg, seed, p: CmaSearch(name, cfg, seed, learning_rate=LEARNING_RATES[name])
+    return lambda cfg, seed, p, seeding: CmaSearch(name, cfg, seed,
+                                                   learning_rate=LEARNING_RATES[name])
 
 
-def _serene(cfg: RobotConfig, seed: int, p: MethodParams) -> Serene:
+def _serene(cfg: RobotConfig, seed: int, p: MethodParams, seeding: Seeding) -> Serene:
     return Serene("serene", cfg.genome_size, seed, population_size=p.batch_size, sigma=p.sigma,
-                  gene_probability=p.gene_probability)
+                  gene_probability=p.gene_probability, seeding=seeding,
+                  success_sigma=p.success_sigma)
 
 
-METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], Method]] = {
+#: The MAP-Elites variants and their parent-selection rules (``pipeline.qd.emitters``).
+_SELECTIONS = {"me_rand": "uniform", "me_scs": "success", "me_fit": "fitness",
+               "me_nov": "novelty", "me_nov_fit": "novelty_fitness",
+               "me_nov_scs": "novelty_success"}
+#: factory(robot config, seed, params, seeding) → method
+METHODS: dict[str, Callable[[RobotConfig, int, MethodParams, Seeding], Method]] = {
     "random": _population("random", "random"),
     "fit": _population("fit", "fitness"),
     "ns": _population("ns", "novelty"),
@@ -94,12 +110,7 @@ METHODS: dict[str, Callable[[RobotConfig, int, MethodParams], Method]] = {
     "cma_es": _cma("cma_es"),
     "cma_me": _cma("cma_me"),
     "cma_mae": _cma("cma_mae"),
-    "me_rand": _map_elites("me_rand", "uniform"),
-    "me_scs": _map_elites("me_scs", "success"),
-    "me_fit": _map_elites("me_fit", "fitness"),
-    "me_nov": _map_elites("me_nov", "novelty"),
-    "me_nov_fit": _map_elites("me_nov_fit", "novelty_fitness"),
-    "me_nov_scs": _map_elites("me_nov_scs", "novelty_success"),
+    **{name: _map_elites(name, selection) for name, selection in _SELECTIONS.items()},
 }
 
 
@@ -115,11 +126,27 @@ def method_key(name: str) -> str:
     return key
 
 
+#: Methods that draw fresh genomes and mutate parents, so a seeding and a success σ apply.
+SEEDABLE = tuple(k for k in METHODS if not k.startswith("cma_"))
+#: Methods whose batches are filled up while there are fewer than λ successes (``fill``).
+FILLED = tuple(k for k, sel in _SELECTIONS.items() if sel in SUCCESS_FIRST)
+
+
 def make_method(name: str, cfg: RobotConfig, seed: int,
-                params: MethodParams = MethodParams()) -> Method:
-    """A new method by name (see ``method_key``), seeded with ``seed``.
+                params: MethodParams = MethodParams(), seeding: Seeding = Seeding()) -> Method:
+    """A new method by name (see ``method_key``), seeded with ``seed``; ``seeding`` says where
+    its fresh genomes come from (default: uniform, the paper).
 
     Raises:
-        UserError: unknown method.
+        UserError: unknown method, or an option the method has no use for (a seeding or a
+            success σ for CMA-*, a fresh fill for a method that fills no batch).
     """
-    return METHODS[method_key(name)](cfg, seed, params)
+    key = method_key(name)
+    if key not in SEEDABLE and (not seeding.is_default or params.success_sigma is not None):
+        raise UserError(f"{key} starts from its own CMA-ES search points: --prior, --init-from "
+                        f"and --success-sigma apply to {', '.join(SEEDABLE)}")
+    if params.fill not in FILLS:
+        raise UserError(f"--fill must be one of {', '.join(FILLS)}, got {params.fill!r}")
+    if params.fill != "elites" and key not in FILLED:
+        raise UserError(f"--fill {params.fill} applies to {', '.join(FILLED)}, not {key}")
+    return METHODS[key](cfg, seed, params, seeding)

@@ -33,7 +33,7 @@ from pipeline.qd.novelty import K_NEIGHBOURS, novelty_archive, pool_novelty, wit
 from pipeline.qd.results import Batch
 from pipeline.qd.ribs_state import archive_state, load_archive_state
 from pipeline.qd.state import array, restore_rng, rng_state
-from pipeline.qd.variation import mutate, uniform_genomes
+from pipeline.qd.variation import Seeding, mutate, parent_sigmas
 
 SURVIVAL_RULES = ("random", "novelty", "fitness", "nslc", "tournament")
 WITHOUT_NOVELTY = ("random", "fitness")  #: rules that keep no novelty archive
@@ -47,13 +47,18 @@ TOURNAMENT_SIZE = 15  #: NSMBS
 
 
 class PopulationSearch(Method):
-    """(μ + λ) evolution whose survivors are chosen by ``survival`` (see the module doc)."""
+    """(μ + λ) evolution whose survivors are chosen by ``survival`` (see the module doc).
+
+    ``seeding`` says where the first population comes from (default: uniform, the paper);
+    ``success_sigma`` is σ for the children of successful individuals (None: ``sigma``).
+    """
 
     def __init__(self, name: str, survival: str, genome_size: int, seed: int, *,
                  population_size: int = 100, sigma: float = 0.5, gene_probability: float = 0.3,
                  k_neighbors: int = K_NEIGHBOURS, archive_additions: int = ARCHIVE_ADDITIONS,
                  archive_rule: str = "novelty", nslc_neighbors: int = NSLC_NEIGHBOURS,
-                 tournament_size: int = TOURNAMENT_SIZE) -> None:
+                 tournament_size: int = TOURNAMENT_SIZE, seeding: Seeding = Seeding(),
+                 success_sigma: float | None = None) -> None:
         if survival not in SURVIVAL_RULES:
             raise ValueError(f"survival must be one of {SURVIVAL_RULES}, got {survival!r}")
         if archive_rule not in ARCHIVE_RULES:
@@ -70,6 +75,7 @@ class PopulationSearch(Method):
         self.tournament_size = tournament_size
         self.k_neighbors = k_neighbors
         self.nslc_neighbors = nslc_neighbors
+        self.seeding, self.success_sigma = seeding, success_sigma
         self.rng = np.random.default_rng(seed)
         self.archive = novelty_archive(genome_size, k_neighbors, seed=seed)
         self.population: Batch | None = None
@@ -78,8 +84,10 @@ class PopulationSearch(Method):
 
     def _ask(self) -> np.ndarray:
         if self.population is None:
-            return uniform_genomes(self.rng, self.population_size, self.genome_size)
-        return mutate(self.population.genomes, self.rng, self.sigma, self.gene_probability)
+            return self.seeding.initial_population(self.rng, self.population_size,
+                                                   self.genome_size)
+        sigma = parent_sigmas(self.population.success, self.sigma, self.success_sigma)
+        return mutate(self.population.genomes, self.rng, sigma, self.gene_probability)
 
     def _tell(self, batch: Batch) -> None:
         pool = batch if self.population is None else self.population.concat(batch)

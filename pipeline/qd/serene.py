@@ -36,6 +36,7 @@ from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
 from pipeline.qd.serene_emitter import FitnessEmitter
 from pipeline.qd.state import StateError, array, restore_rng, rng_state
+from pipeline.qd.variation import Seeding
 
 CHUNK = 1000
 EMITTER_ADDITIONS = 5  #: archive candidates of a finished emitter that join the novelty archive
@@ -45,7 +46,8 @@ SIGMA_DIVISOR = 3  #: σ = nearest-neighbour distance / 3 (three standard deviat
 
 
 class Serene(Method):
-    """Alternating NS exploration and emitter exploitation chunks (see the module doc)."""
+    """Alternating NS exploration and emitter exploitation chunks (see the module doc);
+    ``seeding`` and ``success_sigma`` go to the NS explorer (``PopulationSearch``)."""
 
     #: 2: the authors' candidate trial, fitness emitters and one-at-a-time emitter runs
     #: (1 ran every candidate as a CMA-ES emitter, side by side)
@@ -53,7 +55,8 @@ class Serene(Method):
 
     def __init__(self, name: str, genome_size: int, seed: int, *, population_size: int = 100,
                  sigma: float = 0.5, gene_probability: float = 0.3,
-                 k_neighbors: int = K_NEIGHBOURS, chunk: int = CHUNK) -> None:
+                 k_neighbors: int = K_NEIGHBOURS, chunk: int = CHUNK,
+                 seeding: Seeding = Seeding(), success_sigma: float | None = None) -> None:
         super().__init__(name)
         self.genome_size = genome_size
         self.chunk = chunk
@@ -64,7 +67,8 @@ class Serene(Method):
                                          gene_probability=gene_probability,
                                          k_neighbors=k_neighbors,
                                          archive_additions=EXPLORER_ADDITIONS,
-                                         archive_rule="random")
+                                         archive_rule="random", seeding=seeding,
+                                         success_sigma=success_sigma)
         self.rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
         self.phase = "explore"
         self.explored = 0  #: evaluations of the current exploration chunk

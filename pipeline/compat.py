@@ -18,16 +18,39 @@ def evaluation_settings(settings: dict) -> dict:
     return {"evaluation_version": 1, **settings}
 
 
+#: Generate settings added after runs were made, with the value every older run had: the
+#: paper's uniform genomes, no seeding run, the paper's σ for every child, mutants of random
+#: elites to fill ME-scs batches.
+GENERATE_DEFAULTS = {"prior": "uniform", "init_from": None}
+GENERATE_PARAM_DEFAULTS = {"success_sigma": None, "fill": "elites"}
+
+
 def generate_settings(settings: dict) -> dict:
     """A generate manifest's settings as this code writes them: older code kept the method as
-    typed ("CMA-MAE"), today's the registry key ("cma_mae"); see also ``evaluation_settings``."""
+    typed ("CMA-MAE"), today's the registry key ("cma_mae"); settings added since (``prior``,
+    ``init_from``, ``params.success_sigma``, ``params.fill``) read as the defaults older runs
+    searched with; see also ``evaluation_settings``."""
     from pipeline.qd.methods import method_key
 
-    settings = evaluation_settings(settings)
+    settings = {**GENERATE_DEFAULTS, **evaluation_settings(settings)}
+    if isinstance(settings.get("params"), dict):
+        settings["params"] = {**GENERATE_PARAM_DEFAULTS, **settings["params"]}
     try:
         return {**settings, "method": method_key(settings["method"])}
     except (KeyError, UserError):
         return settings
+
+
+def generate_checkpoint_key(settings: dict) -> dict:
+    """Generate settings as checkpoints are keyed: without the settings added since, when they
+    hold their defaults, so a checkpoint written before they existed still resumes (and one of
+    a non-default search never matches an older one)."""
+    key = {k: v for k, v in settings.items()
+           if not (k in GENERATE_DEFAULTS and v == GENERATE_DEFAULTS[k])}
+    if isinstance(key.get("params"), dict):
+        key["params"] = {k: v for k, v in key["params"].items()
+                         if not (k in GENERATE_PARAM_DEFAULTS and v == GENERATE_PARAM_DEFAULTS[k])}
+    return key
 
 
 def dataset_run_dir(info: dict) -> str | None:

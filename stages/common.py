@@ -25,6 +25,24 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
                             "LocalCluster on this machine)")
 
 
+def add_search_arguments(group) -> None:
+    """generate's options beyond the paper (their defaults are the paper's protocol)."""
+    from pipeline.priors import PRIORS
+    from pipeline.qd.emitters import FILLS
+
+    group.add_argument("--prior", choices=PRIORS, default="uniform",
+                       help="fresh genomes: uniform (the paper) or object, approaches to the "
+                            "object's surface (default %(default)s)")
+    group.add_argument("--init-from", default=None, metavar="RUN_DIR_OR_CSV",
+                       help="open the initial population with another run's successes (its "
+                            "generate/successes.csv), same robot")
+    group.add_argument("--success-sigma", type=float, default=None,
+                       help="σ for children of successful parents (default: the paper's 0.5)")
+    group.add_argument("--fill", choices=FILLS, default="elites",
+                       help="ME-scs while it has fewer than λ successes: mutants of random "
+                            "elites (the paper) or fresh genomes (default %(default)s)")
+
+
 MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
 

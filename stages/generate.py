@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
@@ -16,6 +14,7 @@ from pipeline.atomic import write_json, write_text
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
+from pipeline.genome_tables import InitFrom, archive_csv, successes_csv
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
     Checkpoint,
@@ -26,14 +25,16 @@ from pipeline.qd.generation import (
     remove_checkpoints,
     run_generation,
 )
-from pipeline.qd.methods import METHODS, MethodParams, make_method, method_key
+from pipeline.qd.methods import METHODS, MethodParams, check_options, make_method
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
+from pipeline.seeding import make_seeding, read_seeding_options, seeding_settings
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import (
     add_executor_arguments,
+    add_search_arguments,
     check_count,
     check_seed,
     execution,
@@ -52,17 +53,22 @@ class GenerateConfig:
     checkpoint_every: int = 500
     extend: bool = False  #: continue a finished run to a larger budget
     execution: Execution = field(default=Execution(), compare=False)
+    prior: str = "uniform"  #: fresh genomes: uniform (the paper) or object (pipeline.priors)
+    #: another run's successes opening the initial population (its hash is in the settings)
+    init_from: InitFrom | None = field(default=None, compare=False)
 
 
 def generate_config(robot: str, object_spec: str, method: str, budget: int, seed: int,
                     batch_size: int = MethodParams.batch_size,
                     initial_population: int = MethodParams.initial_population,
-                    **options) -> GenerateConfig:
-    """A validated config.
+                    success_sigma: float | None = None, fill: str = "elites",
+                    init_from: str | None = None, **options) -> GenerateConfig:
+    """A validated config (``init_from``: a run directory or genome table, read here).
 
     Raises:
         UserError: unknown method, a negative seed, or a budget, batch size, initial population
-            or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``).
+            or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
+            unknown prior, an option the method has no use for, or an unusable --init-from.
     """
     check_count("--budget", budget)
     check_seed(seed)
@@ -71,16 +77,27 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int, seed
     for flag, value in (("batch-size", batch_size), ("initial-population", initial_population)):
         if value <= 0:
             raise UserError(f"--{flag} must be positive, got {value}")
-    params = MethodParams(batch_size=batch_size, initial_population=initial_population)
+    params = MethodParams(batch_size=batch_size, initial_population=initial_population,
+                          success_sigma=success_sigma, fill=fill)
+    prior = options.get("prior", "uniform")
+    seeds = read_seeding_options(prior, init_from, load_robot_config(robot))
     # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
-    return GenerateConfig(robot, object_spec, method_key(method), budget, seed, params, **options)
+    key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)
+    return GenerateConfig(robot, object_spec, key, budget, seed, params, init_from=seeds,
+                          **options)
 
 
 def _settings(config: GenerateConfig) -> dict:
     """What the manifest records: the search's settings, not how or where it ran."""
     return {"robot": config.robot, "object": config.object, "method": config.method,
             "budget": config.budget, "seed": config.seed, "params": vars(config.params),
+            **seeding_settings(config.prior, config.init_from),
             "evaluation_version": EVALUATION_VERSION}
+
+
+def _digest(settings: dict) -> str:
+    """What checkpoints are keyed by (a search of default options keeps its older key)."""
+    return config_hash(compat.generate_checkpoint_key(settings))
 
 
 class Generate(Stage):
@@ -101,6 +118,7 @@ class Generate(Stage):
         group.add_argument("--initial-population", type=int,
                            default=MethodParams.initial_population,
                            help="uniform random genomes first (default %(default)s)")
+        add_search_arguments(group)
         group.add_argument("--checkpoint-every", type=int, default=500,
                            help="evaluations between checkpoints (default %(default)s)")
         group.add_argument("--extend", action="store_true",
@@ -111,7 +129,8 @@ class Generate(Stage):
 
     def configure(self, args: argparse.Namespace) -> GenerateConfig:
         return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
-                               args.batch_size, args.initial_population,
+                               args.batch_size, args.initial_population, args.success_sigma,
+                               args.fill, args.init_from, prior=args.prior,
                                checkpoint_every=args.checkpoint_every, extend=args.extend,
                                execution=execution(args))
 
@@ -141,7 +160,7 @@ class Generate(Stage):
             raise _finished_run(folder, old_budget, config.budget)
         saved = load_checkpoint(folder)
         if (saved is None or saved.evaluations != old_budget
-                or saved.config_hash != config_hash(previous)):
+                or saved.config_hash != _digest(previous)):
             raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing "
                             f"or from an older format); pass --force generate to start over")
         return True
@@ -154,7 +173,7 @@ class Generate(Stage):
                 or one of another config.
         """
         folder, log = context.run.generate.path, context.log
-        digest = config_hash(_settings(config))
+        digest = _digest(_settings(config))
         upstream = upstream_sha256(context.run, self.requires, context.stages)
         fresh = new_state(digest, method, load_robot_config(config.robot), config.seed)
         saved = None
@@ -176,8 +195,10 @@ class Generate(Stage):
 
     def run(self, config: GenerateConfig, context: StageContext) -> dict:
         cfg, files = load_robot_config(config.robot), context.run.generate
-        method = make_method(config.method, cfg, config.seed, config.params)
         manifest = ingested_object(context.run)
+        seeding = make_seeding(config.prior, config.init_from, cfg, manifest,
+                               config.params.initial_population, config.seed, context.log)
+        method = make_method(config.method, cfg, config.seed, config.params, seeding)
         state = self._state(config, context, method)
         ex = config.execution
         executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest), ex.workers,
@@ -224,7 +245,7 @@ def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig
         return state
     ours = _settings(config)
     # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = saved.config_hash == config_hash({**ours, "budget": saved.evaluations})
+    finished = saved.config_hash == _digest({**ours, "budget": saved.evaluations})
     if finished and saved.evaluations < config.budget:
         if not config.extend:
             raise _finished_run(folder, saved.evaluations, config.budget)
@@ -238,7 +259,7 @@ def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig
         extend(state, digest)
         return state
     heading_for = saved.budget
-    if heading_for is not None and saved.config_hash == config_hash(
+    if heading_for is not None and saved.config_hash == _digest(
             {**ours, "budget": heading_for}):
         raise UserError(f"{folder} holds an unfinished run of this config to --budget "
                         f"{heading_for} ({saved.evaluations} evaluations done); rerun with "
@@ -254,38 +275,14 @@ def _finished_run(folder: Path, done: int, budget: int) -> UserError:
                      f"or choose another --run-dir")
 
 
-def _archive_csv(data: dict, genome_size: int, first: dict | None = None,
-                 sort: bool = True) -> str:
-    frame = pd.DataFrame({**(first or {}), "cell": data["index"], "success": data["success"],
-                          "fitness": data["fitness"]})
-    for k, name in enumerate("xyz"):
-        frame[f"descriptor_{name}"] = data["measures"][:, k]
-    for k in range(genome_size):
-        frame[f"gene_{k}"] = data["solution"][:, k]
-    buffer = io.StringIO()
-    (frame.sort_values("cell") if sort else frame).to_csv(buffer, index=False,
-                                                          float_format="%.17g")
-    return buffer.getvalue()
-
-
-def _successes_csv(tracker, genome_size: int) -> str:
-    """Every successful evaluation in the order found, with its cell (not only the elites)."""
-    found = tracker.found_arrays()
-    cells = (tracker.outcome.index_of(found["descriptors"]) if len(found["at"])
-             else np.zeros(0, np.int64))
-    data = {"index": cells, "success": np.ones(len(cells), bool), "fitness": found["fitness"],
-            "measures": found["descriptors"], "solution": found["genomes"]}
-    return _archive_csv(data, genome_size, first={"evaluation": found["at"]}, sort=False)
-
-
 def _write_results(state: GenerationState, config: GenerateConfig, files, workers: int,
                    genome_size: int) -> dict:
     """Metrics, both archives and the summary from the final state; returns the summary."""
     write_text(files.metrics, pd.DataFrame(state.rows).to_csv(index=False))
     outcome = state.tracker.outcome
-    write_text(files.outcome_archive, _archive_csv(outcome.data(), genome_size))
-    write_text(files.success_archive, _archive_csv(success_elites(outcome), genome_size))
-    write_text(files.successes, _successes_csv(state.tracker, genome_size))
+    write_text(files.outcome_archive, archive_csv(outcome.data(), genome_size))
+    write_text(files.success_archive, archive_csv(success_elites(outcome), genome_size))
+    write_text(files.successes, successes_csv(state.tracker, genome_size))
     summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
                "wall_seconds": state.wall_seconds,
                "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),

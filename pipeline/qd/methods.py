@@ -141,12 +141,28 @@ def make_method(name: str, cfg: RobotConfig, seed: int,
         UserError: unknown method, or an option the method has no use for (a seeding or a
             success σ for CMA-*, a fresh fill for a method that fills no batch).
     """
+    key = check_options(name, params, seeded=not seeding.is_default)
+    return METHODS[key](cfg, seed, params, seeding)
+
+
+def check_options(name: str, params: MethodParams, seeded: bool = False) -> str:
+    """The method's registry key, once its options are known to apply to it (``seeded``: a
+    seeding other than the paper's uniform genomes).
+
+    Raises:
+        UserError: unknown method, a success σ that is not positive, or an option the method
+            has no use for (a seeding or a success σ for CMA-*, a fresh fill for a method that
+            fills no batch).
+    """
     key = method_key(name)
-    if key not in SEEDABLE and (not seeding.is_default or params.success_sigma is not None):
+    sigma = params.success_sigma
+    if sigma is not None and not (np.isfinite(sigma) and sigma > 0):
+        raise UserError(f"--success-sigma must be a positive number, got {sigma}")
+    if key not in SEEDABLE and (seeded or sigma is not None):
         raise UserError(f"{key} starts from its own CMA-ES search points: --prior, --init-from "
                         f"and --success-sigma apply to {', '.join(SEEDABLE)}")
     if params.fill not in FILLS:
         raise UserError(f"--fill must be one of {', '.join(FILLS)}, got {params.fill!r}")
     if params.fill != "elites" and key not in FILLED:
         raise UserError(f"--fill {params.fill} applies to {', '.join(FILLED)}, not {key}")
-    return METHODS[key](cfg, seed, params, seeding)
+    return key

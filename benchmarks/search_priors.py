@@ -60,6 +60,11 @@ CONFIGS = [
     ("object_ssigma0.1", DRILL, {"prior": "object", "success_sigma": 0.1}),
     ("init_from_drill", MUG, {"init_from": "kuka_wsg50__power_drill__object"}),
     ("object_fill_fresh", DRILL, {"prior": "object", "fill": "fresh"}),
+    ("object_fresh_ssigma0.1", DRILL, {"prior": "object", "fill": "fresh",
+                                       "success_sigma": 0.1}),
+    ("object_fresh_ssigma0.1", MUG, {"prior": "object", "fill": "fresh", "success_sigma": 0.1}),
+    ("object_fresh_ssigma0.1", A_MUG, {"prior": "object", "fill": "fresh",
+                                       "success_sigma": 0.1}),
 ]
 ORIGINS = ("initial", "fresh", "child_of_success", "child_of_failure")
 

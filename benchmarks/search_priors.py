@@ -63,8 +63,6 @@ CONFIGS = [
     ("object_fresh_ssigma0.1", DRILL, {"prior": "object", "fill": "fresh",
                                        "success_sigma": 0.1}),
     ("object_fresh_ssigma0.1", MUG, {"prior": "object", "fill": "fresh", "success_sigma": 0.1}),
-    ("object_fresh_ssigma0.1", A_MUG, {"prior": "object", "fill": "fresh",
-                                       "success_sigma": 0.1}),
 ]
 ORIGINS = ("initial", "fresh", "child_of_success", "child_of_failure")
 

@@ -56,7 +56,9 @@ def test_success_sigma_changes_only_the_children_of_successful_parents():
     paper = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.5, None))
     small = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.5, 0.05))
     np.testing.assert_array_equal(paper[~success], small[~success])
-    np.testing.assert_allclose(small[success], paper[success] * 0.1, atol=1e-12)
+    inside = np.abs(paper[success]) < 1.0  # the paper's σ sometimes reaches the clipped box edge
+    assert inside.mean() > 0.5
+    np.testing.assert_allclose(small[success][inside], paper[success][inside] * 0.1, atol=1e-12)
 
 
 def test_success_sigma_in_me_scs_mutates_successful_parents_less():

@@ -4,7 +4,8 @@ One code path serves search (``evaluate``) and replay/export (``evaluate(..., re
 returns the full per-control-step trajectory as well). A rollout is a loop over control steps:
 aim the arm (``Rollout.arm_targets``), simulate with the palmar reflex (``Rollout.simulate``),
 judge the step (``Rollout.judge``), record it, and stop as soon as the outcome is decided
-(``Rollout.decided``, the one place where a rollout ends early).
+(``Rollout.decided``, the one place where a rollout ends early; its rules, and the ``stopping``
+modes that choose among them, are in ``pipeline.sim.stopping``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pipeline.sim.fitness import GraspStability, energy_score, fitness
 from pipeline.sim.recording import Recorder
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import Perturbation, World
+from pipeline.sim.stopping import STOPPING, NoTouch, success_impossible
 
 __all__ = ["EvalResult", "PlausibilityLimits", "Rollout", "evaluate"]
 
@@ -92,10 +94,14 @@ class Rollout:
     """One rollout of a genome in a freshly reset world, advanced one control step at a time."""
 
     def __init__(self, world: World, genome: np.ndarray, schedule: str,
-                 limits: PlausibilityLimits, reflex: str = "control_step") -> None:
+                 limits: PlausibilityLimits, reflex: str = "control_step",
+                 stopping: str = "exact") -> None:
         if reflex not in REFLEX_TIMINGS:
             raise ValueError(f"reflex must be one of {REFLEX_TIMINGS}, got {reflex!r}")
-        self.world, self.limits, self.reflex = world, limits, reflex
+        if stopping not in STOPPING:
+            raise ValueError(f"stopping must be one of {STOPPING}, got {stopping!r}")
+        self.world, self.limits, self.reflex, self.stopping = world, limits, reflex, stopping
+        self.no_touch = NoTouch()
         cfg, robot, c = world.robot_config, world.robot, world.client
         self.waypoints = decode(genome, cfg)
         self.n_ctrl = cfg.control_steps
@@ -194,12 +200,16 @@ class Rollout:
         return self.invalid_reason is None
 
     def decided(self, step: int) -> bool:
-        """Whether the outcome can no longer change after control step ``step``."""
-        if self.touch is not None and checks.object_on_floor(self.world):
-            return True  # the object is on the floor: the grasp is lost
-        # No grasp at the end of the episode: the 1 s hold cannot change that.
-        return step == self.n_ctrl - 1 and not (len(self.window_ok) == SUCCESS_WINDOW
-                                                and all(self.window_ok))
+        """Whether the rollout may stop after control step ``step`` (``pipeline.sim.stopping``
+        says which mode stops where, and why each stop is sound)."""
+        if self.stopping == "never":
+            return False
+        if self.touch is None:  # a touch counts only within the episode
+            return step == self.n_ctrl - 1 or self.no_touch.decided(self, step)
+        if self.stopping == "outcome":
+            close = CLOSE_TOUCH_FACTOR * self.world.robot_config.hold_control_steps
+            return success_impossible(self, step, close)
+        return False
 
     def result(self, trajectory: dict | None = None) -> EvalResult:
         """The rollout's verdict: success (SPEC §3), fitness, descriptor and diagnostics."""
@@ -227,18 +237,20 @@ class Rollout:
 def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
              record: bool = False, limits: PlausibilityLimits = PlausibilityLimits(),
              perturbation: Perturbation | None = None, cameras: tuple[str, ...] = (),
-             image_size: int = 128, reflex: str = "control_step") -> EvalResult:
+             image_size: int = 128, reflex: str = "control_step",
+             stopping: str = "exact") -> EvalResult:
     """Reset the world, roll out ``genome`` and return the result.
 
     With ``record``, the result carries the trajectory at the control rate, plus one RGB image
-    per step for each of ``cameras`` (rendering does not touch the physics).
+    per step for each of ``cameras`` (rendering does not touch the physics); it ends where the
+    rollout stopped (``stopping``, see ``pipeline.sim.stopping``).
 
     Raises:
-        ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``
-            or ``reflex``.
+        ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``,
+            ``reflex`` or ``stopping``.
     """
     world.reset(perturbation)
-    rollout = Rollout(world, genome, schedule, limits, reflex)
+    rollout = Rollout(world, genome, schedule, limits, reflex, stopping)
     recorder = Recorder(cameras, image_size) if record else None
     for step in range(rollout.total_steps):
         arm_targets = rollout.arm_targets(step)

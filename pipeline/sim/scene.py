@@ -98,6 +98,7 @@ class World:
         self.reset_mode = reset_mode
         self.client = connect()
         self._saved_state: int | None = None
+        self._twin = None
         self.plane = self.table = self.object = -1
         self.robot: Robot | None = None
         self._build()
@@ -133,7 +134,19 @@ class World:
         else:
             self._build(perturbation)
 
+    def twin(self):
+        """The kinematic twin of this world's robot and object (``pipeline.sim.twin``), built
+        on first use: look-ahead queries that leave this world's physics untouched."""
+        if self._twin is None:
+            from pipeline.sim.twin import Twin
+
+            self._twin = Twin(self)
+        return self._twin
+
     def close(self) -> None:
+        if self._twin is not None:
+            self._twin.close()
+            self._twin = None
         if self.client >= 0 and pb.isConnected(self.client):
             pb.disconnect(self.client)
         self.client = -1

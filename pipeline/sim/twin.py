@@ -1,0 +1,68 @@
+"""A kinematic twin of a world's robot and object, for "what if the arm were there" queries.
+
+The twin is a second pybullet client holding the same robot model and a copy of the object; it is
+never stepped. Setting its joints, solving IK on it or asking its closest points leaves the
+simulated world untouched, so a rollout can look ahead (``pipeline.sim.stopping``) without
+changing its own result: same genome, same result, whether or not anyone looked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from pipeline.sim import motors
+from pipeline.sim.bullet import pb
+from pipeline.sim.robots import load_robot
+
+
+class Twin:
+    """The robot and object of a world, without dynamics. Quacks like a ``World`` for
+    :func:`motors.arm_ik` (``robot``, ``client``, ``robot_config``)."""
+
+    def __init__(self, world) -> None:
+        from pipeline.sim.scene import add_object, connect
+
+        self.robot_config = world.robot_config
+        self.client = connect()
+        self.robot = load_robot(self.robot_config, self.client)
+        position, orientation = pb.getBasePositionAndOrientation(
+            world.object, physicsClientId=world.client)
+        self.object = add_object(self.client, world.asset, position, orientation)
+
+    def sync(self, world) -> None:
+        """Put the twin's joints and object where the world's are now."""
+        robot, c = world.robot, world.client
+        states = pb.getJointStates(robot.body, robot.movable_joints, physicsClientId=c)
+        for j, state in zip(self.robot.movable_joints, states, strict=True):
+            pb.resetJointState(self.robot.body, j, state[0], 0.0, physicsClientId=self.client)
+        position, orientation = pb.getBasePositionAndOrientation(world.object,
+                                                                 physicsClientId=c)
+        pb.resetBasePositionAndOrientation(self.object, position, orientation,
+                                           physicsClientId=self.client)
+
+    def set_arm(self, q: Sequence[float]) -> None:
+        """Put the twin's arm joints at ``q``."""
+        for j, value in zip(self.robot.arm_joints, q, strict=True):
+            pb.resetJointState(self.robot.body, j, float(value), 0.0, physicsClientId=self.client)
+
+    def ik(self, position, quaternion) -> np.ndarray:
+        """The arm targets the world's IK would give from the twin's current joints."""
+        return np.array(motors.arm_ik(self, position, quaternion))
+
+    def within(self, distance: float) -> bool:
+        """Whether any robot link is closer than ``distance`` to the object."""
+        return bool(pb.getClosestPoints(self.robot.body, self.object, distance,
+                                        physicsClientId=self.client))
+
+    def clearance(self, cap: float) -> float:
+        """The robot–object distance, or ``cap`` when it is at least that (measurement)."""
+        points = pb.getClosestPoints(self.robot.body, self.object, cap,
+                                     physicsClientId=self.client)
+        return min((p[8] for p in points), default=cap)
+
+    def close(self) -> None:
+        if self.client >= 0 and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = -1

@@ -28,12 +28,24 @@ from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 
 STOPPING = ("exact", "outcome", "never")
 #: m. A robot link closer than this to the object, now or in the look-ahead, keeps the rollout
-#: going. The look-ahead's arm lags the simulated one by up to ~? cm (measured, see
-#: benchmarks/stopping_margins.py); this is that with a safety factor.
-MARGIN = 0.10
+#: going. The simulated robot came at most 5.4 cm closer to the object than the look-ahead
+#: predicted (4.9 cm kuka_allegro), over 5,600 look-aheads of 180 rollouts of both robots and
+#: schedules (``benchmarks/stopping_margins.py``); this is twice that. At 2 cm, a look-ahead
+#: had said "no touch" before a touch.
+MARGIN = 0.11
 REST_SPEED = 1e-3  #: m/s: below this (and REST_SPIN) the object is at rest
 REST_SPIN = 1e-2  #: rad/s
+#: Control steps (0.2 s) the object must have been at rest: an object rocking on an edge is
+#: still for an instant at the top of each swing, and may then fall towards the gripper.
+REST_STEPS = 5
+BACKOFF, MAX_BACKOFF = 4, 32  #: control steps between look-aheads: doubling after each failure
 IK_STRIDE = 4  #: control steps between two IK solutions of the look-ahead (IK costs ~1 sim step)
+#: The look-ahead trusts only IK solutions that reach their target pose this closely (m, rad):
+#: for a pose out of reach the solution depends on where the arm starts, and the simulated arm
+#: and the model part ways (a look-ahead that ignored this said "no touch" 8 cm too soon).
+IK_TOLERANCE = 0.01
+IK_ANGLE = 0.1
+IK_REFINE = 3  #: IK calls from a first solution that may still reach the pose (2 in 3 do)
 
 
 class NoTouch:
@@ -44,31 +56,33 @@ class NoTouch:
     controllers (the same IK on a :class:`~pipeline.sim.twin.Twin`, each joint moving at most
     its velocity limit per control step), keeps every link farther than :data:`MARGIN` from it
     until the end of the episode. Nothing then pushes the object, so it stays where it is, and
-    the arm passes no closer than the model's error allows. The look-ahead costs a few control
-    steps of physics, so after one that sees the arm come close the next waits until then.
+    the arm passes no closer than the model's error allows. A look-ahead costs up to a few
+    control steps of physics, so after one that sees the arm come close (or an IK target out
+    of reach) the next waits until then, and at least twice as long as the last wait.
     """
 
     def __init__(self, margin: float = MARGIN) -> None:
         self.margin = margin
         self.next_check = 0  #: first control step worth looking ahead again
+        self.backoff = BACKOFF  #: control steps to wait after a look-ahead that saw no stop
+        self.still = 0  #: control steps the object has been at rest
 
     def decided(self, rollout, step: int) -> bool:
-        """Whether no touch can happen after control step ``step``."""
-        if step < self.next_check or not self._quiet(rollout.world):
+        """Whether no touch can happen after control step ``step`` (called at every control
+        step before the touch)."""
+        world = rollout.world
+        lin, ang = pb.getBaseVelocity(world.object, physicsClientId=world.client)
+        resting = math.hypot(*lin) <= REST_SPEED and math.hypot(*ang) <= REST_SPIN
+        self.still = self.still + 1 if resting else 0
+        if step < self.next_check or self.still < REST_STEPS or pb.getClosestPoints(
+                world.robot.body, world.object, self.margin, physicsClientId=world.client):
             return False
         for j, too_close in self.look_ahead(rollout, step):
-            if too_close:
-                self.next_check = j
+            if too_close:  # not before then, and ever less often: a look-ahead costs steps
+                self.next_check = max(j, step + self.backoff)
+                self.backoff = min(2 * self.backoff, MAX_BACKOFF)
                 return False
         return True
-
-    def _quiet(self, world) -> bool:
-        """The object is at rest and no robot link is near it."""
-        lin, ang = pb.getBaseVelocity(world.object, physicsClientId=world.client)
-        if math.hypot(*lin) > REST_SPEED or math.hypot(*ang) > REST_SPIN:
-            return False
-        return not pb.getClosestPoints(world.robot.body, world.object, self.margin,
-                                       physicsClientId=world.client)
 
     def look_ahead(self, rollout, step: int, cap: float | None = None) -> Iterator[tuple]:
         """(control step, robot too close to the object) for each step after ``step`` to the end
@@ -83,10 +97,28 @@ class NoTouch:
         for i, j in enumerate(range(step + 1, rollout.n_ctrl)):
             if i % IK_STRIDE == 0:  # the IK seeded where the model's arm is, as the real one
                 twin.set_arm(q)
-                goal = twin.ik(*plan.target(rollout.schedule_step + i))
+                position, quaternion = plan.target(rollout.schedule_step + i)
+                goal = twin.ik(position, quaternion)
+                if not _reachable(twin, goal, position, quaternion):
+                    # Out of reach: each IK call slides the arm on, from wherever it is, so the
+                    # simulated arm (which lags the model) drifts elsewhere. Unpredictable.
+                    yield j, True if cap is None else 0.0
+                    return
             q = q + np.clip(goal - q, -dq, dq)
             twin.set_arm(q)
             yield j, (twin.within(self.margin) if cap is None else twin.clearance(cap))
+
+
+def _reachable(twin, goal: np.ndarray, position, quaternion) -> bool:
+    """Whether IK from ``goal`` (a first solution) reaches the pose within a few more calls,
+    as the simulated arm's IK would over the next control steps (moves the twin's arm)."""
+    for _ in range(IK_REFINE):
+        twin.set_arm(goal)
+        if twin.reaches(position, quaternion, IK_TOLERANCE, IK_ANGLE):
+            return True
+        goal = twin.ik(position, quaternion)
+    twin.set_arm(goal)
+    return twin.reaches(position, quaternion, IK_TOLERANCE, IK_ANGLE)
 
 
 def success_impossible(rollout, step: int, close_steps: int) -> bool:

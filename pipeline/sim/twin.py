@@ -51,6 +51,16 @@ class Twin:
         """The arm targets the world's IK would give from the twin's current joints."""
         return np.array(motors.arm_ik(self, position, quaternion))
 
+    def reaches(self, position, quaternion, tolerance: float, angle: float) -> bool:
+        """Whether the IK link is within ``tolerance`` (m) and ``angle`` (rad) of the pose."""
+        state = pb.getLinkState(self.robot.body, self.robot.ik_link,
+                                computeForwardKinematics=True, physicsClientId=self.client)
+        if np.linalg.norm(np.subtract(state[4], position)) > tolerance:
+            return False
+        _, turn = pb.getAxisAngleFromQuaternion(pb.getDifferenceQuaternion(
+            state[5], list(quaternion)))
+        return abs(turn) <= angle
+
     def within(self, distance: float) -> bool:
         """Whether any robot link is closer than ``distance`` to the object."""
         return bool(pb.getClosestPoints(self.robot.body, self.object, distance,

@@ -132,3 +132,13 @@ def test_a_dask_worker_keeps_its_scene_but_runs_each_tasks_own_options():
     second = _dask_run(pickle.loads(pickle.dumps(_Tagged("kuka_wsg50", manifest, "b"))), [0])
     assert first[0][0] == "a" and second[0][0] == "b"  # not the first task's options again
     assert first[0][1] == second[0][1]  # the scene was built once
+
+
+def test_an_evaluate_task_takes_its_stopping_rule_to_the_workers():
+    import pickle
+
+    task = pickle.loads(pickle.dumps(EvaluateTask("kuka_wsg50", {}, stopping="outcome")))
+    assert task.stopping == "outcome" and task._world is None
+    assert EvaluateTask("kuka_wsg50", {}).stopping == "exact"
+    with pytest.raises(ValueError, match="stopping"):
+        EvaluateTask("kuka_wsg50", {}, stopping="sometimes")

@@ -45,14 +45,13 @@ def arm_ik(world, position, quaternion) -> list[float]:
     """
     robot, c = world.robot, world.client
     rest = [s[0] for s in pb.getJointStates(robot.body, robot.movable_joints, physicsClientId=c)]
-    arm_index = [robot.movable_joints.index(j) for j in robot.arm_joints]
-    for i, q in zip(arm_index, world.robot_config.ik_rest_pose, strict=True):
+    for i, q in zip(robot.arm_ik_index, world.robot_config.ik_rest_pose, strict=True):
         rest[i] = q
     solution = pb.calculateInverseKinematics(
         robot.body, robot.ik_link, list(position), list(quaternion),
         lowerLimits=robot.ik_lower, upperLimits=robot.ik_upper, jointRanges=robot.ik_ranges,
         restPoses=rest, physicsClientId=c)
-    return [solution[i] for i in arm_index]
+    return [solution[i] for i in robot.arm_ik_index]
 
 
 def step(world, n: int) -> None:

@@ -39,6 +39,11 @@ class Robot:
     ik_ranges: list[float]
     ik_link: int
 
+    def __post_init__(self) -> None:
+        #: Where each arm joint sits in ``movable_joints`` (and so in IK's inputs and solution),
+        #: kept rather than looked up at every control step.
+        self.arm_ik_index = [self.movable_joints.index(j) for j in self.arm_joints]
+
 
 def _digest(*parts: str) -> str:
     return hashlib.sha256("\0".join((_FORMAT, *parts)).encode()).hexdigest()[:12]

@@ -66,6 +66,7 @@ class NoTouch:
         self.next_check = 0  #: first control step worth looking ahead again
         self.backoff = BACKOFF  #: control steps to wait after a look-ahead that saw no stop
         self.still = 0  #: control steps the object has been at rest
+        self.reachable: dict[int, bool] = {}  #: plan step → its target pose is within IK reach
 
     def decided(self, rollout, step: int) -> bool:
         """Whether no touch can happen after control step ``step`` (called at every control
@@ -95,11 +96,16 @@ class NoTouch:
         dq = world.robot_config.arm_max_velocity * SIM_STEPS_PER_CONTROL / SIM_HZ
         goal = q
         for i, j in enumerate(range(step + 1, rollout.n_ctrl)):
-            if i % IK_STRIDE == 0:  # the IK seeded where the model's arm is, as the real one
+            s = rollout.schedule_step + i  # the plan step the arm aims at during control step j
+            # The IK seeded where the model's arm is, as the real one; on plan steps that are
+            # multiples of the stride, so that later look-aheads reuse what is known of reach.
+            if i == 0 or s % IK_STRIDE == 0:
                 twin.set_arm(q)
-                position, quaternion = plan.target(rollout.schedule_step + i)
+                position, quaternion = plan.target(s)
                 goal = twin.ik(position, quaternion)
-                if not _reachable(twin, goal, position, quaternion):
+                if s not in self.reachable:
+                    self.reachable[s] = _reachable(twin, goal, position, quaternion)
+                if not self.reachable[s]:
                     # Out of reach: each IK call slides the arm on, from wherever it is, so the
                     # simulated arm (which lags the model) drifts elsewhere. Unpredictable.
                     yield j, True if cap is None else 0.0
@@ -132,4 +138,6 @@ def success_impossible(rollout, step: int, close_steps: int) -> bool:
         return True  # a step of the success window failed
     if rollout.stability.back_in_contact_step is None and step >= touch.step + close_steps - 1:
         return True  # contact did not come back within the closing time
-    return checks.object_on_floor(rollout.world)  # fell off the table: the grasp is lost
+    # Fell off the table: the grasp is lost (the arm could only just reach the floor, and
+    # never lifts an object from it back above the table).
+    return checks.object_on_floor(rollout.world)

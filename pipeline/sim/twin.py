@@ -35,8 +35,9 @@ class Twin:
         """Put the twin's joints and object where the world's are now."""
         robot, c = world.robot, world.client
         states = pb.getJointStates(robot.body, robot.movable_joints, physicsClientId=c)
-        for j, state in zip(self.robot.movable_joints, states, strict=True):
-            pb.resetJointState(self.robot.body, j, state[0], 0.0, physicsClientId=self.client)
+        pb.resetJointStatesMultiDof(self.robot.body, self.robot.movable_joints,
+                                    [[s[0]] for s in states], [[0.0]] * len(states),
+                                    physicsClientId=self.client)
         position, orientation = pb.getBasePositionAndOrientation(world.object,
                                                                  physicsClientId=c)
         pb.resetBasePositionAndOrientation(self.object, position, orientation,
@@ -44,8 +45,10 @@ class Twin:
 
     def set_arm(self, q: Sequence[float]) -> None:
         """Put the twin's arm joints at ``q``."""
-        for j, value in zip(self.robot.arm_joints, q, strict=True):
-            pb.resetJointState(self.robot.body, j, float(value), 0.0, physicsClientId=self.client)
+        # One call for the whole arm: the twin's kinematics are updated once, not per joint.
+        pb.resetJointStatesMultiDof(self.robot.body, self.robot.arm_joints,
+                                    [[float(v)] for v in q], [[0.0]] * len(q),
+                                    physicsClientId=self.client)
 
     def ik(self, position, quaternion) -> np.ndarray:
         """The arm targets the world's IK would give from the twin's current joints."""

@@ -49,25 +49,15 @@ class WorldTask:
 
 
 class EvaluateTask(WorldTask):
-    """Genomes → :class:`EvalResult` (the search's evaluation). ``stopping`` picks the early-stop
-    rules (``pipeline.sim.stopping``): ``exact`` gives every genome the result it would have
-    without early stops; ``outcome`` is faster and judges validity only up to the stop."""
-
-    def __init__(self, robot: str, manifest: dict, stopping: str = "exact") -> None:
-        from pipeline.sim.stopping import STOPPING
-
-        if stopping not in STOPPING:
-            raise ValueError(f"stopping must be one of {STOPPING}, got {stopping!r}")
-        super().__init__(robot, manifest)
-        self.stopping = stopping
-
-    def __getstate__(self) -> dict:
-        return {**super().__getstate__(), "stopping": self.stopping}
+    """Genomes → :class:`EvalResult` (the search's evaluation), at the task's fidelity: its
+    solver iterations and its early-stop rules (``pipeline.sim.stopping``: ``exact`` gives every
+    genome the result it would have without early stops; ``outcome`` is faster and judges
+    validity only up to the stop)."""
 
     def run(self, world, items) -> list[EvalResult]:
         from pipeline.sim.evaluation import evaluate
 
-        return [evaluate(world, g, stopping=self.stopping) for g in items]
+        return [evaluate(world, g, stopping=self.fidelity.stopping) for g in items]
 
 
 class SerialExecutor:

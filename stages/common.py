@@ -18,8 +18,12 @@ from pipeline.stage import Execution
 #: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
 #: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
 #: at full fidelity before it ships.
-PROTOCOLS = {"paper": {"fidelity": "full", "robustness_trials": 10},
-             "fast": {"fidelity": "fast", "robustness_trials": 3}}
+PROTOCOLS = {
+    "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
+              "success_sigma": None, "fill": "elites"},
+    "fast": {"fidelity": "fast", "robustness_trials": 3, "prior": "object",
+             "success_sigma": 0.1, "fill": "fresh"},
+}
 DEFAULT_PROTOCOL = "fast"
 
 
@@ -68,17 +72,37 @@ def add_search_arguments(group) -> None:
     from pipeline.priors import PRIORS
     from pipeline.qd.emitters import FILLS
 
-    group.add_argument("--prior", choices=PRIORS, default="uniform",
+    group.add_argument("--prior", choices=PRIORS, default=None,
                        help="fresh genomes: uniform (the paper) or object, approaches to the "
-                            "object's surface (default %(default)s)")
+                            "object's surface (default: the protocol's, object for fast)")
     group.add_argument("--init-from", default=None, metavar="RUN_DIR_OR_CSV",
                        help="open the initial population with another run's successes (its "
                             "generate/successes.csv), same robot")
     group.add_argument("--success-sigma", type=float, default=None,
-                       help="σ for children of successful parents (default: the paper's 0.5)")
-    group.add_argument("--fill", choices=FILLS, default="elites",
+                       help="σ for children of successful parents (default: the protocol's, "
+                            "0.1 for fast; paper: the paper's 0.5)")
+    group.add_argument("--fill", choices=FILLS, default=None,
                        help="ME-scs while it has fewer than λ successes: mutants of random "
-                            "elites (the paper) or fresh genomes (default %(default)s)")
+                            "elites (the paper) or fresh genomes (default: the protocol's, "
+                            "fresh for fast)")
+
+
+def search_options(args: argparse.Namespace) -> dict:
+    """generate's search options: the flags given, else the protocol's where the method has a
+    use for them (a CMA method keeps its own start, a method that fills no batch no fill)."""
+    from pipeline.qd.methods import FILLED, SEEDABLE, method_key
+
+    try:
+        key = method_key(args.method)
+    except UserError:
+        key = None  # generate_config reports the unknown method
+    options = {}
+    for name, applies in (("prior", SEEDABLE), ("success_sigma", SEEDABLE), ("fill", FILLED)):
+        given = getattr(args, name)
+        paper = PROTOCOLS["paper"][name]
+        options[name] = given if given is not None else (
+            protocol_option(args, name) if key in applies else paper)
+    return options
 
 
 MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)

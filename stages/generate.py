@@ -43,6 +43,7 @@ from stages.common import (
     fidelity_settings,
     ingested_object,
     protocol_fidelity,
+    search_options,
 )
 
 
@@ -134,9 +135,11 @@ class Generate(Stage):
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> GenerateConfig:
+        search = search_options(args)
         return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
-                               args.batch_size, args.initial_population, args.success_sigma,
-                               args.fill, args.init_from, prior=args.prior,
+                               args.batch_size, args.initial_population,
+                               search["success_sigma"], search["fill"], args.init_from,
+                               prior=search["prior"],
                                checkpoint_every=args.checkpoint_every, extend=args.extend,
                                execution=execution(args), fidelity=protocol_fidelity(args))
 

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 #: pybullet's default number of constraint-solver iterations per simulation step (the paper's
 #: and the reference code's setting: neither changes it).
 FULL_SOLVER_ITERATIONS = 50
+STOPPING = ("exact", "outcome", "never")  #: the early-stop modes of ``pipeline.sim.stopping``
 
 
 @dataclass(frozen=True)
@@ -21,17 +22,23 @@ class Fidelity:
 
     name: str = "full"
     solver_iterations: int = FULL_SOLVER_ITERATIONS
+    #: early stops of search evaluations (``pipeline.sim.stopping``): ``exact`` changes no
+    #: result; ``outcome`` judges a touched rollout's validity only up to where success became
+    #: impossible
+    stopping: str = "exact"
 
     def __post_init__(self) -> None:
         if self.solver_iterations < 1:
             raise ValueError(f"solver_iterations must be ≥ 1, got {self.solver_iterations}")
+        if self.stopping not in STOPPING:
+            raise ValueError(f"stopping must be one of {STOPPING}, got {self.stopping!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 FULL = Fidelity()
-FIDELITIES = {"full": FULL, "fast": Fidelity("fast", solver_iterations=20)}
+FIDELITIES = {"full": FULL, "fast": Fidelity("fast", solver_iterations=20, stopping="outcome")}
 
 
 def fidelity(name: str) -> Fidelity:

@@ -24,9 +24,9 @@ import numpy as np
 
 from pipeline.sim import checks, motors
 from pipeline.sim.bullet import pb
+from pipeline.sim.fidelity import STOPPING  # noqa: F401 - re-exported: the modes live here
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 
-STOPPING = ("exact", "outcome", "never")
 #: m. A robot link closer than this to the object, now or in the look-ahead, keeps the rollout
 #: going. The simulated robot came at most 5.4 cm closer to the object than the look-ahead
 #: predicted (4.9 cm kuka_allegro), over 5,600 look-aheads of 180 rollouts of both robots and

@@ -134,11 +134,14 @@ def test_a_dask_worker_keeps_its_scene_but_runs_each_tasks_own_options():
     assert first[0][1] == second[0][1]  # the scene was built once
 
 
-def test_an_evaluate_task_takes_its_stopping_rule_to_the_workers():
+def test_an_evaluate_task_takes_its_fidelity_and_stopping_rule_to_the_workers():
     import pickle
 
-    task = pickle.loads(pickle.dumps(EvaluateTask("kuka_wsg50", {}, stopping="outcome")))
-    assert task.stopping == "outcome" and task._world is None
-    assert EvaluateTask("kuka_wsg50", {}).stopping == "exact"
+    from pipeline.sim.fidelity import Fidelity, fidelity
+
+    task = pickle.loads(pickle.dumps(EvaluateTask("kuka_wsg50", {}, fidelity("fast"))))
+    assert task.fidelity == fidelity("fast") and task._world is None
+    assert task.fidelity.stopping == "outcome"
+    assert EvaluateTask("kuka_wsg50", {}).fidelity.stopping == "exact"
     with pytest.raises(ValueError, match="stopping"):
-        EvaluateTask("kuka_wsg50", {}, stopping="sometimes")
+        Fidelity("odd", stopping="sometimes")

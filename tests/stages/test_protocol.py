@@ -21,7 +21,8 @@ def test_paper_protocol_records_what_runs_before_fidelity_recorded(stage, tmp_pa
     # Runs of the paper's protocol keep their settings (and config hashes): no fidelity key.
     paper = _settings(stage, ["--protocol", "paper"], tmp_path)
     assert "fidelity" not in paper
-    assert _settings(stage, ["--protocol", "fast", "--fidelity", "full"], tmp_path) == paper
+    assert "fidelity" not in _settings(stage, ["--protocol", "fast", "--fidelity", "full"],
+                                       tmp_path)
 
 
 @pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
@@ -42,6 +43,18 @@ def test_robustness_trials_follow_the_protocol_unless_given():
     assert trials(["--protocol", "paper"]) == 10
     assert trials([]) == trials(["--protocol", "fast"]) < 10
     assert trials(["--protocol", "fast", "--robustness-trials", "7"]) == 7
+
+
+def test_search_options_follow_the_protocol_where_the_method_uses_them(tmp_path):
+    paper = _settings(Generate(), ["--protocol", "paper"], tmp_path)
+    fast = _settings(Generate(), [], tmp_path)
+    assert paper.get("prior", "uniform") == "uniform" and fast["prior"]["kind"] == "object"
+    assert fast["params"]["fill"] == "fresh" and fast["params"]["success_sigma"] == 0.1
+    # A CMA method keeps its own start and fills no batch: the fast protocol asks for neither.
+    cma = _settings(Generate(), ["--method", "cma_me"], tmp_path)
+    assert cma.get("prior", "uniform") == "uniform" and cma["params"]["fill"] == "elites"
+    given = _settings(Generate(), ["--prior", "uniform", "--fill", "elites"], tmp_path)
+    assert given.get("prior", "uniform") == "uniform" and given["params"]["fill"] == "elites"
 
 
 def test_compare_configs_use_the_papers_fidelity():

@@ -46,8 +46,10 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                             "every shipped grasp still validated at full fidelity by replay "
                             "(default %(default)s); its settings apply where a flag is not given")
     group.add_argument("--fidelity", choices=tuple(FIDELITIES), default=None,
-                       help="physics of the search's evaluations: full (the paper's: 50 "
-                            "solver iterations) or fast (20); default: the protocol's")
+                       help="the search's evaluations: full (the paper's physics, early stops "
+                            "that change no result), outcome (touched rollouts also end once "
+                            "success is impossible) or fast (outcome with 20 solver iterations "
+                            "instead of 50); default: the protocol's")
 
 
 def protocol_option(args: argparse.Namespace, name: str):

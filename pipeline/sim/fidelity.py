@@ -38,7 +38,11 @@ class Fidelity:
 
 
 FULL = Fidelity()
-FIDELITIES = {"full": FULL, "fast": Fidelity("fast", solver_iterations=20, stopping="outcome")}
+#: full: the paper's physics, stops that change no result; outcome: the paper's physics, but a
+#: touched rollout ends once success is impossible (validity judged up to there); fast: that,
+#: with 20 solver iterations.
+FIDELITIES = {"full": FULL, "outcome": Fidelity("outcome", stopping="outcome"),
+              "fast": Fidelity("fast", solver_iterations=20, stopping="outcome")}
 
 
 def fidelity(name: str) -> Fidelity:

@@ -130,7 +130,9 @@ class ReplayTask(WorldTask):
                               image_size=self.options.image_size)
             robustness, variants = None, []
             if result.success:
-                trials = [evaluate(world, genome, perturbation=p).success
+                # A trial only asks "success?": outcome stops give exactly that answer (they
+                # stop once success is impossible), at a fraction of the failed trials' cost.
+                trials = [evaluate(world, genome, perturbation=p, stopping="outcome").success
                           for p in perturbations(self.options, int(key))]
                 robustness = float(np.mean(trials)) if trials else None
                 variants = self._variants(world, genome)

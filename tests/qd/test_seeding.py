@@ -53,8 +53,8 @@ def test_a_sampler_feeds_the_first_population_of_every_seedable_family(name):
 def test_success_sigma_changes_only_the_children_of_successful_parents():
     parents = np.zeros((6, CFG.genome_size))
     success = np.array([True, False, True, False, False, True])
-    paper = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.5, None))
-    small = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.5, 0.05))
+    paper = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.1, None))
+    small = mutate(parents, np.random.default_rng(1), parent_sigmas(success, 0.1, 0.01))
     np.testing.assert_array_equal(paper[~success], small[~success])
     np.testing.assert_allclose(small[success], paper[success] * 0.1, atol=1e-12)
 

@@ -13,7 +13,13 @@ every mode in turn (interleaved, so a busy machine slows all modes alike) and ti
 Usage: python benchmarks/early_stopping.py [--n 2000] [--robots kuka_wsg50,kuka_allegro]
        [--seed 0]
 Resumable: each genome's line is appended to benchmarks/results/early_stopping/<robot>.jsonl as
-it finishes; a rerun skips what is there, then writes summary.json (also printed).
+it finishes; a rerun skips what is there (a larger --n extends the same seeded set), then writes
+summary.json (also printed): per robot × schedule (or all) × genome kind, for each mode against
+``never``, the mismatches of each field, how many rollouts stopped earlier (``stopped_early``;
+``stopped_in_episode``: before the end of the episode, not only the hold of a miss), the ratio
+of simulation steps (against ``never``; against stopping an untouched rollout only at the end of
+its episode, i.e. what the no-touch look-ahead adds; against an estimate of the rule before the
+stopping modes) and of evaluations per second.
 """
 
 from __future__ import annotations
@@ -115,7 +121,21 @@ def compare(lines: list[dict], mode: str, episode: int) -> dict:
     # Stopped within the episode (not only the hold skipped after a miss).
     out["stopped_in_episode"] = sum(b["sim_steps"] < min(a["sim_steps"], episode)
                                     for a, b in zip(ref, got, strict=True))
+    # Touched rollouts that became invalid during the final hold (so non-eligible): where the
+    # rule before the stopping modes, which skipped the hold after a failed episode, may have
+    # called them eligible.
+    out["never_invalid_in_hold"] = sum(r["descriptor"] is not None and not r["valid"]
+                                       and r["sim_steps"] > episode for r in ref)
     out["sim_steps_ratio"] = sum(r["sim_steps"] for r in got) / max(never_steps, 1)
+    # Against stopping only at the end of an untouched episode (what the look-ahead adds).
+    at_end = sum(r["sim_steps"] if r["descriptor"] is not None else min(r["sim_steps"], episode)
+                 for r in ref)
+    out["sim_steps_ratio_vs_stop_at_episode_end"] = (sum(r["sim_steps"] for r in got)
+                                                     / max(at_end, 1))
+    # Against the rule before the stopping modes (evaluation version 2), estimated: every
+    # rollout but a success ended with the episode (it skipped the hold after a failed window).
+    before = sum(r["sim_steps"] if r["success"] else min(r["sim_steps"], episode) for r in ref)
+    out["sim_steps_ratio_vs_before_estimate"] = sum(r["sim_steps"] for r in got) / max(before, 1)
     out["evals_per_second_ratio"] = (sum(r["seconds"] for r in ref)
                                      / max(sum(r["seconds"] for r in got), 1e-12))
     return out
@@ -142,14 +162,22 @@ def main() -> None:
     parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=OUT, help="results folder (trial runs)")
+    parser.add_argument("--summarise-only", action="store_true",
+                        help="evaluate nothing: summarise the lines already there")
     args = parser.parse_args()
     shared = REPO_ROOT.parent / "shared" / "assets"
     if "QDGRASP_ASSETS" not in os.environ and shared.is_dir():
         os.environ["QDGRASP_ASSETS"] = str(shared)
-    by_robot = {robot: run_robot(robot, args.n, args.seed, args.out)
-                for robot in args.robots.split(",")}
+    if args.summarise_only:
+        by_robot = {robot: [json.loads(line) for line in
+                            (args.out / f"{robot}.jsonl").read_text().splitlines()]
+                    for robot in args.robots.split(",")}
+    else:
+        by_robot = {robot: run_robot(robot, args.n, args.seed, args.out)
+                    for robot in args.robots.split(",")}
     summary = {"command": "python benchmarks/early_stopping.py " + " ".join(sys.argv[1:]),
-               "objects": OBJECTS, **summarise(by_robot)}
+               "objects": OBJECTS, "genomes": {r: len(v) for r, v in by_robot.items()},
+               **summarise(by_robot)}
     write_json(args.out / "summary.json", summary)
     print(json.dumps(summary, indent=1))
 

@@ -84,3 +84,14 @@ def test_the_twin_solves_the_same_ik_as_the_world(world):
 def test_an_unknown_stopping_mode_is_refused(world):
     with pytest.raises(ValueError, match="stopping"):
         evaluate(world, np.array(GRASP), stopping="sometimes")
+
+
+def test_where_a_rollout_stops_does_not_depend_on_what_ran_before(world, ingested):
+    # The twin outlives evaluations; each look-ahead must start from the world alone.
+    first = evaluate(world, np.array(NEVER_TOUCHES), schedule="piecewise")
+    evaluate(world, np.array(KNOCKS_OVER_DRILL), schedule="piecewise")
+    again = evaluate(world, np.array(NEVER_TOUCHES), schedule="piecewise")
+    with World(load_robot_config("kuka_wsg50"), ingested("power_drill")) as fresh:
+        new = evaluate(fresh, np.array(NEVER_TOUCHES), schedule="piecewise")
+    assert first.sim_steps < world.robot_config.episode_sim_steps
+    assert first.to_dict() == again.to_dict() == new.to_dict()

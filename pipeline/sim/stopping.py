@@ -29,7 +29,7 @@ from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 STOPPING = ("exact", "outcome", "never")
 #: m. A robot link closer than this to the object, now or in the look-ahead, keeps the rollout
 #: going. The simulated robot came at most 5.4 cm closer to the object than the look-ahead
-#: predicted (4.9 cm kuka_allegro), over 5,600 look-aheads of 180 rollouts of both robots and
+#: predicted (4.9 cm kuka_allegro), over 4,666 look-aheads of 180 rollouts of both robots and
 #: schedules (``benchmarks/stopping_margins.py``); this is twice that. At 2 cm, a look-ahead
 #: had said "no touch" before a touch.
 MARGIN = 0.11

@@ -42,7 +42,8 @@ BACKOFF, MAX_BACKOFF = 4, 32  #: control steps between look-aheads: doubling aft
 IK_STRIDE = 4  #: control steps between two IK solutions of the look-ahead (IK costs ~1 sim step)
 #: The look-ahead trusts only IK solutions that reach their target pose this closely (m, rad):
 #: for a pose out of reach the solution depends on where the arm starts, and the simulated arm
-#: and the model part ways (a look-ahead that ignored this said "no touch" 8 cm too soon).
+#: and the model part ways (a look-ahead that ignored this kept the arm 12.6 cm from an object
+#: the gripper then touched: tests/sim/test_stopping.py, piecewise uniform_1 of seed 3).
 IK_TOLERANCE = 0.01
 IK_ANGLE = 0.1
 IK_REFINE = 3  #: IK calls from a first solution that may still reach the pose (2 in 3 do)

@@ -36,8 +36,11 @@ CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold afte
 REFLEX_TIMINGS = ("control_step", "sim_step")
 #: Raised whenever a change gives some genome another result. Every stage that evaluates records
 #: it, so a run folder (or a kept study run) made by an older evaluation is never mixed with new
-#: results: 1 = the reflex at the touch's simulation step; 2 = on the next control step.
-EVALUATION_VERSION = 2
+#: results: 1 = the reflex at the touch's simulation step; 2 = on the next control step; 3 = the
+#: stopping modes (pipeline.sim.stopping): a touched rollout simulates its whole 1 s hold in
+#: the exact mode (a self-collision there makes it non-eligible), an untouched one ends once no
+#: touch can happen (sim_steps, energy and the invalid count differ from version 2).
+EVALUATION_VERSION = 3
 
 
 @dataclass

@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.atomic import write_json, write_text
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
+from pipeline.qd.archives import success_elites
 from pipeline.rundir import RunDir
 
 
@@ -127,3 +129,26 @@ def read_init_from(spec: str | Path, robot: str, genome_size: int) -> InitFrom:
     cells = (frame["cell"].to_numpy(dtype=np.int64)[keep] if "cell" in frame.columns
              else np.full(len(keep), -1, np.int64))
     return InitFrom(table.resolve(), file_sha256(table), values[keep], cells)
+
+
+def write_results(state, config, files, workers: int, genome_size: int) -> dict:
+    """What generate writes from its final ``state`` (a ``GenerationState``) under ``config``
+    into ``files`` (its ``RunDir`` folder): metrics, both archives, the successes and the
+    summary; returns the summary."""
+    write_text(files.metrics, pd.DataFrame(state.rows).to_csv(index=False))
+    outcome = state.tracker.outcome
+    write_text(files.outcome_archive, archive_csv(outcome.data(), genome_size))
+    write_text(files.success_archive, archive_csv(success_elites(outcome), genome_size))
+    write_text(files.successes, successes_csv(state.tracker, genome_size))
+    summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
+               "wall_seconds": state.wall_seconds,
+               "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
+               "workers": workers, "executor": config.execution.executor}
+    if state.extensions:
+        summary["extended_from"] = [evaluations for evaluations, _ in state.extensions]
+        exact = [e for _, e in state.extensions]
+        # None: an older checkpoint that did not record whether its last generation was cut.
+        summary["equals_a_fresh_run"] = False if False in exact else (
+            None if None in exact else True)
+    write_json(files.summary, summary)
+    return summary

@@ -6,15 +6,13 @@ import argparse
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import pandas as pd
 from tqdm import tqdm
 
 from pipeline import compat
-from pipeline.atomic import write_json, write_text
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import EvaluateTask, make_executor
-from pipeline.genome_tables import InitFrom, archive_csv, successes_csv
+from pipeline.genome_tables import InitFrom, write_results
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
     Checkpoint,
@@ -228,7 +226,7 @@ class Generate(Stage):
         finally:
             bar.close()
             executor.close()
-        summary = _write_results(state, config, files, executor.workers, cfg.genome_size)
+        summary = write_results(state, config, files, executor.workers, cfg.genome_size)
         context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
                     f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
                     f"{summary['evals_per_second']:.2f} evals/s")
@@ -283,25 +281,3 @@ def _finished_run(folder: Path, done: int, budget: int) -> UserError:
     return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
                      f"--extend to continue it to {budget}, --force generate to replace it, "
                      f"or choose another --run-dir")
-
-
-def _write_results(state: GenerationState, config: GenerateConfig, files, workers: int,
-                   genome_size: int) -> dict:
-    """Metrics, both archives and the summary from the final state; returns the summary."""
-    write_text(files.metrics, pd.DataFrame(state.rows).to_csv(index=False))
-    outcome = state.tracker.outcome
-    write_text(files.outcome_archive, archive_csv(outcome.data(), genome_size))
-    write_text(files.success_archive, archive_csv(success_elites(outcome), genome_size))
-    write_text(files.successes, successes_csv(state.tracker, genome_size))
-    summary = {**state.rows[-1], "method": config.method, "seed": config.seed,
-               "wall_seconds": state.wall_seconds,
-               "evals_per_second": state.evaluations / max(state.wall_seconds, 1e-9),
-               "workers": workers, "executor": config.execution.executor}
-    if state.extensions:
-        summary["extended_from"] = [evaluations for evaluations, _ in state.extensions]
-        exact = [e for _, e in state.extensions]
-        # None: an older checkpoint that did not record whether its last generation was cut.
-        summary["equals_a_fresh_run"] = False if False in exact else (
-            None if None in exact else True)
-    write_json(files.summary, summary)
-    return summary

@@ -7,7 +7,10 @@ defaults:
   robustness_trials: 3
   seed: 0
   min_validated_grasps: 1
-  min_reproduction_rate: 0.99
+  min_reproduction_rate: 0.99   # a search at full fidelity (--protocol paper)
+  # The default fast protocol screens at reduced fidelity: the share of its successes that
+  # hold at full fidelity (0.85 measured on kuka_wsg50/power_drill, benchmarks/results/throughput)
+  min_screen_hold_rate: 0.5
 domains:
   - {robot: kuka_wsg50, object: power_drill}
   - {robot: kuka_wsg50, object: chips_can}

@@ -59,8 +59,15 @@ def main() -> int:
             problems.append(f"pipeline failed (exit {code})")
         if grasps < minimum:
             problems.append(f"{grasps} validated grasps < {minimum}")
-        if rate is not None and rate < spec["min_reproduction_rate"]:
-            problems.append(f"reproduction {rate:.3f} < {spec['min_reproduction_rate']}")
+        # At full fidelity replay reproduces the search exactly (a determinism check); after a
+        # reduced-fidelity screen it measures how many of the screen's successes hold.
+        generate = (json.loads(RunDir(run_dir).generate.manifest.read_text())
+                    if code == 0 else {})
+        screened = (generate.get("config", {}).get("fidelity") or {}).get("name", "full")
+        floor = spec["min_reproduction_rate"] if screened == "full" else spec.get(
+            "min_screen_hold_rate", 0.5)
+        if rate is not None and rate < floor:
+            problems.append(f"reproduction {rate:.3f} < {floor}")
         rows.append({"robot": spec["robot"], "object": spec["object"], "budget": budget,
                      "validated_grasps": grasps, "reproduction_rate": rate,
                      "mean_robustness": replay.get("mean_robustness"), "problems": problems})

@@ -75,7 +75,8 @@ def test_a_seeded_search_resumes_bit_for_bit_and_its_seed_grasp_comes_first(
 
 def test_a_run_folder_from_before_the_options_reads_as_the_paper_defaults(tmp_path, capsys):
     run_dir = tmp_path / "r"
-    assert main(_args(run_dir, 5)) == 0
+    paper = ("--protocol", "paper")  # older code only knew the paper's settings
+    assert main(_args(run_dir, 5, *paper)) == 0
     path = run_dir / "generate" / "manifest.json"
     manifest = json.loads(path.read_text())
     for key in ("prior", "init_from"):
@@ -84,14 +85,14 @@ def test_a_run_folder_from_before_the_options_reads_as_the_paper_defaults(tmp_pa
         manifest["config"]["params"].pop(key)
     path.write_text(json.dumps(manifest))  # as older code wrote it
     capsys.readouterr()
-    assert main(_args(run_dir, 5)) == 0
+    assert main(_args(run_dir, 5, *paper)) == 0
     assert "up to date" in capsys.readouterr().out
     # its checkpoint is keyed as older code keyed it, so it can still be extended
     tree = unpack((run_dir / "generate" / CHECKPOINT).read_bytes())
     assert tree["config_hash"] == config_hash(stage_config(manifest["config"]))
-    assert main(_args(run_dir, 10, "--extend")) == 0
+    assert main(_args(run_dir, 10, "--extend", *paper)) == 0
     assert "extending the finished 5-evaluation run to 10" in capsys.readouterr().out
-    assert main(_args(run_dir, 10, "--extend", "--prior", "object")) == 2
+    assert main(_args(run_dir, 10, "--extend", *paper, "--prior", "object")) == 2
     assert "prior: \"uniform\" → " in capsys.readouterr().err
 
 

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pipeline.sim.controller import EULER_BOUND, Waypoints, decode
+from pipeline.sim.controller import Waypoints, decode
+from pipeline.sim.controller import encode as controller_encode
 from pipeline.sim.evaluation import EvalResult, evaluate
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.sim.scene import Perturbation, World
@@ -108,20 +109,10 @@ def move_waypoints(waypoints: Waypoints, pivot: np.ndarray, pose: Perturbation) 
 
 def encode(waypoints: Waypoints, cfg: RobotConfig, primitive_gene: float | None = None
            ) -> tuple[np.ndarray, bool]:
-    """Genes that ``decode`` turns into ``waypoints`` (the inverse of ``controller.decode``),
-    and whether any had to be clipped to [-1, 1] (a waypoint outside the workspace box).
-
-    Orientations come back as pybullet's Euler angles of the same rotation (in [-π, π], well
-    inside the genes' ±6.28 rad), so the decoded quaternion may differ in sign only.
-    """
-    from pipeline.sim.bullet import pb
-
-    low, high = cfg.workspace.low, cfg.workspace.high
-    unit = 2.0 * (waypoints.positions - low) / (high - low) - 1.0
-    eulers = np.array([pb.getEulerFromQuaternion(q.tolist()) for q in waypoints.quaternions])
-    genes = np.hstack([unit, eulers / EULER_BOUND]).reshape(-1)
-    if cfg.kind == "allegro":
-        genes = np.append(genes, 0.0 if primitive_gene is None else primitive_gene)
+    """Genes that ``decode`` turns into ``waypoints`` (``controller.encode``), and whether any
+    had to be clipped to [-1, 1] (a waypoint outside the workspace box)."""
+    genes = controller_encode(waypoints.positions, waypoints.quaternions, cfg,
+                              0.0 if primitive_gene is None else primitive_gene, clip=False)
     # A waypoint on the box's face (a gene of exactly ±1) comes back a rounding error outside.
     clipped = bool(np.any(np.abs(genes) > 1.0 + CLIP_TOLERANCE))
     return np.clip(genes, -1.0, 1.0), clipped

@@ -50,9 +50,10 @@ def decode(genome: np.ndarray, cfg: RobotConfig) -> Waypoints:
 
 
 def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
-           primitive_gene: np.ndarray | float = 0.0) -> np.ndarray:
+           primitive_gene: np.ndarray | float = 0.0, clip: bool = True) -> np.ndarray:
     """Genomes whose ``decode`` gives these waypoints: the inverse of ``decode``, clipped to
-    [-1, 1] (a position outside the workspace box comes back on its boundary).
+    [-1, 1] (a position outside the workspace box comes back on its boundary) unless ``clip``
+    is false (to see which genes fell outside).
 
     Args:
         positions: (..., 3, 3) world positions of the three waypoints.
@@ -75,7 +76,7 @@ def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
     if cfg.kind == "allegro":
         extra = np.broadcast_to(np.asarray(primitive_gene, float), genes.shape[:-1])
         genes = np.concatenate([genes, extra[..., None]], axis=-1)
-    return np.clip(genes, -1.0, 1.0)
+    return np.clip(genes, -1.0, 1.0) if clip else genes
 
 
 class Plan:

@@ -12,6 +12,16 @@ link's frame, from its YAML: the fingers' direction for the parallel gripper, th
 for the Allegro hand) points against the normal, with a random roll about it. ``encode`` turns
 the waypoints into genes; a little Gaussian noise keeps neighbouring genomes apart.
 
+A robot whose palmar reflex holds the arm for a third of the episode (the Allegro: 50 of 150
+control steps) never gets past waypoint 2 once it touches: the plan pauses during the hold, so
+the episode ends where waypoint 2 is planned, and an approach that lifts only at waypoint 3 lifts
+nothing. Its YAML's ``prior:`` block (:func:`approach_params`) then lays the grasp out for that
+(``early_lift``): waypoint 1 just outside the surface and a little low, waypoint 2 inside it and
+already lifted (the line between them meets the surface near the sampled point, so the touch
+comes as the hand arrives), waypoint 3 higher still; rolls near the one that turns the hand
+least from its start pose (its 0.5 rad/s joints lag far behind a large turn, and swing the hand
+about after the hold); and approaches whose hand points would be under the table dropped.
+
 The geometry needs the mesh, so it lives here, outside ``pipeline.qd``: an ``ObjectPrior`` is a
 plain callable ``(rng, n) → (n, genome_size)`` that a method draws its fresh genomes from with
 its own generator (``pipeline.qd.variation.Seeding``), which keeps searches deterministic and
@@ -21,7 +31,7 @@ generator only picks among them.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +59,37 @@ class ApproachParams:
     lift: float = 0.15  #: third waypoint: the second one raised this much (within the box)
     noise: float = 0.02  #: σ of the Gaussian noise added to every gene
     max_down: float = 0.3  #: normals pointing further down than -max_down (z) are not used
+    #: Waypoint 2 is already ``lift`` above the inside point, waypoint 3 ``extra_lift`` above
+    #: that, and waypoint 1 is ``drop`` below the outside point (for robots whose touched plan
+    #: ends at waypoint 2, see the module's docstring). False: the layout above.
+    early_lift: bool = False
+    drop: float = 0.0
+    extra_lift: float = 0.0
+    #: rad: the roll about the normal is drawn within ± this of the one that brings the IK link
+    #: closest to its start orientation; None: uniform in [0, 2π).
+    roll_spread: float | None = None
+    #: m: the robot's ``prior.clear_points`` (IK link frame) must be this far above the table top
+    #: at waypoints 1 and 2; None: not checked.
+    table_clearance: float | None = None
+
+
+_BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
+
+
+def approach_params(cfg: RobotConfig) -> ApproachParams:
+    """The robot's approach layout: ``ApproachParams`` with the overrides of its YAML's
+    ``prior:`` block (none: the defaults, the parallel gripper's).
+
+    Raises:
+        UserError: the block names an unknown field.
+    """
+    block = {k: v for k, v in (cfg.raw.get("prior") or {}).items() if k != "clear_points"}
+    known = {f.name for f in fields(ApproachParams)}
+    unknown = sorted(set(block) - known)
+    if unknown:
+        raise UserError(f"robot {cfg.name}: unknown prior: setting(s) {', '.join(unknown)} "
+                        f"(known: {', '.join(sorted(known))})")
+    return ApproachParams(**block)
 
 
 def robot_tool(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -128,6 +169,11 @@ class ObjectPrior:
         self.cfg, self.params = cfg, params
         self.points, self.normals = np.asarray(points, float), np.asarray(normals, float)
         self.axis, self.centre = robot_tool(cfg)
+        self.start = start_orientation(cfg) if params.roll_spread is not None else None
+        self.clear_points = np.asarray((cfg.raw.get("prior") or {}).get("clear_points", []),
+                                       float).reshape(-1, 3)
+        if params.table_clearance is not None and not len(self.clear_points):
+            raise UserError(f"robot {cfg.name}: prior: table_clearance needs clear_points")
 
     def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
                                                                    np.ndarray]:
@@ -139,10 +185,18 @@ class ObjectPrior:
         low, high = self.cfg.workspace.low, self.cfg.workspace.high
         for _ in range(100):  # rejection rounds; almost every approach fits the box
             k = rng.integers(0, len(self.points), size=2 * n + 8)
-            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
             n_out = self.normals[k]
             align = np.stack([Rotation.align_vectors([-v], [self.axis])[0].as_matrix()
                               for v in n_out])
+            if p.early_lift or p.roll_spread is not None or p.table_clearance is not None:
+                links, rot, fits = self._layout(rng, k, n_out, Rotation.from_matrix(align))
+                positions.append(links[fits])
+                quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
+                chosen.append(k[fits])
+                if sum(len(c) for c in chosen) >= n:
+                    break
+                continue
+            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
             rot = Rotation.from_rotvec(n_out * roll[:, None]) * Rotation.from_matrix(align)
             offsets = np.array([p.far, -p.depth])
             centres = self.points[k, None, :] + offsets[None, :, None] * n_out[:, None, :]
@@ -161,6 +215,45 @@ class ObjectPrior:
         return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
                 np.concatenate(chosen)[:n])
 
+    def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
+                align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:
+        """(IK link positions (m, 3, 3), orientations, which fit) of the candidates ``k`` in the
+        robot's own layout (``early_lift``, ``roll_spread``, ``table_clearance``)."""
+        p, low, high = self.params, self.cfg.workspace.low, self.cfg.workspace.high
+        if p.roll_spread is None:
+            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
+        else:
+            roll = self._nearest_roll(n_out, align) + rng.uniform(-p.roll_spread,
+                                                                   p.roll_spread, len(k))
+        rot = Rotation.from_rotvec(n_out * roll[:, None]) * align
+        centre = rot.apply(self.centre)
+        up, point = np.array([0.0, 0.0, 1.0]), self.points[k]
+        if p.early_lift:
+            inside = point - p.depth * n_out + p.lift * up
+            links = np.stack([point + p.far * n_out - p.drop * up - centre, inside - centre,
+                              inside + p.extra_lift * up - centre], axis=1)
+            links[:, 1:] = np.minimum(links[:, 1:], high)
+        else:
+            first, inside = point + p.far * n_out - centre, point - p.depth * n_out - centre
+            links = np.stack([first, inside, np.minimum(inside + p.lift * up, high)], axis=1)
+        fits = np.all((links >= low) & (links <= high), axis=(1, 2))
+        if p.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
+            lowest = np.min([rot.apply(np.tile(h, (len(k), 1)))[:, 2]
+                             for h in self.clear_points], axis=0)
+            floor = self.cfg.table_top_z + p.table_clearance
+            fits &= np.all(links[:, :2, 2] + lowest[:, None] > floor, axis=1)
+        return links, rot, fits
+
+    def _nearest_roll(self, n_out: np.ndarray, align: Rotation) -> np.ndarray:
+        """Per candidate, the roll about its normal (on a 5° grid) that brings the IK link
+        closest to its orientation at the start of an episode."""
+        grid = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+        best = np.empty(len(n_out))
+        for j, v in enumerate(n_out):
+            turns = Rotation.from_rotvec(v[None, :] * grid[:, None]) * align[j]
+            best[j] = grid[np.argmin((self.start.inv() * turns).magnitude())]
+        return best
+
     def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` genomes in [-1, 1], drawn with ``rng``."""
         positions, quaternions, _ = self.waypoints(rng, n)
@@ -170,18 +263,37 @@ class ObjectPrior:
         return np.clip(genomes, -1.0, 1.0)
 
 
+def start_orientation(cfg: RobotConfig) -> Rotation:
+    """The IK link's orientation at the start of every episode (the robot's initial pose)."""
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robots import load_robot
+
+    client = pb.connect(pb.DIRECT)
+    try:
+        robot = load_robot(cfg, client)
+        state = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
+                                physicsClientId=client)
+    finally:
+        pb.disconnect(client)
+    return Rotation.from_quat(state[5])
+
+
 def object_prior(manifest: dict, cfg: RobotConfig,
-                 params: ApproachParams = ApproachParams()) -> ObjectPrior:
+                 params: ApproachParams | None = None) -> ObjectPrior:
     """The object prior of the ingested object ``manifest`` (ingest's ``object.json``) for
-    ``cfg``.
+    ``cfg``, laid out by ``params`` (None: the robot's, :func:`approach_params`).
 
     Raises:
         UserError: the robot lacks its tool geometry, or the object has no usable surface.
     """
     robot_tool(cfg)  # before the meshes: the cheaper error first
+    params = approach_params(cfg) if params is None else params
     return ObjectPrior(cfg, *surface_candidates(manifest, cfg, params), params)
 
 
 def prior_settings(params: ApproachParams = ApproachParams()) -> dict:
-    """What generate records of the object prior."""
-    return {"kind": "object", **asdict(params), "candidates": CANDIDATES}
+    """What generate records of the object prior (the fields added since the first version
+    only where they differ from their defaults, so older runs keep their checkpoint keys)."""
+    default = asdict(ApproachParams())
+    values = {k: v for k, v in asdict(params).items() if k in _BASE_FIELDS or v != default[k]}
+    return {"kind": "object", **values, "candidates": CANDIDATES}

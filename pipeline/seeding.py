@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 from pipeline.errors import UserError
 from pipeline.genome_tables import InitFrom, read_init_from
-from pipeline.priors import PRIORS, object_prior, prior_settings
+from pipeline.priors import PRIORS, approach_params, object_prior, prior_settings
 from pipeline.qd.variation import Seeding
 from pipeline.sim.robot_config import RobotConfig
 
@@ -25,9 +25,13 @@ def read_seeding_options(prior: str, init_from: str | None,
     return None if init_from is None else read_init_from(init_from, cfg.name, cfg.genome_size)
 
 
-def seeding_settings(prior: str, init_from: InitFrom | None) -> dict:
-    """What generate records of them (``uniform`` and None: the paper's)."""
-    return {"prior": "uniform" if prior == "uniform" else prior_settings(),
+def seeding_settings(prior: str, init_from: InitFrom | None,
+                     cfg: RobotConfig | None = None) -> dict:
+    """What generate records of them (``uniform`` and None: the paper's); the object prior's
+    layout is ``cfg``'s (``pipeline.priors.approach_params``; None: the default layout)."""
+    params = approach_params(cfg) if cfg is not None else None
+    return {"prior": "uniform" if prior == "uniform" else
+            prior_settings() if params is None else prior_settings(params),
             "init_from": None if init_from is None else init_from.settings()}
 
 

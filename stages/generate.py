@@ -95,7 +95,7 @@ def _settings(config: GenerateConfig) -> dict:
     """What the manifest records: the search's settings, not how or where it ran."""
     return {"robot": config.robot, "object": config.object, "method": config.method,
             "budget": config.budget, "seed": config.seed, "params": vars(config.params),
-            **seeding_settings(config.prior, config.init_from),
+            **seeding_settings(config.prior, config.init_from, load_robot_config(config.robot)),
             "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
 
 

@@ -3,13 +3,21 @@ the resting object's surface with the robot's approach axis against the surface 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from pipeline.errors import UserError
 from pipeline.objects import ingest_object
-from pipeline.priors import ApproachParams, object_prior
+from pipeline.priors import (
+    ApproachParams,
+    approach_params,
+    object_prior,
+    prior_settings,
+    start_orientation,
+)
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
 
@@ -56,9 +64,62 @@ def test_genomes_decode_to_an_approach_of_the_surface_along_its_normal(domain):
 
 def test_noise_keeps_genomes_close_to_the_exact_approach(domain):
     cfg, manifest = domain
-    exact = object_prior(manifest, cfg, EXACT)(np.random.default_rng(1), 30)
+    own = approach_params(cfg)  # the robot's layout (the Allegro's own, pipeline/priors.py)
+    exact = object_prior(manifest, cfg, replace(own, noise=0.0))(np.random.default_rng(1), 30)
     noisy = object_prior(manifest, cfg)(np.random.default_rng(1), 30)
     assert 0 < np.abs(noisy - exact)[:, :18].mean() < 0.05
+
+
+def test_the_parallel_gripper_keeps_the_default_layout_and_its_recorded_settings():
+    cfg = load_robot_config("kuka_wsg50")
+    assert approach_params(cfg) == ApproachParams()
+    assert prior_settings(approach_params(cfg)) == {
+        "kind": "object", "far": 0.1, "depth": 0.02, "lift": 0.15, "noise": 0.02,
+        "max_down": 0.3, "candidates": 4000}
+
+
+def test_the_allegro_lifts_at_waypoint_2_near_its_start_roll_and_above_the_table():
+    # Its reflex holds the plan for 50 of 150 control steps: a touched rollout ends at
+    # waypoint 2, so that one must already be lifted (pipeline/priors.py).
+    cfg = load_robot_config("kuka_allegro")
+    manifest = ingest_object("mug", robot=cfg, log=lambda *a: None)
+    params = approach_params(cfg)
+    assert params.early_lift and params.roll_spread is not None
+    assert "early_lift" in prior_settings(params)
+    exact = replace(params, noise=0.0)
+    prior = object_prior(manifest, cfg, exact)
+    positions, quats, picked = prior.waypoints(np.random.default_rng(0), 40)
+    start = start_orientation(cfg)
+    for genome, point, normal in zip(prior(np.random.default_rng(0), 40), prior.points[picked],
+                                     prior.normals[picked], strict=True):
+        w = decode(genome, cfg)
+        rotation = Rotation.from_quat(w.quaternions)
+        centres = w.positions + rotation.apply(prior.centre)
+        up = np.array([0.0, 0.0, 1.0])
+        np.testing.assert_allclose(centres[0], point + exact.far * normal - exact.drop * up,
+                                   atol=1e-6)
+        inside = point - exact.depth * normal + exact.lift * up
+        top = cfg.workspace.high[2]
+        if w.positions[1][2] < top - 1e-6:  # not clipped to the workspace's top
+            np.testing.assert_allclose(centres[1], inside, atol=1e-6)
+        assert centres[2][2] >= centres[1][2] - 1e-9
+        np.testing.assert_allclose(rotation.apply(prior.axis), np.tile(-normal, (3, 1)),
+                                   atol=1e-6)
+        # within roll_spread (+ the 5° grid) of the roll nearest the start orientation
+        rolls = [Rotation.from_rotvec(normal * a) * rotation[0]
+                 for a in np.linspace(-np.pi, np.pi, 73)]
+        nearest = min((start.inv() * r).magnitude() for r in rolls)
+        assert (start.inv() * rotation[0]).magnitude() <= nearest + exact.roll_spread + 0.1
+        for k in (0, 1):  # the hand's clear points above the table top
+            z = w.positions[k][2] + rotation[k].apply(prior.clear_points)[:, 2]
+            assert np.all(z > cfg.table_top_z + exact.table_clearance)
+
+
+def test_an_unknown_prior_setting_is_one_line():
+    cfg = load_robot_config("kuka_allegro")
+    bare = type(cfg)(**{**vars(cfg), "raw": {**cfg.raw, "prior": {"lfit": 0.1}}})
+    with pytest.raises(UserError, match="unknown prior: setting"):
+        approach_params(bare)
 
 
 def test_a_robot_without_its_tool_geometry_is_one_line(domain):

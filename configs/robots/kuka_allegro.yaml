@@ -11,7 +11,24 @@ ee_offset: 0.139                            # end-effector frame 1 cm below the 
 # The object prior (--prior object, pipeline/priors.py), in the end-effector frame: the palm
 # faces +x (the fingers curl and the thumb closes towards +x), fingers extend along +z.
 approach_axis: [1.0, 0.0, 0.0]              # palm normal
-grasp_centre: [0.011, 0.0, -0.03]           # centre of the palm's front face
+grasp_centre: [0.04, 0.0, 0.01]             # 3 cm in front of the palm, where the curled fingers
+                                            # and the thumb meet (the palm's face is x 0.011)
+# The reflex holds the arm 50 of the 150 control steps and the plan pauses meanwhile, so a
+# touched rollout ends where waypoint 2 is planned: that one must already lift. At fast fidelity
+# (benchmarks/allegro_prior.py, 100 genomes each): mug 10 successes with this layout, 0 with the
+# default one (lift at waypoint 3), 0 uniform; power drill 2, 0, 0.
+prior:
+  early_lift: true                          # waypoint 2 inside and lifted, waypoint 3 higher
+  far: 0.03                                 # waypoint 1: 3 cm outside ...
+  drop: 0.05                                # ... and 5 cm low: the line to waypoint 2 meets the
+  depth: 0.03                               #     surface near the sampled point
+  lift: 0.12
+  extra_lift: 0.08
+  roll_spread: 0.5                          # rad about the roll nearest the start orientation
+  table_clearance: 0.0                      # clear_points above the table top at waypoints 1, 2
+  clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
+                 [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
+                                            # finger tips, palm's lower corners (open hand)
 base_position: [0.0, -0.5, -0.5]            # (ref)
 base_orientation: [0.0, 0.0, 0.0, 1.0]
 arm_joints: [0, 1, 2, 3, 4, 5, 6]

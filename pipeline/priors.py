@@ -180,30 +180,13 @@ class ObjectPrior:
         """(positions (n, 3, 3), quaternions (n, 3, 4), surface point index (n,)) of ``n``
         grasps, each inside the workspace box (candidates outside are drawn again; the lift
         stops at the box's top)."""
-        p = self.params
         positions, quaternions, chosen = [], [], []
-        low, high = self.cfg.workspace.low, self.cfg.workspace.high
         for _ in range(100):  # rejection rounds; almost every approach fits the box
             k = rng.integers(0, len(self.points), size=2 * n + 8)
             n_out = self.normals[k]
             align = np.stack([Rotation.align_vectors([-v], [self.axis])[0].as_matrix()
                               for v in n_out])
-            if p.early_lift or p.roll_spread is not None or p.table_clearance is not None:
-                links, rot, fits = self._layout(rng, k, n_out, Rotation.from_matrix(align))
-                positions.append(links[fits])
-                quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
-                chosen.append(k[fits])
-                if sum(len(c) for c in chosen) >= n:
-                    break
-                continue
-            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
-            rot = Rotation.from_rotvec(n_out * roll[:, None]) * Rotation.from_matrix(align)
-            offsets = np.array([p.far, -p.depth])
-            centres = self.points[k, None, :] + offsets[None, :, None] * n_out[:, None, :]
-            links = centres - rot.apply(self.centre)[:, None, :]
-            lifted = np.minimum(links[:, 1] + [0.0, 0.0, p.lift], high)
-            links = np.concatenate([links, lifted[:, None, :]], axis=1)
-            fits = np.all((links >= low) & (links <= high), axis=(1, 2))
+            links, rot, fits = self._layout(rng, k, n_out, Rotation.from_matrix(align))
             positions.append(links[fits])
             quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
             chosen.append(k[fits])

@@ -129,9 +129,13 @@ def main() -> None:
     parser.add_argument("--false-negatives", type=int, default=0, metavar="N")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/throughput"))
     args = parser.parse_args()
-    configs = {name: CONFIGS[name] for name in args.configs.split(",") if name}
-    for extra in args.config:
-        name, _, flags = extra.partition("=")
+    extras = dict(extra.partition("=")[::2] for extra in args.config)
+    unknown = [n for n in args.configs.split(",") if n and n not in CONFIGS and n not in extras]
+    if unknown:
+        parser.error(f"unknown --configs {', '.join(unknown)}: the built-in ones are "
+                     f"{', '.join(CONFIGS)}; define others with --config NAME=\"FLAGS\"")
+    configs = {name: CONFIGS[name] for name in args.configs.split(",") if name in CONFIGS}
+    for name, flags in extras.items():
         configs[name] = shlex.split(flags)
     path = args.out / f"{args.robot}__{Path(args.object).stem}__budget{args.budget}.json"
     done = json.loads(path.read_text()) if path.exists() else {"rows": []}

@@ -18,6 +18,7 @@ import yaml
 from pipeline.atomic import write_json
 from pipeline.cli import main as cli
 from pipeline.rundir import RunDir
+from pipeline.sim.fidelity import FULL_SOLVER_ITERATIONS
 
 
 def main() -> int:
@@ -59,13 +60,14 @@ def main() -> int:
             problems.append(f"pipeline failed (exit {code})")
         if grasps < minimum:
             problems.append(f"{grasps} validated grasps < {minimum}")
-        # At full fidelity replay reproduces the search exactly (a determinism check); after a
-        # reduced-fidelity screen it measures how many of the screen's successes hold.
+        # At the paper's physics (full or outcome fidelity: a success runs its whole episode
+        # either way) replay reproduces the search exactly (a determinism check); after a
+        # reduced-iteration screen it measures how many of the screen's successes hold.
         generate = (json.loads(RunDir(run_dir).generate.manifest.read_text())
                     if code == 0 else {})
-        screened = (generate.get("config", {}).get("fidelity") or {}).get("name", "full")
-        floor = spec["min_reproduction_rate"] if screened == "full" else spec.get(
-            "min_screen_hold_rate", 0.5)
+        screen = generate.get("config", {}).get("fidelity") or {}
+        exact = screen.get("solver_iterations", FULL_SOLVER_ITERATIONS) == FULL_SOLVER_ITERATIONS
+        floor = spec["min_reproduction_rate"] if exact else spec.get("min_screen_hold_rate", 0.5)
         if rate is not None and rate < floor:
             problems.append(f"reproduction {rate:.3f} < {floor}")
         rows.append({"robot": spec["robot"], "object": spec["object"], "budget": budget,

@@ -52,10 +52,37 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                             "instead of 50); default: the protocol's")
 
 
+def protocol_settings(protocol: str, robot: str | None) -> dict:
+    """What ``protocol`` sets for ``robot``: the ``fast`` protocol takes the overrides of the
+    robot YAML's ``fast_protocol:`` block (measured per robot, see configs/robots/).
+
+    Raises:
+        UserError: the block names a setting no protocol has.
+    """
+    settings = dict(PROTOCOLS[protocol])
+    if protocol != "fast" or robot is None:
+        return settings
+    from pipeline.sim.robot_config import load_robot_config
+
+    try:
+        cfg = load_robot_config(robot)
+    except UserError:
+        return settings  # the stage reports the unknown robot itself
+    overrides = cfg.raw.get("fast_protocol") or {}
+    unknown = sorted(set(overrides) - set(settings))
+    if unknown:
+        raise UserError(f"robot {cfg.name}: unknown fast_protocol setting(s) "
+                        f"{', '.join(unknown)} (known: {', '.join(settings)})")
+    return {**settings, **overrides}
+
+
 def protocol_option(args: argparse.Namespace, name: str):
-    """The value of flag ``name`` (``args.<name>``) if given, else the protocol's."""
+    """The value of flag ``name`` (``args.<name>``) if given, else the protocol's for the
+    robot."""
     value = getattr(args, name)
-    return PROTOCOLS[args.protocol][name] if value is None else value
+    if value is not None:
+        return value
+    return protocol_settings(args.protocol, getattr(args, "robot", None))[name]
 
 
 def protocol_fidelity(args: argparse.Namespace) -> Fidelity:

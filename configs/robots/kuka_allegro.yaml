@@ -29,6 +29,10 @@ prior:
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)
+# The fast protocol (stages/common.py) with the paper's physics in search: at 20 solver
+# iterations only 56 % of this hand's successes held at full fidelity, and its search found
+# fewer (benchmarks/results/throughput/kuka_allegro__mug__budget2000.json: fast vs fast_outcome).
+fast_protocol: {fidelity: outcome}
 base_position: [0.0, -0.5, -0.5]            # (ref)
 base_orientation: [0.0, 0.0, 0.0, 1.0]
 arm_joints: [0, 1, 2, 3, 4, 5, 6]

@@ -83,3 +83,33 @@ def test_a_world_simulates_at_its_fidelity_after_every_reset(name, ingested):
             params = pb.getPhysicsEngineParameters(physicsClientId=world.client)
             assert params["numSolverIterations"] == wanted
             world.reset()
+
+
+def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_path):
+    # kuka_allegro's fast_protocol block: the search at the paper's physics (outcome stops).
+    allegro = _settings(Generate(), ["--robot", "kuka_allegro"], tmp_path)
+    assert allegro["fidelity"] == fidelity("outcome").to_dict()
+    assert allegro["prior"]["kind"] == "object"  # the rest of the fast protocol stays
+    wsg50 = _settings(Generate(), ["--robot", "kuka_wsg50"], tmp_path)
+    assert wsg50["fidelity"] == fidelity("fast").to_dict()
+    given = _settings(Generate(), ["--robot", "kuka_allegro", "--fidelity", "fast"], tmp_path)
+    assert given["fidelity"] == fidelity("fast").to_dict()
+    paper = _settings(Difficulty(), ["--robot", "kuka_allegro", "--protocol", "paper"], tmp_path)
+    assert "fidelity" not in paper
+
+
+def test_an_unknown_fast_protocol_setting_is_a_clear_error(monkeypatch):
+    from pipeline.errors import UserError
+    from pipeline.sim import robot_config
+    from stages.common import protocol_settings
+
+    real = robot_config.load_robot_config
+
+    def with_typo(name):
+        cfg = real(name)
+        cfg.raw["fast_protocol"] = {"fidelty": "full"}
+        return cfg
+
+    monkeypatch.setattr(robot_config, "load_robot_config", with_typo)
+    with pytest.raises(UserError, match="unknown fast_protocol setting.*fidelty"):
+        protocol_settings("fast", "kuka_allegro")

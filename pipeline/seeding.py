@@ -8,7 +8,13 @@ from collections.abc import Callable
 
 from pipeline.errors import UserError
 from pipeline.genome_tables import InitFrom, read_init_from
-from pipeline.priors import PRIORS, approach_params, object_prior, prior_settings
+from pipeline.priors import (
+    PRIORS,
+    ApproachParams,
+    approach_params,
+    object_prior,
+    prior_settings,
+)
 from pipeline.qd.variation import Seeding
 from pipeline.sim.robot_config import RobotConfig
 
@@ -29,9 +35,8 @@ def seeding_settings(prior: str, init_from: InitFrom | None,
                      cfg: RobotConfig | None = None) -> dict:
     """What generate records of them (``uniform`` and None: the paper's); the object prior's
     layout is ``cfg``'s (``pipeline.priors.approach_params``; None: the default layout)."""
-    params = approach_params(cfg) if cfg is not None else None
-    return {"prior": "uniform" if prior == "uniform" else
-            prior_settings() if params is None else prior_settings(params),
+    layout = ApproachParams() if cfg is None else approach_params(cfg)
+    return {"prior": "uniform" if prior == "uniform" else prior_settings(layout),
             "init_from": None if init_from is None else init_from.settings()}
 
 

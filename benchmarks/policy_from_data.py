@@ -6,12 +6,26 @@ subset, for each n of ``--demos``), for a bounded number of steps, then roll eac
 closed-loop with ``python -m pipeline policy-eval`` on held-out object poses: success rate (95 %
 Wilson) against n.
 
+``--fixed-pose`` adds the baseline the issue asks for: a policy trained only on the train
+episodes at the object's resting pose (what an export without ``--poses`` ships), trained and
+evaluated the same way, as row ``fixed``.
+
+The dataset: DATASET_DIR, or built by ``--from-run RUN --evaluations 203,1012,1332 --poses 100``
+with the pipeline's own commands into ``OUT/data``: those successes of RUN's search (its
+evaluation numbers; e.g. the grasps ``benchmarks/pose_transfer.py --from-run RUN`` finds
+transferring best) open a search of exactly that many evaluations (``--init-from``, so they are
+its only successes), replay re-targets each to ``--poses`` object poses in the default region
+and export writes what grasps. A few similar grasps at many poses is one grasping strategy a
+small policy can learn; the archive's many different grasps at one pose each would ask it to
+average strategies.
+
 Resumable: each n trains into ``OUT/n<n>/train`` with checkpoints every ``--save-freq`` steps;
 a rerun resumes lerobot-train from ``checkpoints/last`` (``--resume=true``) and skips what is
 finished (a training that reached ``--steps``, an evaluation whose report exists).
 
-Usage: python benchmarks/policy_from_data.py DATASET_DIR --demos 4,16,64 --steps 20000 \
-           --episodes 50 [--out DIR] [--policy-args "--policy.chunk_size=24 ..."]
+Usage: python benchmarks/policy_from_data.py (DATASET_DIR | --from-run RUN --evaluations 1,2)
+           [--poses 100] --demos 12,48,229 --steps 12000 --episodes 50 [--fixed-pose] [--out DIR]
+           [--policy-args "--policy.chunk_size=24 ..."]
 Output: OUT/results.json and a table (n, episodes, success rate, interval).
 """
 
@@ -30,6 +44,13 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.atomic import write_json
+
+#: A 1.5 M-parameter ACT on the state features only: one action chunk of 1 s (24 control steps),
+#: half of it played before the next observation, no VAE (one grasping strategy to learn), and
+#: 10× ACT's default learning rate, which is tuned for its 40 M-parameter image model.
+SMALL_ACT = ("--policy.dim_model=128 --policy.n_heads=4 --policy.dim_feedforward=512 "
+             "--policy.n_encoder_layers=2 --policy.n_decoder_layers=1 --policy.chunk_size=24 "
+             "--policy.n_action_steps=12 --policy.use_vae=false --policy.optimizer_lr=1e-4")
 
 
 def _last_step(train: Path) -> int:
@@ -55,9 +76,12 @@ def train(dataset: Path, info: dict, episodes: list[int], out: Path, args) -> fl
                    f"--dataset.root={dataset / 'lerobot'}", f"--dataset.episodes={episodes}",
                    "--policy.type=act", f"--policy.device={args.device}",
                    "--policy.push_to_hub=false", f"--batch_size={args.batch_size}",
-                   "--num_workers=0", f"--output_dir={folder}", *common,
+                   f"--num_workers={args.num_workers}", f"--output_dir={folder}", *common,
                    *shlex.split(args.policy_args)]
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
+    # One compute thread beside one data worker: on 2 cores this ran 9 steps/s where torch's
+    # default threads with in-process loading ran 3 (the data loader holds half of each step).
+    threads = {k: str(args.torch_threads) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", **threads}
     started = time.time()
     subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *command], env=env,
                    check=True)
@@ -78,45 +102,108 @@ def evaluate(dataset: Path, info: dict, out: Path, args) -> dict:
     return json.loads(report.read_text())
 
 
+def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -> Path:
+    """``folder/dataset``: ``evaluations`` of ``run``'s search re-targeted to ``poses`` object
+    poses, made by the pipeline's commands (each skips what is already current)."""
+    import pandas as pd
+
+    from pipeline.atomic import write_text
+    from pipeline.rundir import RunDir
+
+    generated = RunDir(run).generate
+    manifest = json.loads(generated.manifest.read_text())
+    successes = pd.read_csv(generated.successes)
+    chosen = successes[successes["evaluation"].isin(evaluations)]
+    missing = sorted(set(evaluations) - set(chosen["evaluation"]))
+    if missing:
+        raise SystemExit(f"--evaluations {missing}: not successes of {run}")
+    table = folder / "grasps.csv"
+    write_text(table, chosen.to_csv(index=False))
+    k, config = str(len(chosen)), manifest["config"]
+    common = ["--robot", config["robot"], "--object", config["object"], "--run-dir",
+              str(folder / "run"), "--protocol", "fast", "--init-from", str(table),
+              "--initial-population", k, "--budget", k, "--batch-size", k]
+    replay = ["--poses", str(poses), "--robustness-trials", "0", "--workers", "2"]
+    for command in (["generate"], ["replay", *replay],
+                    ["export", *replay, "--dataset-dir", str(folder / "dataset")]):
+        subprocess.run([sys.executable, "-m", "pipeline", *command, *common], check=True)
+    return folder / "dataset"
+
+
+def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
+    """The train episodes that start from the object's resting pose (not re-targeted)."""
+    import pandas as pd
+
+    frame = pd.read_parquet(dataset / "lerobot" / "episodes_qd.parquet")
+    if "pose" in frame:
+        frame = frame[[not np.any(pose) for pose in frame["pose"]]]
+    return sorted(set(frame["episode_index"].astype(int)) & set(train_split))
+
+
 def main() -> None:
     from pipeline.poses import DEFAULT_REGION
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("dataset", type=Path)
+    parser.add_argument("dataset", type=Path, nargs="?", help="an exported dataset folder")
+    parser.add_argument("--from-run", type=Path, help="build the dataset from this run's grasps")
+    parser.add_argument("--evaluations", default="", help="with --from-run: which successes")
+    parser.add_argument("--poses", type=int, default=100, help="with --from-run: poses per grasp")
     parser.add_argument("--demos", default="4,16,64", help="numbers of train episodes")
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--save-freq", type=int, default=1000)
     parser.add_argument("--log-freq", type=int, default=100)
-    parser.add_argument("--batch-size", type=int, default=8)
+    parser.add_argument("--batch-size", type=int, default=32)
     parser.add_argument("--episodes", type=int, default=50, help="evaluation rollouts per n")
     parser.add_argument("--pose-region", default=DEFAULT_REGION)
     parser.add_argument("--seed", type=int, default=0, help="episode subset and training seed")
     parser.add_argument("--eval-seed", type=int, default=1000)
+    parser.add_argument("--fixed-pose", action="store_true",
+                        help="also train on the resting-pose train episodes only (baseline)")
+    parser.add_argument("--num-workers", type=int, default=1, help="lerobot-train data workers")
+    parser.add_argument("--torch-threads", type=int, default=1, help="training's compute threads")
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--policy-args", default="", help="extra lerobot-train flags")
+    parser.add_argument("--policy-args", default=SMALL_ACT,
+                        help="lerobot-train policy flags (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    dataset = args.dataset
+    if (args.dataset is None) == (args.from_run is None):
+        parser.error("give DATASET_DIR or --from-run RUN --evaluations ..., not both")
+    out = args.out or Path("runs") / "policy_from_data" / (
+        args.dataset.name if args.dataset else args.from_run.parent.name)
+    dataset = args.dataset or build_dataset(
+        args.from_run, [int(e) for e in args.evaluations.split(",") if e], args.poses,
+        out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())
     train_split = json.loads((dataset / "lerobot" / "splits.json").read_text())["train"]
     order = [int(i) for i in np.random.default_rng(args.seed).permutation(train_split)]
-    out = args.out or Path("runs") / "policy_from_data" / f"{info['robot']}__{info['object']}"
-    rows = []
-    for n in sorted({min(int(k), len(order)) for k in args.demos.split(",") if k}):
-        folder = out / f"n{n}"
-        seconds = train(dataset, info, sorted(order[:n]), folder, args)
+    subsets = [(f"n{n}", sorted(order[:n]))
+               for n in sorted({min(int(k), len(order)) for k in args.demos.split(",") if k})]
+    if args.fixed_pose:
+        subsets.append(("fixed", resting_pose_episodes(dataset, train_split)))
+    results = out / "results.json"
+    # Rows by subset, kept from earlier runs: subsets can train in parallel processes.
+    rows = {r["subset"]: r for r in (json.loads(results.read_text())["rows"]
+                                     if results.is_file() else [])}
+    for name, episodes in subsets:
+        folder = out / name
+        seconds = train(dataset, info, episodes, folder, args)
         report = evaluate(dataset, info, folder, args)
-        rows.append({"demos": n, "steps": args.steps, "train_seconds_this_run": round(seconds),
-                     **{k: report[k] for k in ("episodes", "successes", "success_rate",
-                                               "success_ci95")}})
-        write_json(out / "results.json", {"dataset": str(dataset), "settings": vars(args)
-                                          | {"dataset": str(dataset), "out": str(out)},
-                                          "rows": rows})
-    print("\n| demos | steps | successes | rate | 95 % Wilson |\n|---|---|---|---|---|")
+        rows[name] = {"subset": name, "demos": len(episodes), "steps": args.steps,
+                      "train_seconds_this_run": round(seconds),
+                      "settings": vars(args) | {"dataset": str(dataset), "out": str(out)},
+                      **{k: report[k] for k in ("episodes", "successes", "success_rate",
+                                                "success_ci95")}}
+        if results.is_file():  # another process may have finished a subset meanwhile
+            rows = {r["subset"]: r for r in json.loads(results.read_text())["rows"]} | {
+                name: rows[name]}
+        write_json(results, {"dataset": str(dataset), "rows": list(rows.values())})
+    rows = list(rows.values())
+    print("\n| subset | demos | steps | successes | rate | 95 % Wilson |\n" + "|---" * 6 + "|")
     for row in rows:
         low, high = row["success_ci95"]
-        print(f"| {row['demos']} | {row['steps']} | {row['successes']}/{row['episodes']} | "
-              f"{row['success_rate']:.0%} | [{low:.0%}, {high:.0%}] |")
+        print(f"| {row['subset']} | {row['demos']} | {row['steps']} | "
+              f"{row['successes']}/{row['episodes']} | {row['success_rate']:.0%} | "
+              f"[{low:.0%}, {high:.0%}] |")
 
 
 if __name__ == "__main__":

@@ -102,9 +102,11 @@ def decomposition(visual_obj: Path, collision_obj: Path, path: Path,
     save_png(figure, path)
 
 
-def pose_distribution(transfer: dict, path: Path) -> None:
+def pose_distribution(transfer: dict, path: Path,
+                      colour: str = "transfer rate (share of grasps)") -> None:
     """The object poses of the pose-diverse demos, seen from above: each pose's offset from the
-    resting position (arrow: its yaw), coloured by the share of grasps that transferred there."""
+    resting position (arrow: its yaw), coloured by the share of grasps that transferred there
+    (or by what ``colour`` names: a policy's success there, 1 or 0)."""
     poses = transfer["per_pose"]
     dx = np.array([p["dx"] for p in poses]) * 100
     dy = np.array([p["dy"] for p in poses]) * 100
@@ -114,7 +116,7 @@ def pose_distribution(transfer: dict, path: Path) -> None:
     axis.quiver(dx, dy, np.cos(yaw), np.sin(yaw), color="0.6", width=0.004, scale=25)
     points = axis.scatter(dx, dy, c=rate, cmap="viridis", vmin=0, vmax=1, s=40, zorder=3)
     axis.scatter([0], [0], marker="+", color="k", s=80, label="resting pose")
-    figure.colorbar(points, label="transfer rate (share of grasps)")
+    figure.colorbar(points, label=colour)
     region = transfer["region"]
     axis.add_patch(plt.Rectangle((region["dx"][0] * 100, region["dy"][0] * 100),
                                  (region["dx"][1] - region["dx"][0]) * 100,

@@ -23,7 +23,7 @@ from pipeline.errors import UserError
 from pipeline.poses import PoseRegion
 from pipeline.stats import wilson_interval
 
-MCAP_NAME, REPORT_NAME = "rollouts.mcap", "report.json"
+MCAP_NAME, REPORT_NAME, POSES_NAME = "rollouts.mcap", "report.json", "poses.png"
 
 
 @dataclass(frozen=True)
@@ -138,8 +138,9 @@ def nearest(pose: list[float], seen: np.ndarray) -> dict:
 def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: PolicyEvalOptions,
                     out: Path, dataset: Path | None = None,
                     log: Callable[[str], None] = print) -> dict:
-    """Roll the policy out on ``options.episodes`` held-out poses; writes ``report.json`` and
-    the first ``options.record`` rollouts as ``rollouts.mcap`` into ``out``; returns the report.
+    """Roll the policy out on ``options.episodes`` held-out poses; writes ``report.json``, the
+    first ``options.record`` rollouts as ``rollouts.mcap`` and ``poses.png`` (each pose seen
+    from above, coloured by the outcome) into ``out``; returns the report.
     """
     import gymnasium as gym
 
@@ -175,6 +176,13 @@ def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: Polic
               "cameras": cameras, "mcap": MCAP_NAME if recorded else None,
               "per_episode": episodes}
     write_json(out / REPORT_NAME, report)
+    if episodes:
+        from pipeline.plots import pose_distribution
+
+        outcomes = [{"dx": e["pose"][0], "dy": e["pose"][1], "dyaw": e["pose"][2],
+                     "rate": float(e["success"])} for e in episodes]
+        pose_distribution({"per_pose": outcomes, "region": vars(options.region)},
+                          out / POSES_NAME, colour="policy success (1) or failure (0)")
     return report
 
 

@@ -85,4 +85,4 @@ def cmd_policy_eval(args: argparse.Namespace) -> None:
     low, high = report["success_ci95"]
     print(f"policy-eval: {report['successes']}/{report['episodes']} successes "
           f"({report['success_rate']:.1%}, 95 % Wilson [{low:.1%}, {high:.1%}]) on held-out "
-          f"poses; report in {Path(out) / 'report.json'}")
+          f"poses; report in {Path(out) / 'report.json'}, poses.png beside it")

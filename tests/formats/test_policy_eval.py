@@ -39,6 +39,7 @@ def test_policy_eval_rolls_a_trained_policy_out_and_reports_a_rate(act_checkpoin
     with open(out / "rollouts.mcap", "rb") as handle:
         topics = {channel.topic for _, channel, _ in make_reader(handle).iter_messages()}
     assert {"/tf", "/joint_states", "/events"} <= topics
+    assert (out / "poses.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "successes" in capsys.readouterr().out
 
 

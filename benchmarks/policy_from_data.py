@@ -167,12 +167,13 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     if (args.dataset is None) == (args.from_run is None):
-        parser.error("give DATASET_DIR or --from-run RUN --evaluations ..., not both")
+        parser.error("give one of DATASET_DIR and --from-run RUN --evaluations ...")
+    evaluations = [int(e) for e in args.evaluations.split(",") if e]
+    if args.from_run is not None and not evaluations:
+        parser.error("--from-run needs --evaluations: the run's successes to re-target")
     out = args.out or Path("runs") / "policy_from_data" / (
         args.dataset.name if args.dataset else args.from_run.parent.name)
-    dataset = args.dataset or build_dataset(
-        args.from_run, [int(e) for e in args.evaluations.split(",") if e], args.poses,
-        out / "data")
+    dataset = args.dataset or build_dataset(args.from_run, evaluations, args.poses, out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())
     train_split = json.loads((dataset / "lerobot" / "splits.json").read_text())["train"]
     order = [int(i) for i in np.random.default_rng(args.seed).permutation(train_split)]

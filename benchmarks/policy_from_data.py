@@ -140,6 +140,13 @@ def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
     return sorted(set(frame["episode_index"].astype(int)) & set(train_split))
 
 
+def _rows(results: Path) -> dict[str, dict]:
+    """The rows of ``results.json`` by subset (none yet: empty)."""
+    if not results.is_file():
+        return {}
+    return {row["subset"]: row for row in json.loads(results.read_text())["rows"]}
+
+
 def main() -> None:
     from pipeline.poses import DEFAULT_REGION
 
@@ -182,21 +189,17 @@ def main() -> None:
     if args.fixed_pose:
         subsets.append(("fixed", resting_pose_episodes(dataset, train_split)))
     results = out / "results.json"
-    # Rows by subset, kept from earlier runs: subsets can train in parallel processes.
-    rows = {r["subset"]: r for r in (json.loads(results.read_text())["rows"]
-                                     if results.is_file() else [])}
+    rows = _rows(results)  # finished earlier, or by another process training other subsets
     for name, episodes in subsets:
         folder = out / name
         seconds = train(dataset, info, episodes, folder, args)
         report = evaluate(dataset, info, folder, args)
-        rows[name] = {"subset": name, "demos": len(episodes), "steps": args.steps,
-                      "train_seconds_this_run": round(seconds),
-                      "settings": vars(args) | {"dataset": str(dataset), "out": str(out)},
-                      **{k: report[k] for k in ("episodes", "successes", "success_rate",
-                                                "success_ci95")}}
-        if results.is_file():  # another process may have finished a subset meanwhile
-            rows = {r["subset"]: r for r in json.loads(results.read_text())["rows"]} | {
-                name: rows[name]}
+        row = {"subset": name, "demos": len(episodes), "steps": args.steps,
+               "train_seconds_this_run": round(seconds),
+               "settings": vars(args) | {"dataset": str(dataset), "out": str(out)},
+               **{k: report[k] for k in ("episodes", "successes", "success_rate",
+                                         "success_ci95")}}
+        rows = _rows(results) | {name: row}  # re-read: another process may have written
         write_json(results, {"dataset": str(dataset), "rows": list(rows.values())})
     rows = list(rows.values())
     print("\n| subset | demos | steps | successes | rate | 95 % Wilson |\n" + "|---" * 6 + "|")

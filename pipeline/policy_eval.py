@@ -175,7 +175,6 @@ def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: Polic
               "region": vars(options.region), "seeds": [options.seed, options.seed + n - 1],
               "cameras": cameras, "mcap": MCAP_NAME if recorded else None,
               "per_episode": episodes}
-    write_json(out / REPORT_NAME, report)
     if episodes:
         from pipeline.plots import pose_distribution
 
@@ -183,6 +182,7 @@ def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: Polic
                      "rate": float(e["success"])} for e in episodes]
         pose_distribution({"per_pose": outcomes, "region": vars(options.region)},
                           out / POSES_NAME, colour="policy success (1) or failure (0)")
+    write_json(out / REPORT_NAME, report)  # last: a report means the evaluation is complete
     return report
 
 

@@ -69,17 +69,18 @@ def replace_dir(staging: Path, destination: Path) -> None:
     # A fresh, empty folder to rename over (unique, so a leftover of a killed run never clashes).
     old = Path(tempfile.mkdtemp(prefix=f".{destination.name}.old-", dir=destination.parent))
     had_old = False
-    try:
-        destination.rename(old)
-        had_old = True
-    except FileNotFoundError:
-        pass
-    try:
-        staging.rename(destination)
-    except BaseException:
-        if had_old and not destination.exists():
-            old.rename(destination)
-        raise
+    try:  # one try for both renames: a failed first rename must not leave ``old`` behind
+        try:
+            destination.rename(old)
+            had_old = True
+        except FileNotFoundError:
+            pass
+        try:
+            staging.rename(destination)
+        except BaseException:
+            if had_old and not destination.exists():
+                old.rename(destination)
+            raise
     finally:
         if old.exists():
             shutil.rmtree(old, ignore_errors=True)

@@ -63,16 +63,41 @@ def dataset_run_dir(info: dict) -> str | None:
     return str(Path(archive).resolve().parent.parent) if archive else None
 
 
-def is_our_dataset(folder: Path) -> bool:
-    """Whether ``folder`` is a dataset this tool exported: its ``dataset_info.json`` names us as
-    producer, or (exports from before the marker) has the keys only our exports write."""
+#: What exports from before ``export_files.json`` wrote, by name: the formats, the scene, the
+#: card, its plots (the pictures a dataset_info.json names come on top).
+LEGACY_DATASET_FILES = ("dataset_info.json", "README.md", "grasps_robomimic.hdf5", "grasps.mcap",
+                        "coverage.png", "success_heatmap.png", "touch_points.png",
+                        "trajectories.png", "pose_distribution.png")
+LEGACY_DATASET_FOLDERS = ("lerobot", "scene")
+
+
+def _dataset_info(folder: Path) -> dict | None:
     try:
         info = json.loads((Path(folder) / "dataset_info.json").read_text())
     except (OSError, ValueError):
-        return False
-    if not isinstance(info, dict):
-        return False
-    return info.get("producer") == PRODUCER or {"formats", "lerobot_repo_id", "stages"} <= set(info)
+        return None
+    return info if isinstance(info, dict) else None
+
+
+def legacy_dataset_entries(folder: Path) -> list[str] | None:
+    """The top-level files and folders an export from before ``export_files.json`` wrote in
+    ``folder``, or None when it is not such a dataset.
+
+    Such a dataset is one whose ``dataset_info.json`` names us as producer (or has the keys only
+    our exports wrote) next to the LeRobot dataset export always wrote: a ``dataset_info.json``
+    copied into a folder of one's own does not make it ours. Only the names export used are
+    ours; everything else in the folder (a trained policy, notes) is the user's.
+    """
+    folder = Path(folder)
+    info = _dataset_info(folder)
+    if info is None or not (info.get("producer") == PRODUCER
+                            or {"formats", "lerobot_repo_id", "stages"} <= set(info)):
+        return None
+    if not (folder / "lerobot" / "meta" / "info.json").is_file():
+        return None
+    pictures = [p for p in info.get("pictures") or [] if isinstance(p, str)
+                and Path(p).name == p and p not in ("..", ".")]
+    return [*LEGACY_DATASET_FILES, *pictures, *LEGACY_DATASET_FOLDERS]
 
 
 def unrecorded_input(key: str, previous: dict, suffix: str) -> bool:

@@ -79,7 +79,7 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
     if previous is not None:
         then = stage.normalize(previous.get("config", {}))
         changed = _changed(then, settings)
-        missing = _missing_outputs(stage, config, context.run)
+        missing = stage.stale(config, context.run)
         log = context.log
         if not changed and not missing:
             log(f"{stage.name}: up to date ({folder.path}), skipped")
@@ -87,7 +87,9 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
         if not changed:
             # Deleted by hand (a dataset, the asset cache): make them again. generate rebuilds
             # its files from its checkpoint without searching again.
-            log(f"{stage.name}: {missing[0]} is missing, rerunning")
+            log(f"{stage.name}: {missing[0]}"
+                + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+                + ", rerunning")
         elif all(key.endswith(INPUT_SUFFIX) for key in changed):
             # Only an input changed (an upstream stage reran): these outputs are stale.
             log(f"{stage.name}: its inputs changed ({', '.join(changed)}), rerunning")
@@ -108,10 +110,6 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
     write_json(folder.manifest, manifest)
     return manifest
-
-
-def _missing_outputs(stage: Stage, config: Any, run: RunDir) -> list[Path]:
-    return [p for p in stage.outputs(config, run) if not Path(p).exists()]
 
 
 def describe_changes(keys: list[str], previous: dict, config: dict) -> str:

@@ -80,6 +80,20 @@ class Stage(ABC):
         """Files a finished run left; one missing means the stage runs again."""
         return []
 
+    def stale(self, config: Any, run: RunDir) -> list[str]:
+        """Why a finished run's outputs cannot be reused (missing, or changed since the stage
+        wrote them); empty when they can. The default checks that ``outputs`` exist."""
+        return [f"{p} is missing" for p in self.outputs(config, run) if not Path(p).exists()]
+
+    def preflight(self, config: Any, context: StageContext) -> None:
+        """Checks that need the run folder, made for every stage of a command before the first
+        one runs (a destination that will be refused must be refused before the search).
+
+        Raises:
+            UserError: the stage would refuse to run.
+        """
+        return None
+
     def identity(self, run: RunDir) -> str | None:
         """What downstream stages were made from; None: the manifest's config hash."""
         return None

@@ -1,7 +1,10 @@
 """Stage 5, export: validated grasps → LeRobot v3.0, HDF5 (robomimic) and MCAP, card, plots.
 
-The dataset is built in a temporary folder beside its destination and renamed at the end, so an
-interrupted or failed export leaves nothing that looks complete.
+The dataset is built in a temporary folder beside its destination, listed with its hashes
+(``export_files.json``) and moved into place file by file: only files an earlier export wrote are
+replaced, everything else in the folder stays (``pipeline.dataset_files``). An interrupted or
+failed export leaves nothing that looks complete, and a finished dataset whose files were
+deleted or changed is exported again.
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline import compat
-from pipeline.atomic import replace_dir, write_json, write_text
+from pipeline import compat, dataset_files
+from pipeline.atomic import write_json, write_text
 from pipeline.card import card_text, write_plots
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
@@ -48,11 +51,18 @@ def default_dataset_dir(robot: str, object_spec: str) -> Path:
     return Path("datasets") / robot_name(robot) / Path(object_spec).stem
 
 
+def _run_root(run_dir: Path | RunDir) -> str:
+    return str((run_dir if isinstance(run_dir, RunDir) else RunDir(run_dir)).root.resolve())
+
+
 def exported_from(destination: Path, run_dir: Path | RunDir) -> bool:
     """Whether the dataset at ``destination`` is an earlier export of this run: same run
-    directory, and a generate run of the same config that has only grown (``--extend``). Then it
-    is stale output of this run and may be replaced without ``--force``."""
+    directory, and a generate run of the same config that has only grown (``--extend``); or an
+    export of this run that was killed while it replaced the dataset. Then it is stale output of
+    this run and may be replaced without ``--force``."""
     run = run_dir if isinstance(run_dir, RunDir) else RunDir(run_dir)
+    if dataset_files.interrupted_run(destination) == _run_root(run):
+        return True
     try:
         info = json.loads((Path(destination) / "dataset_info.json").read_text())
         then = compat.generate_settings(stage_config(info["stages"]["generate"]["config"]))
@@ -61,9 +71,21 @@ def exported_from(destination: Path, run_dir: Path | RunDir) -> bool:
         return False
     now = (read_manifest(run, "generate") or {}).get("config")
     now = None if now is None else compat.generate_settings(stage_config(now))
-    return (source == str(run.root.resolve()) and now is not None
+    return (source == _run_root(run) and now is not None
             and {**then, "budget": now.get("budget")} == now
             and then.get("budget", 0) <= now.get("budget", 0))
+
+
+def _source_run(destination: Path) -> str | None:
+    """The run directory the dataset at ``destination`` came from, as far as it says."""
+    interrupted = dataset_files.interrupted_run(destination)
+    if interrupted is not None:
+        return interrupted
+    try:
+        return compat.dataset_run_dir(json.loads((destination / "dataset_info.json")
+                                                 .read_text()))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
 
 
 class Export(Stage):
@@ -85,12 +107,19 @@ class Export(Stage):
         if not 0.0 <= args.valid_fraction < 1.0:
             raise UserError(f"--valid-fraction must be in [0, 1), got {args.valid_fraction}")
         destination = Path(args.dataset_dir or default_dataset_dir(args.robot, args.object))
-        if destination.exists() and not destination.is_dir():
-            raise UserError(f"--dataset-dir {destination} is a file; choose a folder")
-        if destination.exists() and not compat.is_our_dataset(destination):  # before any search
-            raise _foreign(destination)
+        dataset_files.check_replaceable(destination.resolve())  # before any search
         return ExportConfig(args.robot, args.object, Path(destination), args.clean_only,
                             args.valid_fraction)
+
+    def preflight(self, config: ExportConfig, context: StageContext) -> None:
+        """A dataset of another run is refused before the search, not after it."""
+        destination = config.dataset_dir.resolve()
+        dataset_files.check_replaceable(destination)
+        if context.forced(self.name) or not dataset_files.is_dataset(destination):
+            return
+        source = _source_run(destination)
+        if source != _run_root(context.run):
+            raise _other_dataset(config.dataset_dir, context.run)
 
     def settings(self, config: ExportConfig, run: RunDir) -> dict:
         grasps = run.replay.grasps
@@ -103,9 +132,12 @@ class Export(Stage):
                                               .get("config_hash") for name in CARD_STAGES])}
 
     def outputs(self, config: ExportConfig, run: RunDir) -> list[Path]:
-        """The dataset folder lives outside the run directory; deleting it means export
-        again."""
-        return [config.dataset_dir / "dataset_info.json"]
+        """The dataset folder lives outside the run directory: its file list is written last."""
+        return [config.dataset_dir / dataset_files.LIST_NAME]
+
+    def stale(self, config: ExportConfig, run: RunDir) -> list[str]:
+        """A dataset is reused only when every file export listed is there, unchanged."""
+        return dataset_files.damage(config.dataset_dir)
 
     def run(self, config: ExportConfig, context: StageContext) -> dict:
         return export(config, context)
@@ -121,52 +153,51 @@ def _env_args(cfg, manifest: dict) -> dict:
 
 
 def export(config: ExportConfig, context: StageContext) -> dict:
-    """Write the dataset into a staging folder, then rename it into place; returns the
+    """Write the dataset into a staging folder, then move its files into place; returns the
     manifest's outputs.
 
     Raises:
-        UserError: no replayed grasps, or the destination holds something else.
+        UserError: no replayed grasps, or the destination holds something export may not
+            replace (someone else's files, another run's dataset without --force).
     """
     run, grasps = context.run, context.run.replay.grasps
     if not grasps.exists():
         raise UserError(f"no replayed grasps at {grasps}; run the replay stage first")
-    destination = config.dataset_dir
+    # A symbolic link to a dataset folder: the files move inside the folder it points to.
+    destination = config.dataset_dir.resolve()
     with exclusive(destination.parent, "dataset destination",
-                   lock_name=f".{destination.name}.lock", shown=destination):
-        _check_destination(destination, run, context.forced(Export.name))
+                   lock_name=f".{destination.name}.lock", shown=config.dataset_dir):
+        _check_destination(destination, run, context.forced(Export.name), config.dataset_dir)
         remove_stale_staging(destination)
         staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
         staging.mkdir(parents=True)
         try:
             demos, cameras = _write_dataset(staging, config, run)
-            replace_dir(staging, destination)
+            dataset_files.seal(staging)
+            dataset_files.install(staging, destination)
         finally:
             shutil.rmtree(staging, ignore_errors=True)
-    context.log(f"export: {demos} grasps → {destination} (LeRobot, HDF5, MCAP, scene, card, plots"
-                + (f", images from {', '.join(cameras)})" if cameras else ")"))
-    return {"dataset": str(destination), "demos": demos}
+    context.log(f"export: {demos} grasps → {config.dataset_dir} (LeRobot, HDF5, MCAP, scene, "
+                "card, plots" + (f", images from {', '.join(cameras)})" if cameras else ")"))
+    return {"dataset": str(config.dataset_dir), "demos": demos}
 
 
-def _check_destination(destination: Path, run: RunDir, forced: bool) -> None:
-    """Refuse to replace anything but a dataset this tool wrote; without --force, anything but
-    an earlier export of this run.
+def _check_destination(destination: Path, run: RunDir, forced: bool, shown: Path) -> None:
+    """Refuse to write anywhere but an empty or new folder or a dataset this tool wrote;
+    without --force, anywhere but an earlier export of this run.
 
     Raises:
         UserError: the destination holds something else.
     """
-    if not destination.exists():
-        return
-    if not compat.is_our_dataset(destination):
-        raise _foreign(destination)
-    if not forced and not exported_from(destination, run):
-        raise UserError(f"{destination} holds another qd-grasp dataset, not an earlier export "
-                        f"of {run}; pass --force export to replace it")
+    dataset_files.check_replaceable(destination)
+    if (dataset_files.is_dataset(destination) and not forced
+            and not exported_from(destination, run)):
+        raise _other_dataset(shown, run)
 
 
-def _foreign(destination: Path) -> UserError:
-    return UserError(f"{destination} exists and is not a qd-grasp dataset (no dataset_info.json "
-                     f"of ours); refusing to replace it whatever the flags; choose another "
-                     f"--dataset-dir or move it away")
+def _other_dataset(destination: Path, run: RunDir) -> UserError:
+    return UserError(f"{destination} holds another qd-grasp dataset, not an earlier export of "
+                     f"{run}; pass --force export to replace it")
 
 
 def remove_stale_staging(destination: Path) -> None:

@@ -129,6 +129,8 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     context = StageContext(RunDir(run_dir), force, log, by_name)
     manifests: dict[str, dict] = {}
     with exclusive(Path(run_dir), "run folder"):
+        for name in names:  # every refusal that can be known now, before the first stage runs
+            by_name[name].preflight(configs[name], context)
         for name in names:
             manifests[name] = run_stage(by_name[name], configs[name], context)
     return manifests

@@ -96,7 +96,7 @@ def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     (run_dir / "generate" / "metrics.csv").unlink()
     assert main(base) == 0
     out = capsys.readouterr().out
-    assert f"export: {tmp_path / 'dataset' / 'dataset_info.json'} is missing, rerunning" in out
+    assert f"export: {tmp_path / 'dataset' / 'export_files.json'} is missing, rerunning" in out
     assert "generate: resuming at 8/8 evaluations" in out  # rebuilt from its checkpoint
     assert (tmp_path / "dataset" / "dataset_info.json").exists()
     assert (run_dir / "generate" / "metrics.csv").exists()

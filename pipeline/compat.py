@@ -53,6 +53,12 @@ def generate_checkpoint_key(settings: dict) -> dict:
     return key
 
 
+def checkpoint_upstreams(stages_hash: str | None) -> tuple[str, ...]:
+    """Upstream hashes an older checkpoint may carry for today's: before the robot's content
+    was recorded, a checkpoint's upstream was the upstream stages' hash alone."""
+    return () if stages_hash is None else (stages_hash,)
+
+
 def dataset_run_dir(info: dict) -> str | None:
     """The run directory a dataset was exported from (``dataset_info.json``). Datasets exported
     before ``run_dir`` was recorded name it through their success archive's path

@@ -18,6 +18,7 @@ from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, upstream_sha256
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.fidelity import FULL, Fidelity
+from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from pipeline.stats import wilson_interval
@@ -67,7 +68,7 @@ class Difficulty(Stage):
     def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
         return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
                 "seed": config.seed, "evaluation_version": EVALUATION_VERSION,
-                **fidelity_settings(config.fidelity)}
+                **fidelity_settings(config.fidelity), **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
         return compat.evaluation_settings(settings)

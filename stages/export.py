@@ -26,6 +26,7 @@ from pipeline.lock import exclusive
 from pipeline.provenance import provenance
 from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, stage_config
+from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import (
     SIM_HZ,
     SIM_STEPS_PER_CONTROL,
@@ -125,7 +126,7 @@ class Export(Stage):
         grasps = run.replay.grasps
         return {"robot": config.robot, "object": config.object,
                 "clean_only": config.clean_only, "valid_fraction": config.valid_fraction,
-                "dataset_dir": str(config.dataset_dir),
+                "dataset_dir": str(config.dataset_dir), **robot_identity(config.robot),
                 "grasps_sha256": file_sha256(grasps) if grasps.exists() else None,
                 # The card describes every earlier stage, so their configs are inputs too.
                 "stages_sha256": config_hash([(read_manifest(run, name) or {})

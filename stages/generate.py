@@ -29,6 +29,7 @@ from pipeline.runner import config_hash, upstream_sha256
 from pipeline.seeding import make_seeding, read_seeding_options, seeding_settings
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.fidelity import FULL, Fidelity
+from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import (
@@ -99,6 +100,12 @@ def _settings(config: GenerateConfig) -> dict:
             "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
 
 
+def _search(settings: dict) -> dict:
+    """Settings without the robot's content hash: what a checkpoint of the search is keyed by
+    (the hash travels in its upstream)."""
+    return {k: v for k, v in settings.items() if k != "robot_sha256"}
+
+
 def _digest(settings: dict) -> str:
     """What checkpoints are keyed by (a search of default options keeps its older key)."""
     return config_hash(compat.generate_checkpoint_key(settings))
@@ -142,7 +149,9 @@ class Generate(Stage):
                                execution=execution(args), fidelity=protocol_fidelity(args))
 
     def settings(self, config: GenerateConfig, run: RunDir) -> dict:
-        return _settings(config)
+        # The robot's content is an input: checkpoints are keyed by the search's settings
+        # and carry it in their upstream hash (``_upstream``).
+        return {**_settings(config), **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
         return compat.generate_settings(settings)
@@ -159,6 +168,7 @@ class Generate(Stage):
             UserError: not --extend, or no usable checkpoint of the finished run (a pickled or
                 damaged one raises its own line).
         """
+        previous, current = _search(previous), _search(current)
         old_budget = previous.get("budget", 0)
         if {**previous, "budget": current["budget"]} != current or old_budget >= config.budget:
             return False
@@ -181,7 +191,9 @@ class Generate(Stage):
         """
         folder, log = context.run.generate.path, context.log
         digest = _digest(_settings(config))
-        upstream = upstream_sha256(context.run, self.requires, context.stages)
+        stages_hash = upstream_sha256(context.run, self.requires, context.stages)
+        # What the search ran on: the object (ingest) and the robot's content.
+        upstream = config_hash({"stages": stages_hash, **robot_identity(config.robot)})
         fresh = new_state(digest, method, load_robot_config(config.robot), config.seed)
         saved = None
         if context.forced(self.name):  # --force generate searches again, whatever is there
@@ -192,8 +204,10 @@ class Generate(Stage):
             log("generate: the checkpoint was written by an older version of the search code; "
                 "starting over")
             saved = None
-        if saved is not None and saved.upstream not in (None, upstream):
-            log("generate: the object changed since the checkpoint was written; starting over")
+        accepted = (None, upstream, *compat.checkpoint_upstreams(stages_hash))
+        if saved is not None and saved.upstream not in accepted:
+            log("generate: the object or the robot changed since the checkpoint was written; "
+                "starting over")
             saved = None
         state = fresh if saved is None else _resumable(saved, fresh, config, digest, folder, log)
         state.budget = config.budget  # lets a later rerun name the budget it was heading for

@@ -15,6 +15,7 @@ from pipeline.errors import UserError
 from pipeline.mesh import DecompositionParams
 from pipeline.objects import FORMAT, ingest_object
 from pipeline.rundir import RunDir
+from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stage import Stage, StageContext
 
@@ -80,7 +81,8 @@ class Ingest(Stage):
         spec = str(source.resolve()) if source.exists() else config.object
         ours = {"object": spec, "robot": config.robot, "scale": config.scale,
                 "mass": config.mass, "density": config.density,
-                "vhacd_resolution": config.vhacd_resolution, "format": FORMAT}
+                "vhacd_resolution": config.vhacd_resolution, "format": FORMAT,
+                **robot_identity(config.robot)}
         if source.is_file():  # a user's mesh: edited in place, it is another object
             ours["mesh_sha256"] = file_sha256(source)
         return ours

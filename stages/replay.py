@@ -26,6 +26,7 @@ from pipeline.rundir import RunDir
 from pipeline.runner import config_hash, read_manifest, upstream_sha256
 from pipeline.sim.cameras import check_cameras
 from pipeline.sim.evaluation import EVALUATION_VERSION
+from pipeline.sim.robot_check import robot_identity
 from pipeline.stage import Execution, Stage, StageContext
 from stages.common import (
     PROTOCOLS,
@@ -174,7 +175,7 @@ class Replay(Stage):
         ours = {"robot": config.robot, "object": config.object,
                 "robustness": vars(config.robustness),
                 "success_archive_sha256": file_sha256(source) if source.exists() else None,
-                "evaluation_version": EVALUATION_VERSION}
+                "evaluation_version": EVALUATION_VERSION, **robot_identity(config.robot)}
         if config.poses.count:  # without poses, the settings read as before they existed
             ours["poses"] = {"count": config.poses.count, "seed": config.poses.seed,
                              "region": vars(config.poses.region)}

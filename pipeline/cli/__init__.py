@@ -139,9 +139,9 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
 def _configs(args, names: tuple[str, ...]) -> dict:
     # Every stage's flags are checked before the first one runs: a bad export flag must be
     # reported before the hours of search that come first, not after them.
-    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.robot_check import check_model
 
-    load_robot_config(args.robot)  # raises UserError for unknown robots
+    check_model(args.robot)  # an unknown robot, a bad YAML, indices its model does not have
     _, by_name = _registry()
     return {name: by_name[name].configure(args) for name in names}
 
@@ -186,11 +186,11 @@ def cmd_evaluate(args) -> None:
 
     from pipeline.objects import asset_from_manifest
     from pipeline.sim.evaluation import evaluate
-    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.robot_check import check_model
     from pipeline.sim.scene import World
     from stages.ingest import ingest
 
-    cfg = load_robot_config(args.robot)
+    cfg = check_model(args.robot)
     try:
         genome = np.array([float(x) for x in args.genome.replace(" ", "").split(",") if x])
     except ValueError:

@@ -124,10 +124,10 @@ def cmd_compare(args: argparse.Namespace) -> None:
     from pipeline.cli import run_chain
     from pipeline.comparison import kept_methods, seeds_on_disk, study_runs
     from pipeline.qd.methods import METHODS
-    from pipeline.sim.robot_config import load_robot_config
+    from pipeline.sim.robot_check import check_model
     from pipeline.study_report import write_report
 
-    load_robot_config(args.robot)
+    check_model(args.robot)
     methods, seeds = _methods_and_seeds(args)
     _configs(args, methods[0], seeds[0])  # validates budget and sizes before anything runs
     out = args.out or (Path("runs") / "compare" / args.robot / Path(args.object).stem

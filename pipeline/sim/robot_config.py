@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from pipeline.errors import UserError
 from pipeline.paths import CONFIG_DIR
+from pipeline.sim.robot_schema import check_robot, read_robot_yaml
 
 SIM_STEPS_PER_CONTROL = 10  #: (ref) one control step = 10 pybullet steps at 240 Hz
 SIM_HZ = 240.0
@@ -73,19 +73,6 @@ def available_robots() -> list[str]:
     return sorted(p.stem for p in (CONFIG_DIR / "robots").glob("*.yaml"))
 
 
-# The keys a robot YAML must have, each with the type its value must be (schema check).
-_NUMBER = (int, float)
-SCHEMA = {"name": str, "kind": str, "model": str, "base_position": list,
-          "base_orientation": list, "arm_joints": list, "initial_arm_positions": list,
-          "arm_forces": list, "arm_max_velocity": _NUMBER, "ik_rest_pose": list,
-          "fingers": dict, "finger_force": _NUMBER, "finger_max_velocity": _NUMBER,
-          "finger_lateral_friction": _NUMBER, "contact_links": (list, str),
-          "disabled_collision_pairs": list, "episode_sim_steps": int,
-          "hold_control_steps": int, "workspace": dict, "energy_bounds": list,
-          "object_position": list, "table_top_z": _NUMBER}
-KINDS = ("wsg50", "allegro")
-
-
 def robot_config_path(name: str) -> Path:
     """``configs/robots/<name>.yaml`` for a known robot name, or an explicit ``.yaml`` path.
 
@@ -111,32 +98,16 @@ def robot_name(name: str) -> str:
     return Path(name).stem if name.endswith((".yaml", ".yml")) else name
 
 
-def _checked(raw: object, path: Path) -> dict:
-    if not isinstance(raw, dict):
-        raise UserError(f"{path} is not a robot description (a YAML mapping)")
-    missing = sorted(set(SCHEMA) - set(raw))
-    if missing:
-        raise UserError(f"{path} is not a robot description: missing {', '.join(missing)}")
-    wrong = sorted(k for k, kind in SCHEMA.items()
-                   if not isinstance(raw[k], kind) or isinstance(raw[k], bool))
-    if wrong:
-        raise UserError(f"{path}: wrong type for {', '.join(wrong)}")
-    if raw["kind"] not in KINDS:
-        raise UserError(f"{path}: kind must be one of {', '.join(KINDS)}, got {raw['kind']!r}")
-    return raw
-
-
 def load_robot_config(name: str) -> RobotConfig:
     """Load ``configs/robots/<name>.yaml`` (or the robot YAML file ``name``).
 
     Raises:
-        UserError: unknown robot (with close matches), or a file that fails the schema check.
+        UserError: unknown robot (with close matches), or a file that fails the schema check
+            (``pipeline.sim.robot_schema``; what needs the model file is checked by
+            ``pipeline.sim.robots.check_model``).
     """
     path = robot_config_path(name)
-    try:
-        raw = _checked(yaml.safe_load(path.read_text()), path)
-    except yaml.YAMLError as exc:
-        raise UserError(f"{path} is not valid YAML ({str(exc).splitlines()[0]})") from None
+    raw = check_robot(read_robot_yaml(path), path)
     ws = raw["workspace"]
     return RobotConfig(
         name=raw["name"], kind=raw["kind"], model=raw["model"],

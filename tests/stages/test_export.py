@@ -128,3 +128,54 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys, p
                  "decomposition.png"):
         assert (dataset / name).stat().st_size > 0
     assert "![gallery](gallery.png)" in card and "![gallery](gallery.gif)" in card
+
+
+def _tiny_dataset(tmp_path, dataset_dir, *extra: str, run: str = "run") -> int:
+    from pipeline.cli import main
+
+    return main(["dataset", "--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "8",
+                 "--batch-size", "4", "--initial-population", "4", "--n-ed", "4",
+                 "--robustness-trials", "0", "--executor", "serial", "--run-dir",
+                 str(tmp_path / run), "--dataset-dir", str(dataset_dir), *extra])
+
+
+def test_a_rerun_keeps_what_the_user_put_in_the_dataset_and_redoes_what_was_deleted(tmp_path,
+                                                                                   capsys):
+    from pipeline.dataset_files import LIST_NAME, file_table
+
+    dest = tmp_path / "dataset"
+    assert _tiny_dataset(tmp_path, dest) == 0
+    # What the README's lerobot-train recipe once wrote inside the folder, and a user's notes.
+    (dest / "outputs" / "act").mkdir(parents=True)
+    (dest / "outputs" / "act" / "model.safetensors").write_bytes(b"weights")
+    (dest / "lerobot" / "notes.md").write_text("my notes")
+    written = json.loads((dest / LIST_NAME).read_text())["files"]
+    assert set(written) == set(file_table(dest)) - {"outputs/act/model.safetensors",
+                                                    "lerobot/notes.md"}
+    for extra in (["--force", "export"], ["--extend", "--budget", "12"]):
+        assert _tiny_dataset(tmp_path, dest, *extra) == 0
+        assert (dest / "outputs" / "act" / "model.safetensors").read_bytes() == b"weights"
+        assert (dest / "lerobot" / "notes.md").read_text() == "my notes"
+    capsys.readouterr()
+    (dest / "grasps_robomimic.hdf5").unlink()
+    assert _tiny_dataset(tmp_path, dest, "--budget", "12") == 0
+    out = capsys.readouterr().out
+    assert f"export: {dest / 'grasps_robomimic.hdf5'} is missing, rerunning" in out
+    assert (dest / "grasps_robomimic.hdf5").exists()
+    assert (dest / "outputs" / "act" / "model.safetensors").read_bytes() == b"weights"
+    # Through a symbolic link: the files move inside the folder it points to, nothing is left.
+    link = tmp_path / "link"
+    link.symlink_to(dest)
+    assert _tiny_dataset(tmp_path, link, "--budget", "12", "--force", "export") == 0
+    assert link.is_symlink() and (dest / LIST_NAME).exists()
+    assert not [p for p in tmp_path.iterdir() if ".old-" in p.name or ".partial-" in p.name]
+
+
+def test_a_dataset_of_another_run_is_refused_before_the_search(tmp_path, capsys):
+    dest = tmp_path / "dataset"
+    assert _tiny_dataset(tmp_path, dest) == 0
+    capsys.readouterr()
+    assert _tiny_dataset(tmp_path, dest, run="other") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds another qd-grasp dataset" in err[0]
+    assert not (tmp_path / "other" / "ingest" / "manifest.json").exists()  # nothing ran

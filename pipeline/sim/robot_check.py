@@ -1,0 +1,166 @@
+"""What a robot description says, checked against its model file, and what it is made of.
+
+``check_model`` loads the model once, before any stage runs, and refuses joint or link indices
+and joint names the model does not have (otherwise a worker would fail an hour into a search).
+``robot_sha256`` hashes the description's content and every file it names (model files and
+their meshes), so that an edited YAML or model is a change to every stage that used it, not a
+file path that stayed the same.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import re
+from pathlib import Path
+
+import pybullet_data
+
+from pipeline.errors import UserError
+from pipeline.sim.bullet import pb
+from pipeline.sim.robot_config import RobotConfig, load_robot_config, robot_config_path
+
+_MODEL_SUFFIX = {"wsg50": ".sdf", "allegro": ".urdf"}
+_REFERENCE = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>|filename\s*=\s*[\"']([^\"']+)[\"']")
+_ERP_PACKAGE = "package://example-robot-data/"
+
+
+def model_files(cfg: RobotConfig) -> list[Path]:
+    """The model files the description names: the arm's, and the hand's where it is apart.
+
+    Raises:
+        UserError: one is missing or of the wrong kind.
+    """
+    from pipeline.sim.robots import _example_robot_data_share
+
+    model = Path(pybullet_data.getDataPath()) / cfg.model
+    files = [model]
+    if cfg.kind == "allegro":
+        files.append(_example_robot_data_share() / cfg.raw["hand_model"])
+    for path in files:
+        if not path.is_file():
+            raise UserError(f"robot {cfg.name}: model file {path} does not exist")
+    suffix = _MODEL_SUFFIX[cfg.kind]
+    if model.suffix.lower() != suffix:
+        raise UserError(f"robot {cfg.name}: model must be a {suffix} file for kind "
+                        f"{cfg.kind}, got {cfg.model}")
+    return files
+
+
+def _referenced(model: Path) -> list[Path]:
+    """Files a URDF/SDF names (meshes), resolved as the robot builders resolve them."""
+    from pipeline.sim.robots import _example_robot_data_share
+
+    out = []
+    for groups in _REFERENCE.findall(model.read_text(errors="replace")):
+        name = next(g for g in groups if g)
+        if name.startswith(_ERP_PACKAGE):
+            out.append(_example_robot_data_share() / name[len(_ERP_PACKAGE):])
+        else:
+            out.append(model.parent / name.lstrip("/"))
+    return sorted(set(out))
+
+
+@functools.lru_cache(maxsize=256)
+def _file_digest(path: str, size: int, mtime_ns: int) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
+
+
+def _digest(path: Path) -> str:
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return "missing"
+    return _file_digest(str(path), stat.st_size, stat.st_mtime_ns)
+
+
+def robot_sha256(name: str) -> str:
+    """sha256 of the robot description ``name``: its YAML's bytes, and those of every model
+    file and mesh it names (by their names inside the description, not where they sit).
+
+    Raises:
+        UserError: the robot is unknown, invalid, or names a model file that is missing.
+    """
+    cfg = load_robot_config(name)
+    h = hashlib.sha256(robot_config_path(name).read_bytes())
+    for model in model_files(cfg):
+        h.update(f"\0{model.name}:{_digest(model)}".encode())
+        for path in _referenced(model):
+            shown = (path.relative_to(model.parent) if path.is_relative_to(model.parent)
+                     else path.name)
+            h.update(f"\0{shown}:{_digest(path)}".encode())
+    return h.hexdigest()
+
+
+def robot_identity(name: str) -> dict:
+    """What a stage's settings record of its robot: the content hash (an input, so a changed
+    robot reruns the stage rather than being refused as another config)."""
+    return {"robot_sha256": robot_sha256(name)}
+
+
+def check_model(name: str) -> RobotConfig:
+    """Load robot ``name`` once and check what its description says against the model.
+
+    Raises:
+        UserError: the model cannot be loaded, or an index or name is not in it (every problem
+            in one line).
+    """
+    from pipeline.sim.robots import _load_body
+
+    cfg = load_robot_config(name)
+    model_files(cfg)
+    client = pb.connect(pb.DIRECT)
+    try:
+        try:
+            body = _load_body(cfg, client)
+        except pb.error as exc:
+            raise UserError(f"robot {cfg.name}: pybullet cannot load its model "
+                            f"{cfg.model} ({exc})") from None
+        joints = [pb.getJointInfo(body, j, physicsClientId=client)
+                  for j in range(pb.getNumJoints(body, physicsClientId=client))]
+    finally:
+        pb.disconnect(client)
+    errors = _index_errors(cfg, {j[0]: (j[1].decode(), j[2]) for j in joints})
+    if errors:
+        raise UserError(f"robot {cfg.name} does not match its model {cfg.model}: "
+                        + "; ".join(errors))
+    return cfg
+
+
+def _index_errors(cfg: RobotConfig, joints: dict[int, tuple[str, int]]) -> list[str]:
+    """Indices and names of the description that the model's ``joints`` (index → (name,
+    type)) do not have."""
+    n, errors = len(joints), []
+    movable = {j for j, (_, jtype) in joints.items() if jtype != pb.JOINT_FIXED}
+
+    def movable_joint(key: str, j: int) -> None:
+        if j not in joints:
+            errors.append(f"{key}: joint {j} is not in the model (joints 0-{n - 1})")
+        elif j not in movable:
+            errors.append(f"{key}: joint {j} ({joints[j][0]}) is fixed in the model")
+
+    for j in cfg.arm_joints:
+        movable_joint("arm_joints", j)
+    for a, b in cfg.disabled_collision_pairs:
+        for link in (a, b):
+            if not -1 <= link < n:
+                errors.append(f"disabled_collision_pairs: link {link} is not in the model "
+                              f"(links -1-{n - 1})")
+    if cfg.kind == "wsg50":
+        for j in cfg.fingers:
+            movable_joint("fingers", int(j))
+        errors += [f"contact_links: link {link} is not in the model (links 0-{n - 1})"
+                   for link in cfg.contact_links if not 0 <= link < n]
+        ik_link = cfg.raw.get("ik_link", n - 1)
+        if not 0 <= ik_link < n:
+            errors.append(f"ik_link: link {ik_link} is not in the model (links 0-{n - 1})")
+    else:
+        names = {name: j for j, (name, _) in joints.items()}
+        fingers = [j for js in cfg.fingers.values() for j in js]
+        errors += [f"joint {name!r} is not in the hand model" for name in
+                   (*fingers, *cfg.raw["hand_fixed"]) if name not in names]
+        errors += [f"fingers: joint {name!r} is fixed in the model" for name in fingers
+                   if name in names and names[name] not in movable]
+    return errors

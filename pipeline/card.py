@@ -130,13 +130,16 @@ def card_text(info: dict, manifest: dict) -> str:
         "    scale, offset = f['data'].attrs['action_scale'], f['data'].attrs['action_offset']",
         "    actions = f[f'data/{train[0]}/actions'][:] * scale + offset  # rad, gripper 0/1",
         "```",
-        "Train a LeRobot policy on the train split (ACT or diffusion, CPU or GPU):",
+        "Train a LeRobot policy on the train split (ACT or diffusion, CPU or GPU); its "
+        "outputs go outside this folder, which holds only what export wrote and what you put "
+        "here yourself (a new export replaces only its own files, listed in "
+        "`export_files.json`):",
         "```",
         f"HF_HUB_OFFLINE=1 lerobot-train --dataset.repo_id={info['lerobot_repo_id']} "
         "--dataset.root=lerobot --dataset.episodes=\"$(python -c 'import json; "
         "print(json.load(open(\"lerobot/splits.json\"))[\"train\"])')\" "
         "--policy.type=act --policy.device=cpu --policy.push_to_hub=false "
-        "--output_dir=outputs/act --steps=20000",
+        f"--output_dir=../outputs/{info['robot']}_{info['object']}_act --steps=20000",
         "```",
         "",
         "## Licences and credits",

@@ -25,7 +25,7 @@ from pipeline.formats.bundle import Source, write_formats
 from pipeline.lock import exclusive
 from pipeline.provenance import provenance
 from pipeline.rundir import RunDir
-from pipeline.runner import config_hash, read_manifest, stage_config
+from pipeline.runner import INPUT_SUFFIX, config_hash, read_manifest, stage_config
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import (
     SIM_HZ,
@@ -71,7 +71,9 @@ def exported_from(destination: Path, run_dir: Path | RunDir) -> bool:
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return False
     now = (read_manifest(run, "generate") or {}).get("config")
-    now = None if now is None else compat.generate_settings(stage_config(now))
+    now = None if now is None else {
+        k: v for k, v in compat.generate_settings(stage_config(now)).items()
+        if not compat.unrecorded_input(k, then, INPUT_SUFFIX)}
     return (source == _run_root(run) and now is not None
             and {**then, "budget": now.get("budget")} == now
             and then.get("budget", 0) <= now.get("budget", 0))

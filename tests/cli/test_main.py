@@ -117,7 +117,8 @@ def test_an_edited_mesh_is_reingested_and_the_search_starts_over(tmp_path, capsy
     out = capsys.readouterr().out
     assert "ingest: its inputs changed (mesh_sha256), rerunning" in out
     assert "generate: its inputs changed (upstream_sha256), rerunning" in out
-    assert "the object changed since the checkpoint was written; starting over" in out
+    assert "the object or the robot changed since the checkpoint was written; starting " \
+        "over" in out
     assert (tmp_path / "r" / "ingest" / "object.json").read_text() != before
     assert main(run) == 0 and capsys.readouterr().out.count("skipped") == 2
     cached = json.loads((tmp_path / "r" / "ingest" / "object.json").read_text())["urdf"]
@@ -164,3 +165,24 @@ def test_evaluate_rejects_a_bad_genome(capsys):
     assert main(["evaluate", "--object", "mug", "--genome", "1,2,x"]) == 2
     assert main(["evaluate", "--object", "mug", "--genome", "0.1,0.2"]) == 2
     assert "18 finite genes" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_an_edited_robot_yaml_reruns_every_stage_and_the_search_starts_over(tmp_path, capsys):
+    from pipeline.paths import CONFIG_DIR
+
+    robot = tmp_path / "my_robot.yaml"
+    text = (CONFIG_DIR / "robots" / "kuka_wsg50.yaml").read_text()
+    robot.write_text(text)
+    run = ["generate", "--robot", str(robot), "--object", "power_drill", "--budget", "8",
+           "--batch-size", "4", "--initial-population", "4", "--executor", "serial",
+           "--run-dir", str(tmp_path / "r")]
+    assert main(run) == 0
+    assert main(run) == 0
+    assert "generate: up to date" in capsys.readouterr().out
+    robot.write_text(text.replace("finger_force: 10.0", "finger_force: 0.5"))
+    assert main(run) == 0
+    out = capsys.readouterr().out
+    assert "ingest: its inputs changed (robot_sha256), rerunning" in out
+    assert "generate: its inputs changed (robot_sha256), rerunning" in out
+    assert "the object or the robot changed since the checkpoint was written" in out

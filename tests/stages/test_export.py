@@ -45,6 +45,15 @@ def test_only_an_earlier_export_of_the_same_growing_run_is_replaced(tmp_path):
     assert not exported_from(destination, run_dir)
 
 
+def test_a_dataset_from_before_the_robot_hash_is_still_this_runs(tmp_path):
+    run_dir, destination = tmp_path / "run", tmp_path / "datasets" / "mug"
+    _generate_manifest(run_dir, seed=0, budget=10000, robot_sha256="abc")
+    _dataset(destination, run_dir, seed=0, budget=5000)  # recorded no robot_sha256
+    assert exported_from(destination, run_dir)
+    _dataset(destination, run_dir, seed=0, budget=5000, robot_sha256="another robot")
+    assert not exported_from(destination, run_dir)
+
+
 def test_make_dataset_with_extend_grows_the_dataset_in_place(tmp_path, capsys):
     from pipeline.cli import main
 

@@ -1,6 +1,7 @@
 """Closed-loop evaluation of a trained LeRobot policy in ``qdgrasp/Grasp-v0``.
 
-The checkpoint is loaded through lerobot's own API (``PreTrainedConfig.from_pretrained``,
+The checkpoint is checked and loaded through lerobot's own API by
+``pipeline.policy_checkpoint`` (``PreTrainedConfig.from_pretrained``,
 ``get_policy_class(type).from_pretrained``, ``make_pre_post_processors`` with the
 normalisation saved beside the weights), observations reach it through lerobot's
 ``preprocess_observation`` (the environment's features renamed to lerobot's gym keys), and
@@ -19,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import UserError
+from pipeline.policy_checkpoint import LoadedPolicy, check_features, load_policy
 from pipeline.poses import PoseRegion
 from pipeline.stats import wilson_interval
 
@@ -33,37 +34,6 @@ class PolicyEvalOptions:
     seed: int = 1_000  #: episode i resets with seed + i
     record: int = 3  #: rollouts written to the MCAP log
     device: str = "cpu"
-
-
-def pretrained_dir(path: Path) -> Path:
-    """The folder holding ``config.json`` and the weights: ``path`` itself, its
-    ``pretrained_model/`` (a checkpoint) or ``checkpoints/last/pretrained_model/`` (a
-    ``lerobot-train`` output folder).
-
-    Raises:
-        UserError: none of them holds a policy.
-    """
-    for candidate in (path, path / "pretrained_model",
-                      path / "checkpoints" / "last" / "pretrained_model"):
-        if (candidate / "config.json").is_file():
-            return candidate
-    raise UserError(f"no LeRobot policy in {path} (no config.json there, in pretrained_model/ "
-                    f"or in checkpoints/last/pretrained_model/)")
-
-
-def load_policy(path: Path, device: str = "cpu") -> tuple[Any, Any, Any, Any]:
-    """(policy, preprocessor, postprocessor, config) of a saved LeRobot policy, on ``device``."""
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-
-    config = PreTrainedConfig.from_pretrained(path)
-    config.device = device
-    policy = get_policy_class(config.type).from_pretrained(path, config=config)
-    policy.eval()
-    pre, post = make_pre_post_processors(
-        config, pretrained_path=str(path),
-        preprocessor_overrides={"device_processor": {"device": device}})
-    return policy, pre, post, config
 
 
 def policy_cameras(config: Any) -> tuple[list[str], int | None]:
@@ -135,26 +105,33 @@ def nearest(pose: list[float], seen: np.ndarray) -> dict:
     return {"distance_m": float(distances[i]), "dyaw_rad": float(abs(seen[i, 2] - pose[2]))}
 
 
-def evaluate_policy(checkpoint: Path, robot: str, manifest: dict, options: PolicyEvalOptions,
-                    out: Path, dataset: Path | None = None,
+def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
+                    options: PolicyEvalOptions, out: Path, dataset: Path | None = None,
                     log: Callable[[str], None] = print) -> dict:
     """Roll the policy out on ``options.episodes`` held-out poses; writes ``report.json``, the
     first ``options.record`` rollouts as ``rollouts.mcap`` and ``poses.png`` (each pose seen
-    from above, coloured by the outcome) into ``out``; returns the report.
+    from above, coloured by the outcome) into ``out``; returns the report. ``checkpoint``: a
+    folder, or the policy ``load_policy`` loaded from one (checked before anything ran).
+
+    Raises:
+        UserError: the checkpoint is bad, or its features are not the environment's.
     """
     import gymnasium as gym
 
     import pipeline.env  # noqa: F401 - registers qdgrasp/Grasp-v0
     from pipeline.atomic import write_json
 
-    path = pretrained_dir(Path(checkpoint))
-    policy, pre, post, config = load_policy(path, options.device)
+    loaded = (checkpoint if isinstance(checkpoint, LoadedPolicy)
+              else load_policy(Path(checkpoint), options.device))
+    path, policy, pre, post, config = (loaded.path, loaded.policy, loaded.pre, loaded.post,
+                                       loaded.config)
     cameras, size = policy_cameras(config)
     env = gym.make(pipeline.env.ENV_ID, robot=robot, manifest=manifest, cameras=cameras,
                    image_size=size or 128, pose_region=options.region).unwrapped
     seen = training_poses(dataset) if dataset is not None else np.zeros((0, 3))
     episodes, recorded = [], []
     try:
+        check_features(loaded, env.observation_space, env.action_space, robot)  # before a step
         for i in range(options.episodes):
             outcome = rollout(env, policy, pre, post, options.seed + i)
             outcome["nearest_training_pose"] = nearest(outcome["pose"], seen)

@@ -68,19 +68,21 @@ def _options(args: argparse.Namespace) -> PolicyEvalOptions:
 
 def cmd_policy_eval(args: argparse.Namespace) -> None:
     """Evaluate the policy and print its success rate."""
-    from pipeline.policy_eval import evaluate_policy, pretrained_dir
+    from pipeline.policy_checkpoint import load_policy
+    from pipeline.policy_eval import evaluate_policy
     from pipeline.sim.robot_config import load_robot_config, robot_name
     from stages import BY_NAME
     from stages.ingest import ingest
 
     load_robot_config(args.robot)
     options = _options(args)
-    pretrained_dir(args.policy)  # a missing policy is reported before anything is ingested
+    # Loaded (every file checked) before anything is ingested: a bad checkpoint is one line.
+    policy = load_policy(args.policy, options.device)
     manifest = ingest(BY_NAME["ingest"].configure(args), log=lambda *a: None)
     name = args.policy.resolve().name
     out = args.out or (Path("runs") / robot_name(args.robot) / Path(args.object).stem
                        / "policy_eval" / name)
-    report = evaluate_policy(args.policy, args.robot, manifest, options, Path(out),
+    report = evaluate_policy(policy, args.robot, manifest, options, Path(out),
                              args.dataset)
     low, high = report["success_ci95"]
     print(f"policy-eval: {report['successes']}/{report['episodes']} successes "

@@ -7,6 +7,7 @@ A table has one row per genome: ``cell``, ``success``, ``fitness``, ``descriptor
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 from dataclasses import dataclass
@@ -95,39 +96,136 @@ def _source_robot(table: Path) -> str | None:
         return None
 
 
-def read_init_from(spec: str | Path, robot: str, genome_size: int) -> InitFrom:
-    """The distinct successful genomes of run directory or table ``spec`` for ``robot``.
+def _table_rows(table: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """The header of CSV ``table`` and its non-blank rows, each with its line number (read
+    with the csv module, not pandas: a user's file gets a line to look at, not a traceback).
 
     Raises:
-        UserError: missing, unreadable, of another robot or genome size, genes outside
-            [-1, 1], or no successful genome.
+        UserError: unreadable, not text, empty, not CSV, or a row of another width.
     """
-    table = _table_path(Path(spec))
     try:
-        frame = pd.read_csv(table)
-    except (OSError, ValueError, pd.errors.ParserError) as exc:
-        raise UserError(f"--init-from {table} is not a readable CSV "
-                        f"({' '.join(str(exc).split())[:120]})") from None
-    genes = [c for c in frame.columns if c.startswith("gene_")]
+        text = table.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise UserError(f"--init-from {table} is not a text file (a genome table is CSV text "
+                        f"as generate writes it)") from None
+    except OSError as exc:
+        raise UserError(f"--init-from {table} cannot be read ({exc.strerror})") from None
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [(reader.line_num, row) for row in reader if any(f.strip() for f in row)]
+    except csv.Error as exc:
+        raise UserError(f"--init-from {table}: line {reader.line_num} is not CSV "
+                        f"({exc})") from None
+    if not rows:
+        raise UserError(f"--init-from {table} is empty (a genome table has a header line, then "
+                        f"one row per genome)")
+    header = [name.strip() for name in rows[0][1]]
+    other = [sep for sep in (";", "\t") if len(header) == 1 and sep in header[0]]
+    if other:
+        raise UserError(f"--init-from {table} is not comma-separated (its header is separated "
+                        f"by {other[0]!r}); generate writes comma-separated tables")
+    for line, row in rows[1:]:
+        if len(row) != len(header):
+            raise UserError(f"--init-from {table}: line {line} has {len(row)} fields, its "
+                            f"header {len(header)}")
+    return header, rows[1:]
+
+
+def _gene_columns(table: Path, header: list[str]) -> list[int]:
+    """The positions of ``gene_0`` … ``gene_{k-1}``, each there once.
+
+    Raises:
+        UserError: no gene column, or a gap or a duplicate among them.
+    """
+    genes = [name for name in header if name.startswith("gene_")]
     if not genes:
-        raise UserError(f"--init-from {table} is not a genome table (no gene_0 … columns)")
+        raise UserError(f"--init-from {table} is not a genome table (no gene_0 … columns; its "
+                        f"header starts {','.join(header[:4])[:60]})")
+    expected = [f"gene_{k}" for k in range(len(genes))]
+    if sorted(genes) != sorted(expected):
+        twice = sorted({g for g in genes if genes.count(g) > 1})
+        missing = [g for g in expected if g not in genes]
+        raise UserError(f"--init-from {table}: its gene columns must be gene_0 … "
+                        f"gene_{len(genes) - 1}, once each; " +
+                        (f"{twice[0]} is there twice" if twice else f"{missing[0]} is missing"))
+    return [header.index(name) for name in expected]
+
+
+def _column(table: Path, header: list[str], rows: list, index: int, parse, what: str) -> list:
+    """Column ``index`` of every row through ``parse``; the first value it refuses is named."""
+    values = []
+    for line, row in rows:
+        text = row[index].strip()
+        try:
+            values.append(parse(text))
+        except ValueError:
+            raise UserError(f"--init-from {table} has {what}: {header[index]} on line {line} "
+                            f"is {text!r}") from None
+    return values
+
+
+def _gene(text: str) -> float:
+    value = float(text)
+    if not (np.isfinite(value) and abs(value) <= 1.0):
+        raise ValueError(text)
+    return value
+
+
+FLAGS = {"true": True, "1": True, "1.0": True, "false": False, "0": False, "0.0": False}
+
+
+def _success(text: str) -> bool:
+    try:
+        return FLAGS[text.lower()]
+    except KeyError:
+        raise ValueError(text) from None
+
+
+def _genome_rows(table: Path, robot: str, genome_size: int
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(genes, success flags or None, cells or None) of every row of ``table``, checked.
+
+    Raises:
+        UserError: see ``read_init_from``; the first bad value is named with its line.
+    """
+    header, rows = _table_rows(table)
+    genes = _gene_columns(table, header)
     source = _source_robot(table)
     if source is not None and source != robot:
         raise UserError(f"--init-from {table} was searched with robot {source}, not {robot}")
     if len(genes) != genome_size:
         raise UserError(f"--init-from {table} holds {len(genes)}-gene genomes; {robot} needs "
                         f"{genome_size}")
-    if "success" in frame.columns:
-        frame = frame[frame["success"].astype(str).str.lower().isin(("true", "1", "1.0"))]
-    values = frame[[f"gene_{k}" for k in range(genome_size)]].to_numpy(dtype=float)
-    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 1.0):
-        raise UserError(f"--init-from {table} has genes that are not numbers in [-1, 1]")
+    values = np.array([_column(table, header, rows, g, _gene,
+                               "genes that are not numbers in [-1, 1]") for g in genes],
+                      dtype=float).T.reshape(len(rows), genome_size)
+    flags = cells = None
+    if "success" in header:
+        flags = np.array(_column(table, header, rows, header.index("success"), _success,
+                                 "a success that is not True or False"), dtype=bool)
+    if "cell" in header:
+        cells = np.array(_column(table, header, rows, header.index("cell"), int,
+                                 "a cell that is not a whole number"), dtype=np.int64)
+    return values, flags, cells
+
+
+def read_init_from(spec: str | Path, robot: str, genome_size: int) -> InitFrom:
+    """The distinct successful genomes of run directory or table ``spec`` for ``robot``.
+
+    Raises:
+        UserError: missing, unreadable, empty, not CSV, of another robot or genome size, a
+            gene that is not a number in [-1, 1] (words, NaN, ∞, blank), a malformed success
+            or cell, or no successful genome.
+    """
+    table = _table_path(Path(spec))
+    values, flags, cells = _genome_rows(table, robot, genome_size)
+    if flags is not None:
+        values, cells = values[flags], None if cells is None else cells[flags]
     if len(values) == 0:
         raise UserError(f"--init-from {table} holds no successful genome")
     _, keep = np.unique(values, axis=0, return_index=True)
     keep = np.sort(keep)
-    cells = (frame["cell"].to_numpy(dtype=np.int64)[keep] if "cell" in frame.columns
-             else np.full(len(keep), -1, np.int64))
+    cells = cells[keep] if cells is not None else np.full(len(keep), -1, np.int64)
     return InitFrom(table.resolve(), file_sha256(table), values[keep], cells)
 
 

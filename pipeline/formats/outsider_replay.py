@@ -6,19 +6,38 @@ Shipped as ``scene/replay.py`` in every qd-grasp dataset; needs only pybullet (f
 demo's actions (un-normalised) and prints whether the object ends up held off the table.
 
 Usage: ``python scene/replay.py [--demo demo_0 ...] [--gui]``
+
+A missing or damaged file, or a demo the file does not hold, is one ``error:`` line on stderr
+and exit status 2, before anything is replayed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import h5py
 import numpy as np
-import pybullet as pb
 import pybullet_data
 
+
+def _quiet_pybullet():
+    """pybullet without the 'build time' banner it prints on stderr at import (an error must
+    be the one line there)."""
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return pybullet
+
+
+pb = _quiet_pybullet()
 HERE = Path(__file__).resolve().parent
 
 
@@ -103,6 +122,60 @@ def play(scene: dict, bodies: dict, actions: np.ndarray, primitive: int, client:
             "object_position": list(position), "object_orientation": list(orientation)}
 
 
+class ReplayError(Exception):
+    """A missing or damaged input: printed as one ``error:`` line, exit status 2."""
+
+
+def _gist(exc: BaseException) -> str:
+    text = str(exc).strip().strip("'\"")
+    return (text.splitlines()[0] if text else type(exc).__name__)[:160]
+
+
+def read_scene(path: Path) -> dict:
+    """``scene.json``, with the object and robot files it names present."""
+    try:
+        scene = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ReplayError(f"{path} is missing: this script replays from its dataset's scene/ "
+                          f"folder") from None
+    except (OSError, ValueError) as exc:
+        raise ReplayError(f"{path} is damaged or not JSON ({_gist(exc)})") from None
+    needed = ("simulation", "floor", "table", "object", "robot")
+    if not isinstance(scene, dict) or not all(isinstance(scene.get(k), dict) for k in needed):
+        raise ReplayError(f"{path} is not a qd-grasp scene (it needs {', '.join(needed)})")
+    for part, key in (("object", "urdf"), ("robot", "model")):
+        if not (path.parent / str(scene[part].get(key))).is_file():
+            raise ReplayError(f"{path.parent / str(scene[part].get(key))} is missing: "
+                              f"scene.json's {part} needs it")
+    return scene
+
+
+def _demo_order(name: str) -> tuple[int, str]:
+    tail = name.split("_")[-1]
+    return (int(tail), name) if tail.isdigit() else (1 << 62, name)
+
+
+def demo_names(path: Path, wanted: list[str] | None) -> list[str]:
+    """``wanted`` (default: every demo, by number), each one a demo of HDF5 file ``path``."""
+    if not path.is_file():
+        raise ReplayError(f"{path}: no such file (the script replays its dataset's "
+                          f"grasps_robomimic.hdf5, or the file --hdf5 names)")
+    try:
+        with h5py.File(path, "r") as h5:
+            if not isinstance(h5.get("data"), h5py.Group):
+                raise ReplayError(f"{path} is not a robomimic file (no data group)")
+            names = sorted(h5["data"], key=_demo_order)
+    except (OSError, KeyError) as exc:
+        raise ReplayError(f"{path} is damaged or not an HDF5 file ({_gist(exc)})") from None
+    if not names:
+        raise ReplayError(f"{path} holds no demo")
+    unknown = [name for name in wanted or () if name not in names]
+    if unknown:
+        raise ReplayError(f"no demo {unknown[0]} in {path} (it holds {len(names)}: "
+                          f"{names[0]} … {names[-1]})")
+    return list(wanted or names)
+
+
 def demo_actions(path: Path, demo: str) -> tuple[np.ndarray, int, list[float]]:
     """A demo's raw actions (the file stores them scaled into [-1, 1]), grasp primitive and
     object pose (dx, dy, dyaw from the resting pose; zeros for most demos)."""
@@ -114,24 +187,48 @@ def demo_actions(path: Path, demo: str) -> tuple[np.ndarray, int, list[float]]:
                 pose)
 
 
+def read_demos(path: Path, demos: list[str]) -> list[tuple[str, np.ndarray, int, list]]:
+    """Every demo's actions, primitive and pose, read before the first one is replayed: a
+    damaged file stops the script before it prints a result."""
+    plays = []
+    for demo in demos:
+        try:
+            actions, primitive, pose = demo_actions(path, demo)
+        except (OSError, KeyError, ValueError, TypeError) as exc:
+            raise ReplayError(f"{path}: {demo} cannot be read, the file is damaged "
+                              f"({_gist(exc)})") from None
+        if not np.all(np.isfinite(actions)):
+            raise ReplayError(f"{path}: {demo}'s actions are not all finite numbers, the file "
+                              f"is damaged")
+        plays.append((demo, actions, primitive, pose))
+    return plays
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--demo", nargs="*", help="demo names (default: all)")
     parser.add_argument("--hdf5", type=Path, default=HERE.parent / "grasps_robomimic.hdf5")
     parser.add_argument("--gui", action="store_true", help="show the pybullet GUI")
     args = parser.parse_args(argv)
-    scene = json.loads((HERE / "scene.json").read_text())
-    with h5py.File(args.hdf5, "r") as h5:
-        demos = args.demo or sorted(h5["data"], key=lambda n: int(n.split("_")[-1]))
+    try:
+        scene = read_scene(HERE / "scene.json")
+        plays = read_demos(args.hdf5, demo_names(args.hdf5, args.demo))
+    except ReplayError as exc:
+        parser.exit(2, f"error: {exc}\n")  # one line on stderr, no traceback
     client = pb.connect(pb.GUI if args.gui else pb.DIRECT)
     lifted = 0
-    for demo in demos:
-        actions, primitive, pose = demo_actions(args.hdf5, demo)
-        outcome = play(scene, build(scene, client, pose), actions, primitive, client)
+    for demo, actions, primitive, pose in plays:
+        try:
+            bodies = build(scene, client, pose)
+        except pb.error as exc:  # a damaged URDF or SDF: found at the first demo, before output
+            pb.disconnect(client)
+            parser.exit(2, f"error: pybullet cannot build the scene of {HERE / 'scene.json'} "
+                           f"({_gist(exc)}); its object/ or robot/ files are damaged\n")
+        outcome = play(scene, bodies, actions, primitive, client)
         ok = outcome["held"] and outcome["lifted_by"] > 0.02
         lifted += ok
         print(json.dumps({"demo": demo, "lifted": ok, **outcome}))
-    print(f"{lifted} of {len(demos)} demos lift the object again")
+    print(f"{lifted} of {len(plays)} demos lift the object again")
     pb.disconnect(client)
     return 0
 

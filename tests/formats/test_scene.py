@@ -40,7 +40,7 @@ def test_the_shipped_replay_script_reproduces_our_own_playback(episodes, world, 
             imported |= {alias.name.split(".")[0] for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
             imported.add(node.module.split(".")[0])
-    assert imported <= {"__future__", "argparse", "json", "pathlib", "h5py", "numpy",
+    assert imported <= {"__future__", "argparse", "json", "os", "pathlib", "h5py", "numpy",
                         "pybullet", "pybullet_data"}, imported
 
     out = subprocess.run([sys.executable, str(scene / "replay.py"), "--demo", "demo_0"],

@@ -1,5 +1,5 @@
 """Geometry that stays bounded on huge meshes: convexity from the shape, capped hulls,
-simplification by vertex clustering.
+simplification by vertex clustering, the separate bodies a mesh holds.
 
 Convexity is decided from the geometry, never from the tessellation: trimesh's ``is_convex``
 is a local test (every pair of adjacent faces bends outwards, within a tolerance), and a fine
@@ -10,12 +10,21 @@ convex hull (volume ratio ≥ ``CONVEX_VOLUME_RATIO``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
 CONVEX_VOLUME_RATIO = 0.999  #: mesh volume / hull volume from which a closed mesh is convex
 HULL_SAMPLE = 200_000  #: vertices the hull is computed from at most (qhull's time grows fast)
+#: share of the pieces' hull volume from which a connected piece of a mesh is a body: a YCB
+#: scan's stray fragments (a few triangles, no volume) are far below it
+BODY_VOLUME_SHARE = 0.01
+BODY_SAMPLE = 20_000  #: points a piece's hull is computed from at most, for its share
+BODY_GAP = 1e-3  #: boxes closer than this share of the mesh's largest extent overlap
 
 
 def _sample(points: np.ndarray) -> np.ndarray:
@@ -30,8 +39,12 @@ def _sample(points: np.ndarray) -> np.ndarray:
 def hull_volume(mesh: trimesh.Trimesh) -> float:
     """Volume of the convex hull of the mesh's vertices (of at most ``HULL_SAMPLE`` of them);
     0 for a flat or degenerate point set."""
+    return _points_hull_volume(mesh.vertices)
+
+
+def _points_hull_volume(points: np.ndarray) -> float:
     try:
-        return float(ConvexHull(_sample(mesh.vertices)).volume)
+        return float(ConvexHull(_sample(points)).volume)
     except (QhullError, ValueError):
         return 0.0
 
@@ -108,3 +121,83 @@ def _first_of_each(rows: np.ndarray) -> np.ndarray:
     new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
     # the first occurrence: lexsort is stable, so the smallest index leads each group
     return np.sort(order[new])
+
+
+@dataclass(frozen=True)
+class Body:
+    """One of the separate bodies a mesh holds."""
+
+    low: np.ndarray  #: corner of its bounding box, m
+    high: np.ndarray  #: the opposite corner, m
+    share: float  #: of the mesh's hull volume (the sum over its connected pieces)
+
+    @property
+    def extents(self) -> np.ndarray:
+        return self.high - self.low
+
+
+def _pieces(mesh: trimesh.Trimesh) -> list[np.ndarray]:
+    """The vertex coordinates of each connected piece (triangles joined by shared vertices),
+    in linear time (a graph of the vertices, not trimesh's face adjacency)."""
+    faces = np.asarray(mesh.faces)
+    count = len(mesh.vertices)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]]])
+    graph = coo_matrix((np.ones(len(edges), dtype=np.int8), (edges[:, 0], edges[:, 1])),
+                       shape=(count, count))
+    labels = connected_components(graph, directed=False)[1]
+    used = np.zeros(count, dtype=bool)
+    used[faces.ravel()] = True
+    vertices, labels = np.asarray(mesh.vertices, dtype=float)[used], labels[used]
+    order = np.argsort(labels, kind="stable")
+    return [vertices[group] for group in
+            np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)]
+
+
+def _piece_hull_volume(points: np.ndarray) -> float:
+    """A piece's hull volume from at most ``BODY_SAMPLE`` of its points: a share against
+    ``BODY_VOLUME_SHARE`` needs no more."""
+    step = int(np.ceil(len(points) / BODY_SAMPLE))
+    return _points_hull_volume(points[::step])
+
+
+def separate_bodies(mesh: trimesh.Trimesh) -> list[Body]:
+    """The bodies of ``mesh`` that matter, largest first: its connected pieces whose convex
+    hulls hold at least ``BODY_VOLUME_SHARE`` of the pieces' total, those whose bounding boxes
+    overlap counted as one (a handle modelled as its own shell through a mug's wall is part of
+    the mug). Bounded on huge meshes: a piece's hull is computed only while its box could
+    still hold that share (a box holds its hull), from a sample of its points."""
+    pieces = sorted(_pieces(mesh), key=lambda p: -float(np.prod(np.ptp(p, axis=0))))
+    if len(pieces) == 1:
+        return [Body(pieces[0].min(axis=0), pieces[0].max(axis=0), 1.0)]
+    found, largest = [], 0.0
+    for points in pieces:
+        if np.prod(np.ptp(points, axis=0)) < BODY_VOLUME_SHARE * largest:
+            break
+        volume = _piece_hull_volume(points)
+        largest = max(largest, volume)
+        found.append((points.min(axis=0), points.max(axis=0), volume))
+    total = sum(v for *_, v in found) or 1.0
+    bodies = [Body(low, high, v / total) for low, high, v in found
+              if v >= BODY_VOLUME_SHARE * total]
+    return sorted(_merge_overlapping(bodies, BODY_GAP * float(mesh.extents.max())),
+                  key=lambda b: -b.share)
+
+
+def _merge_overlapping(bodies: list[Body], gap: float) -> list[Body]:
+    """``bodies`` with every two whose boxes overlap (or lie within ``gap``) made one."""
+    merged = list(bodies)
+    joined = True
+    while joined:
+        joined = False
+        for i in range(len(merged)):
+            for j in range(i + 1, len(merged)):
+                a, b = merged[i], merged[j]
+                if np.all(a.low <= b.high + gap) and np.all(b.low <= a.high + gap):
+                    merged[i] = Body(np.minimum(a.low, b.low), np.maximum(a.high, b.high),
+                                     a.share + b.share)
+                    del merged[j]
+                    joined = True
+                    break
+            if joined:
+                break
+    return merged

@@ -11,6 +11,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -30,7 +31,7 @@ from pipeline.mesh import (
     urdf_text,
     write_obj_groups,
 )
-from pipeline.meshops import simplified
+from pipeline.meshops import Body, separate_bodies, simplified
 from pipeline.paths import cache_dir
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, RobotConfig
@@ -78,6 +79,7 @@ def ingest_object(spec: str, *, scale: float = 1.0, mass: float | None = None,
     if manifest_path.exists() and not force:
         manifest = json.loads(manifest_path.read_text())
         log(f"ingest: {source.name} cached at {folder}")
+        _warn(manifest.get("warnings", []))
     else:
         manifest = _build(source, folder, checksum, scale, chosen_mass, chosen_density,
                           decomposition, log, replace=force)
@@ -93,6 +95,8 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
     with tqdm(total=4, desc=f"ingest {source.name}", unit="step", disable=None,
               leave=False) as bar:
         mesh, notes = load_mesh(source.path, scale)
+        warnings = bodies_warning(source.name, separate_bodies(mesh))
+        _warn(warnings)
         bar.update()
         # Each process builds in its own staging folder; concurrent ingestions of one object
         # (two workers, two runs) must not delete each other's files.
@@ -113,6 +117,8 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
         bar.update()
         manifest = _manifest(source, folder, checksum, scale, mass, mesh, hulls, props, notes,
                              decomposition)
+        if warnings:  # only then: the manifests of one-body objects stay as they were
+            manifest["warnings"] = warnings
         asset = ObjectAsset(source.name, staging / "object.urdf", (0.0, 0.0, 0.0, 1.0),
                             0.0, props.mass, tuple(manifest["extents"]))
         manifest["resting_pose"] = settle(asset, source.name)
@@ -132,6 +138,25 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
         f"{manifest['resting_pose']['com_height_above_table'] * 100:.1f} cm above the table "
         f"(tilt {manifest['resting_pose']['tilt_degrees']:.1f}°)")
     return manifest
+
+
+def bodies_warning(name: str, bodies: list[Body]) -> list[str]:
+    """The warning for a mesh of several separate bodies (none for one): the simulation
+    glues them into one rigid body, which a user who put two parts in one file may not expect.
+    """
+    if len(bodies) < 2:
+        return []
+    sizes = [" × ".join(f"{x * 100:.1f}" for x in body.extents) + f" cm ({body.share:.0%})"
+             for body in bodies[:4]]
+    more = f" and {len(bodies) - 4} more" if len(bodies) > 4 else ""
+    return [f"{name}: the mesh holds {len(bodies)} separate bodies ({'; '.join(sizes)}{more} "
+            f"of the volume); it is simulated as one rigid body, as if they were glued "
+            f"together (give each body its own mesh file to simulate it apart)"]
+
+
+def _warn(warnings: list[str]) -> None:
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
 
 
 def _write_asset(staging: Path, name: str, mesh, light, hulls: list, props) -> None:

@@ -170,6 +170,8 @@ def _model(path: Path, config: Any, names: set[str]) -> Any:
         raise UserError(f"policy type {config.type!r} of {path / CONFIG} cannot be loaded by "
                         f"this install ({_first_line(exc)})") from None
     except RuntimeError as exc:  # load_state_dict: a tensor's shape differs from the config's
+        if "loading state_dict" not in str(exc):
+            raise
         lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
         detail = lines[1] if len(lines) > 1 else _first_line(exc)
         raise UserError(f"{file} does not match {path / CONFIG} ({detail}); the weights come "

@@ -60,10 +60,31 @@ def _options(args: argparse.Namespace) -> PolicyEvalOptions:
         region = PoseRegion.parse(args.pose_region)
     except ValueError as exc:
         raise UserError(f"--pose-region: {exc}") from None
+    _check_device(args.device)
     if args.dataset is not None and not (args.dataset / "lerobot" / "splits.json").is_file():
         raise UserError(f"--dataset {args.dataset} is not an exported qd-grasp dataset (no "
                         f"lerobot/splits.json)")
     return PolicyEvalOptions(args.episodes, region, args.seed, args.record, args.device)
+
+
+def _check_device(device: str) -> None:
+    """``device`` names a torch device this machine has (lerobot's own failure would come
+    from deep inside the model's loading)."""
+    import torch
+
+    try:
+        kind, index = torch.device(device).type, torch.device(device).index
+    except (RuntimeError, ValueError):
+        raise UserError(f"--device {device!r} is not a torch device (cpu, cuda, cuda:1, mps)"
+                        ) from None
+    available = {"cpu": True, "cuda": torch.cuda.is_available(),
+                 "mps": torch.backends.mps.is_available()}
+    if not available.get(kind, False):
+        raise UserError(f"--device {device}: this machine has no {kind} device (use --device "
+                        f"cpu)")
+    if kind == "cuda" and index is not None and index >= torch.cuda.device_count():
+        raise UserError(f"--device {device}: this machine has {torch.cuda.device_count()} CUDA "
+                        f"device(s), numbered from 0")
 
 
 def cmd_policy_eval(args: argparse.Namespace) -> None:

@@ -172,3 +172,18 @@ def test_a_policy_of_another_robot_is_refused_before_its_first_step(tmp_path, ca
     assert "expects observation.state of shape (16,), the kuka_wsg50 environment gives " \
            "(11,)" in line
     assert not (tmp_path / "eval").exists()
+
+
+@pytest.mark.parametrize("device, message", [
+    ("gpu", "--device 'gpu' is not a torch device"),
+    ("", "is not a torch device"),
+    ("cuda:99", "--device cuda:99: this machine has"),
+])
+def test_a_device_the_machine_lacks_is_one_line_before_loading(device, message, tiny_act,
+                                                               capsys, monkeypatch):
+    import pipeline.policy_checkpoint
+
+    monkeypatch.setattr(pipeline.policy_checkpoint, "load_policy", _fail_if_ingested)
+    status = main(["policy-eval", "--object", "power_drill", "--policy", str(tiny_act),
+                   "--device", device])
+    assert status == 2 and message in _one_error_line(capsys)

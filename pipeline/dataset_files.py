@@ -19,6 +19,7 @@ export still knows how to finish. Datasets exported before the list existed are 
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -50,8 +51,20 @@ def _regular_files(folder: Path) -> list[Path]:
     return sorted(out)
 
 
+@functools.lru_cache(maxsize=4096)
+def _cached_sha256(path: str, size: int, mtime_ns: int, inode: int) -> str:
+    return file_sha256(Path(path))
+
+
+def _sha256(path: Path) -> str:
+    """A file's sha256, computed once per version of the file: one command checks a dataset
+    several times (configure, before the first stage, reuse, export) and it may be gigabytes."""
+    stat = os.stat(path)
+    return _cached_sha256(str(path), stat.st_size, stat.st_mtime_ns, stat.st_ino)
+
+
 def _hashed(folder: Path, paths: list[Path]) -> dict[str, str]:
-    return {p.relative_to(folder).as_posix(): file_sha256(p) for p in paths if p.is_file()}
+    return {p.relative_to(folder).as_posix(): _sha256(p) for p in paths if p.is_file()}
 
 
 def file_table(folder: Path) -> dict[str, str]:
@@ -143,13 +156,13 @@ def damage(folder: Path) -> list[str]:
         path = Path(folder) / rel
         if not path.is_file():
             out.append(f"{path} is missing")
-        elif file_sha256(path) != digest:
+        elif _sha256(path) != digest:
             out.append(f"{path} changed since export wrote it")
     return out
 
 
 def _ours(path: Path, hashes: frozenset[str]) -> bool:
-    return path.is_file() and not path.is_symlink() and file_sha256(path) in hashes
+    return path.is_file() and not path.is_symlink() and _sha256(path) in hashes
 
 
 def changed_files(folder: Path) -> list[Path]:

@@ -1,4 +1,8 @@
-"""Atomic file writes: a reader never sees a half-written file, a crash leaves the old one."""
+"""Atomic file writes: a reader never sees a half-written file, a crash leaves the old one.
+
+A write the disk refuses (full, read-only, a lost mount) raises ``pipeline.disk.DiskError``,
+one line naming the file written, not the ``OSError`` of a temporary file.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from pipeline.disk import writing
 
 
 def _umask() -> int:
@@ -23,8 +29,16 @@ _FILE_MODE = 0o666 & ~_umask()
 
 
 def write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename."""
-    path = Path(path)
+    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
+
+    Raises:
+        DiskError: the disk refused the write (names ``path`` and the size).
+    """
+    with writing(Path(path), len(data)):
+        _write_bytes(Path(path), data)
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -40,10 +54,21 @@ def write_bytes(path: Path, data: bytes) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
+def atomic_path(path: Path, needed: int | None = None) -> Iterator[Path]:
     """A temporary path beside ``path`` for a writer that needs a file name (HDF5, MCAP): when
-    the ``with`` block ends normally it is synced and renamed to ``path``; otherwise removed."""
+    the ``with`` block ends normally it is synced and renamed to ``path``; otherwise removed.
+
+    Raises:
+        DiskError: the disk refused a write, the block's included (names ``path`` and, where
+            the caller knows it, the ``needed`` size).
+    """
     path = Path(path)
+    with writing(path, needed), _atomic_path(path) as tmp:
+        yield tmp
+
+
+@contextlib.contextmanager
+def _atomic_path(path: Path) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)

@@ -12,6 +12,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import trimesh
 
+from pipeline.disk import writing
 from pipeline.errors import UserError
 from pipeline.meshops import capped_hull, hull_volume, is_convex_solid
 
@@ -144,7 +145,8 @@ def decompose(mesh: trimesh.Trimesh, params: DecompositionParams, log_path: Path
 
     with tempfile.TemporaryDirectory(prefix="qdgrasp-vhacd-") as tmp:
         source, target = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
-        (mesh if light is None else light).export(source)
+        with writing(source):  # trimesh names no file when the temporary folder is full
+            (mesh if light is None else light).export(source)
         with _quiet_stdout(log_path):
             pybullet.vhacd(str(source), str(target), str(log_path), resolution=params.resolution,
                            concavity=params.concavity,

@@ -9,7 +9,7 @@ spelled out by hand: the layout lives here, and nowhere else. ::
       generate/    metrics.csv  outcome_archive.csv  success_archive.csv  successes.csv
                    summary.json
                    checkpoint (pipeline.qd.generation)  manifest.json
-      replay/      grasps.h5  .grasps.h5.partial  .grasps.h5.progress.json  summary.json
+      replay/      grasps.h5  .grasps.h5.chunks/  .grasps.h5.progress.json  summary.json
                    manifest.json
       export/      manifest.json (the dataset itself lives outside: datasets/<robot>/<object>)
 
@@ -98,8 +98,14 @@ class ReplayFolder(StageFolder):
         return self.path / "grasps.h5"
 
     @property
+    def chunks(self) -> Path:
+        """Grasps so far, one HDF5 file per committed chunk; a rerun of the same config resumes
+        from them (``pipeline.grasps_file``)."""
+        return self.path / f".{self.grasps.name}.chunks"
+
+    @property
     def partial(self) -> Path:
-        """Grasps so far; a rerun of the same config resumes from it."""
+        """The one partial file of older versions: never resumed, deleted by a fresh start."""
         return self.path / f".{self.grasps.name}.partial"
 
     @property

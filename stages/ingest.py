@@ -6,14 +6,18 @@ import argparse
 import hashlib
 import json
 import math
+import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
+from pipeline.disk import writing
 from pipeline.errors import UserError
 from pipeline.mesh import DecompositionParams
 from pipeline.objects import FORMAT, ingest_object
+from pipeline.paths import cache_dir
 from pipeline.rundir import RunDir
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
@@ -37,11 +41,26 @@ class IngestConfig:
 
 
 def ingest(config: IngestConfig, *, force: bool = False, log=print) -> dict:
-    """The object as ``config`` describes it (cached; ``force`` rebuilds it); its manifest."""
-    return ingest_object(config.object, scale=config.scale, mass=config.mass,
-                         density=config.density,
-                         decomposition=DecompositionParams(resolution=config.vhacd_resolution),
-                         robot=load_robot_config(config.robot), force=force, log=log)
+    """The object as ``config`` describes it (cached; ``force`` rebuilds it); its manifest.
+
+    Raises:
+        DiskError: the asset cache's disk refused a write (names the file, else the cache).
+    """
+    objects = cache_dir() / "objects"
+    try:
+        # The mesh writers (trimesh, V-HACD) name no file when a write fails: name the cache.
+        with writing(objects):
+            return ingest_object(config.object, scale=config.scale, mass=config.mass,
+                                 density=config.density,
+                                 decomposition=DecompositionParams(
+                                     resolution=config.vhacd_resolution),
+                                 robot=load_robot_config(config.robot), force=force, log=log)
+    except BaseException:
+        # A build happens in <asset>.partial-<our pid>: a failed one (a full disk) must not
+        # stay behind, taking the space a rerun needs.
+        for staging in objects.glob(f"*.partial-{os.getpid()}"):
+            shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 class Ingest(Stage):

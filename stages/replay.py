@@ -4,11 +4,10 @@ their trajectories and score their robustness under perturbations."""
 from __future__ import annotations
 
 import argparse
-import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
@@ -18,7 +17,7 @@ from pipeline.atomic import write_json
 from pipeline.catalogue import file_sha256
 from pipeline.errors import UserError
 from pipeline.executors import make_executor
-from pipeline.grasps_file import append_records, grasps_summary, open_partial
+from pipeline.grasps_file import append_chunk, merge_chunks, open_partial
 from pipeline.poses import DEFAULT_REGION, PoseOptions, PoseRegion
 from pipeline.replay import ReplayTask, RobustnessOptions
 from pipeline.resume import Progress
@@ -196,17 +195,16 @@ class Replay(Stage):
         digest = config_hash({**self.settings(config, run),
                               "upstream": upstream_sha256(run, self.requires, context.stages)})
         progress = Progress(run.replay.progress, digest)
-        h5, state = open_partial(run.replay.partial, progress, context.forced(self.name), log)
-        try:
-            state = _replay(h5, state, progress, items, config, manifest, log)
-            h5.attrs["robot"], h5.attrs["object"] = config.robot, manifest["name"]
-            h5.attrs["cameras"] = ",".join(options.cameras)
-            summary = grasps_summary(h5, state, config)
-        finally:
-            h5.close()
-        os.replace(run.replay.partial, run.replay.grasps)
-        progress.clear()
+        folder = run.replay.chunks
+        state = open_partial(folder, progress, context.forced(self.name), log, run.replay.partial)
+        state = _replay(folder, state, progress, items, config, manifest, log)
+        attrs = {"robot": config.robot, "object": manifest["name"],
+                 "cameras": ",".join(options.cameras)}
+        summary = merge_chunks(folder, state, run.replay.grasps, attrs, config)
         write_json(run.replay.summary, summary)
+        # Last: until the summary is written, a rerun merges the same chunks again.
+        progress.clear()
+        shutil.rmtree(folder)
         rate, robust = summary["reproduction_rate"], summary["mean_robustness"]
         log(f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
             + (f" ({rate:.1%})" if rate is not None else "")
@@ -222,10 +220,10 @@ class Replay(Stage):
         return {"grasps": str(run.replay.grasps), **summary}
 
 
-def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config: ReplayConfig,
+def _replay(folder: Path, state: dict, progress: Progress, items: list, config: ReplayConfig,
             manifest: dict, log) -> dict:
-    """Replay the items not yet in ``h5``, chunk by chunk, each committed as it comes; returns
-    the final progress."""
+    """Replay the items not yet in ``folder``'s chunk files, chunk by chunk, each committed as
+    it comes; returns the final progress."""
     done = state["done"]
     if done:
         log(f"replay: resuming at {done}/{len(items)} grasps")
@@ -238,7 +236,7 @@ def _replay(h5: h5py.File, state: dict, progress: Progress, items: list, config:
             for start in range(done, len(items), CHUNK):
                 chunk = executor.map(items[start:start + CHUNK])
                 # Written, then forgotten: memory stays one chunk.
-                state = append_records(h5, chunk, state)
+                state = append_chunk(folder, chunk, state)
                 progress.save(state)
                 bar.update(len(chunk))
     finally:

@@ -241,6 +241,16 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # A disk that filled up, turned read-only or went away under a writer that did not
+        # catch it (pipeline.disk); any other OSError is a bug and keeps its traceback.
+        from pipeline.disk import disk_error
+
+        error = disk_error(exc, exc.filename2 or exc.filename)  # a copy's destination
+        if error is None:
+            raise
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted; rerun the same command to resume", file=sys.stderr)
         return INTERRUPTED

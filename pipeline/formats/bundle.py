@@ -13,6 +13,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from pipeline.disk import writing
 from pipeline.formats.episodes import (
     Episode,
     grasp_order,
@@ -83,12 +84,15 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
         joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
                        for j in robot.movable_joints]
         ee_link = pb.getJointInfo(robot.body, robot.ik_link, physicsClientId=c)[12].decode()
-        write_lerobot(folder / LEROBOT_NAME, episodes(), repo_id=repo_id,
-                      fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
-                      task=f"grasp the {name.replace('_', ' ')} and lift it",
-                      joint_names=joint_names, cameras=cameras, image_size=image_size)
+        # LeRobot's writers (pyarrow, PIL) name no file when the disk refuses a write.
+        with writing(folder / LEROBOT_NAME):
+            write_lerobot(folder / LEROBOT_NAME, episodes(), repo_id=repo_id,
+                          fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
+                          task=f"grasp the {name.replace('_', ' ')} and lift it",
+                          joint_names=joint_names, cameras=cameras, image_size=image_size)
         pictures = _pictures(folder, world, source, [name for name, _ in order])
-        write_scene(folder, world, source.manifest)
+        with writing(folder / SCENE_DIR):
+            write_scene(folder, world, source.manifest)
     return {"demos": demos, "valid_demos": sum(part == "valid" for _, part in order),
             "mcap_messages": messages, "cameras": cameras, "lerobot_repo_id": repo_id,
             "ee_link": ee_link, "pictures": pictures, "scene": SCENE_DIR}

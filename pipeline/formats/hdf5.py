@@ -22,6 +22,7 @@ import numpy as np
 
 from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
+from pipeline.h5writer import H5Writer
 
 #: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
 #: registered under ``env_name``: robomimic's rollouts need ``experiment.rollout.enabled=False``.
@@ -97,7 +98,9 @@ def write_robomimic(path: Path, episodes: Iterable[Episode], env_meta: dict,
     masks: dict[str, list[str]] = {"train": [], "valid": []}
     names: list[str] = []
     total = 0
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as h5:
+    # H5Writer: a full disk is one line naming the file, never a crash inside HDF5.
+    with atomic_path(path) as tmp, H5Writer(tmp, shown=path) as writer:
+        h5 = writer.file
         data = h5.create_group("data")
         for i, episode in enumerate(episodes):
             name = f"demo_{i}"
@@ -105,6 +108,7 @@ def write_robomimic(path: Path, episodes: Iterable[Episode], env_meta: dict,
             names.append(name)
             masks[episode.split].append(name)
             total += len(episode)
+            writer.check()  # at the first refused write, not after the last demo
         _normalize(data, names, action_bounds)
         data.attrs["total"] = total
         data.attrs["env_args"] = json.dumps(env_meta)

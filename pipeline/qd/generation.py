@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.atomic import write_bytes
+from pipeline.disk import DiskError
 from pipeline.errors import UserError
 from pipeline.qd.archives import grid_archive
 from pipeline.qd.base import Method
@@ -225,8 +226,11 @@ def run_generation(state: GenerationState, executor, budget: int, folder: Path, 
                 last_checkpoint = state.evaluations
             if progress is not None:
                 progress(state, len(batch) / max(elapsed, 1e-9))
-    except BaseException:  # Ctrl-C, SIGTERM, or a crash: the last generation is consistent
-        if snapshot is not None and snapshot[0] > last_checkpoint:
+    except BaseException as exc:  # Ctrl-C, SIGTERM, or a crash: the last generation is consistent
+        # A checkpoint the disk refused is not tried again: the last one written stays, and a
+        # rerun resumes from it (the search is deterministic, so the result is the same).
+        if snapshot is not None and snapshot[0] > last_checkpoint and not isinstance(
+                exc, DiskError):
             _save_checkpoint(folder, snapshot[1])
         raise
     return state

@@ -74,13 +74,17 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     run_dir = make_run_dir(tmp_path, genomes)
     folder = run_dir / "replay"
     folder.mkdir()
-    partial = RunDir(run_dir).replay.partial
+    chunks = RunDir(run_dir).replay.chunks
     monkeypatch.setattr(stage, "make_executor", InterruptedOnSecondChunk)
     with pytest.raises(KeyboardInterrupt):
         run_replay(run_dir, trials=1)
     assert not (folder / "grasps.h5").exists()  # nothing that looks finished
-    with h5py.File(partial, "a") as h5:  # as if killed while writing chunk 2
+    assert sorted(p.name for p in chunks.iterdir()) == ["00000.h5"]
+    # As if killed while writing chunk 2 (a temporary file), or after renaming it but before
+    # its progress was saved: neither is resumed from.
+    with h5py.File(chunks / "00001.h5", "w") as h5:
         h5.create_group("grasp_00001").create_dataset("joint_positions", data=[0.0])
+    (chunks / ".00001.h5.x1y2.tmp").write_bytes(b"half an HDF5 file")
     monkeypatch.setattr(stage, "make_executor", make_executor)
     lines = []
     out = run_replay(run_dir, log=lines.append, trials=1)
@@ -88,7 +92,10 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     assert out == {**expected, "grasps": str(folder / "grasps.h5")}
     assert out["reproduced"] == 2 and out["dropped"] == [1]
     assert _contents(folder / "grasps.h5") == _contents(reference / "replay" / "grasps.h5")
-    assert not partial.exists()
+    # The same bytes, too: the file is made from the chunks at the end, however often stopped.
+    assert ((folder / "grasps.h5").read_bytes()
+            == (reference / "replay" / "grasps.h5").read_bytes())
+    assert not chunks.exists() and not RunDir(run_dir).replay.progress.exists()
 
 
 def test_perturbations_depend_only_on_the_cell():

@@ -19,7 +19,7 @@ import h5py
 import numpy as np
 
 from pipeline.atomic import atomic_path
-from pipeline.disk import check_free_space
+from pipeline.disk import RERUN, DiskError, check_free_space
 from pipeline.h5writer import H5Writer
 from pipeline.poses import sample_poses, transfer_table
 from pipeline.replay import ReplayRecord, write_grasp
@@ -99,6 +99,10 @@ def merge_chunks(folder: Path, state: dict, destination: Path, attrs: dict, conf
             the disk refused a write.
     """
     chunks = [chunk_path(folder, i) for i in range(state["chunks"])]
+    missing = [path for path in chunks if not path.is_file()]
+    if missing:  # the folder went away under us (a lost mount) and came back empty
+        raise DiskError(f"{missing[0]}, a committed chunk of replayed grasps, is gone (a lost "
+                        f"mount?); check {folder}, then {RERUN} (replay starts over)")
     needed = sum(path.stat().st_size for path in chunks)
     check_free_space(destination, needed)
     with atomic_path(destination, needed) as tmp, H5Writer(tmp, shown=destination) as writer:

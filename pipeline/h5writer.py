@@ -137,8 +137,10 @@ class H5Writer:
     def close(self) -> None:
         """Close the file (which cannot fail on the disk's account), then :meth:`check`."""
         if self.file.id.valid:
-            self.file.close()
-            self.sink.close()
+            try:
+                self.file.close()
+            finally:
+                self.sink.close()
         self.check()
 
     def __enter__(self) -> H5Writer:

@@ -236,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
     # completed generation is saved, so a rerun resumes from there.
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _interrupt) if in_main_thread else None
+    # Past a file size limit (ulimit -f) a write fails with EFBIG, which is reported as one
+    # line like a full disk, instead of SIGXFSZ killing the process in mid-write.
+    size_limit = signal.signal(signal.SIGXFSZ, signal.SIG_IGN) if in_main_thread else None
     try:
         handlers.get(args.command, cmd_stage)(args)
     except UserError as exc:
@@ -257,4 +260,5 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGXFSZ, size_limit)
     return 0

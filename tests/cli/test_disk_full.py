@@ -69,10 +69,13 @@ def _error(capsys) -> str:
 
 
 def _hashes(*paths: Path, skip: tuple[str, ...] = ("manifest.json",)) -> dict[str, str]:
-    """sha256 of every file under ``paths`` (files or folders) but those named in ``skip``."""
-    files = [p for path in paths for p in ([path] if path.is_file() else path.rglob("*"))]
-    return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(files)
-            if p.is_file() and p.name not in skip}
+    """sha256 of every file under ``paths`` (files or folders) but those named in ``skip``, by
+    name (a file) or path inside the folder: comparable between two run folders."""
+    files = {path.name: path for path in paths if path.is_file()}
+    for folder in (path for path in paths if path.is_dir()):
+        files.update({str(p.relative_to(folder)): p for p in folder.rglob("*") if p.is_file()})
+    return {name: hashlib.sha256(p.read_bytes()).hexdigest() for name, p in sorted(files.items())
+            if p.name not in skip}
 
 
 def _without(path: Path, *keys: str) -> dict:
@@ -143,8 +146,8 @@ def test_difficulty_resumes_from_its_counts_after_a_full_disk(tmp_path, searched
 @pytest.mark.slow
 def test_generate_resumes_from_its_last_checkpoint_after_a_full_disk(tmp_path, searched, capsys):
     run_dir = _copy(searched, tmp_path, "ingest")
-    argv = ["generate", *SEARCH, "--budget", "8", "--checkpoint-every", "4", "--run-dir",
-            str(run_dir)]
+    argv = ["generate", *SEARCH, "--budget", "4", "--batch-size", "2", "--initial-population",
+            "2", "--checkpoint-every", "2", "--run-dir", str(run_dir)]
     assert main(argv) == 0
     folder = run_dir / "generate"
     tables = [folder / f"{name}.csv" for name in ("metrics", "outcome_archive",
@@ -153,28 +156,38 @@ def test_generate_resumes_from_its_last_checkpoint_after_a_full_disk(tmp_path, s
     expected, summary = _hashes(*tables), _without(folder / "summary.json", *timings)
     size = (folder / "checkpoint.npz").stat().st_size
     shutil.rmtree(folder)
-    # The checkpoint after 4 evaluations fits, the one after 8 (one byte larger or more) not.
+    # The checkpoint after 2 evaluations fits, the one after 4 (one byte larger or more) not.
     line = _limited(size - 1, *argv)
     assert f"writing {folder / 'checkpoint.npz'} (" in line and "needed" in line
     assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.npz"]
     capsys.readouterr()
     assert main(argv) == 0
-    assert "generate: resuming at 4/8 evaluations" in capsys.readouterr().out
+    assert "generate: resuming at 2/4 evaluations" in capsys.readouterr().out
     assert _hashes(*tables) == expected
     assert _without(folder / "summary.json", *timings) == summary
 
 
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory, searched) -> tuple[Path, dict[str, str]]:
+    """``searched`` replayed uninterrupted: the run folder and its replay outputs' hashes."""
+    run_dir = _copy(searched, tmp_path_factory.mktemp("replayed"))
+    assert main(["replay", *REPLAY, "--run-dir", str(run_dir)]) == 0
+    return run_dir, _hashes(*_replay_outputs(run_dir))
+
+
+def _replay_outputs(run_dir: Path) -> tuple[Path, Path]:
+    return run_dir / "replay" / "grasps.h5", run_dir / "replay" / "summary.json"
+
+
 @pytest.mark.slow
-def test_replay_into_a_full_disk_is_an_error_not_a_crash_inside_hdf5(tmp_path, searched):
+def test_replay_into_a_full_disk_is_an_error_not_a_crash_inside_hdf5(tmp_path, searched,
+                                                                     replayed):
     run_dir = _copy(searched, tmp_path)
     argv = ["replay", *REPLAY, "--run-dir", str(run_dir)]
-    assert main(argv) == 0
-    folder = run_dir / "replay"
-    outputs = (folder / "grasps.h5", folder / "summary.json")
-    expected, size = _hashes(*outputs), outputs[0].stat().st_size
-    shutil.rmtree(folder)
-    line = _limited(size // 2, *argv)  # HDF5 writes the chunk: it used to segfault here
-    assert f"writing {folder / '.grasps.h5.chunks' / '00000.h5'} (" in line
+    folder, outputs = run_dir / "replay", _replay_outputs(run_dir)
+    reference, expected = replayed
+    line = _limited(_replay_outputs(reference)[0].stat().st_size // 2, *argv)
+    assert f"writing {folder / '.grasps.h5.chunks' / '00000.h5'} (" in line  # a segfault once
     assert not any(p.exists() for p in (*outputs, folder / "manifest.json"))
     assert list((folder / ".grasps.h5.chunks").iterdir()) == []  # no half-written chunk
     assert main(argv) == 0
@@ -183,14 +196,11 @@ def test_replay_into_a_full_disk_is_an_error_not_a_crash_inside_hdf5(tmp_path, s
 
 @pytest.mark.slow
 def test_replay_checks_the_space_for_its_file_and_resumes_from_its_chunks(tmp_path, searched,
+                                                                          replayed,
                                                                           monkeypatch, capsys):
     run_dir = _copy(searched, tmp_path)
     argv = ["replay", *REPLAY, "--run-dir", str(run_dir)]
-    assert main(argv) == 0
-    folder = run_dir / "replay"
-    outputs = (folder / "grasps.h5", folder / "summary.json")
-    expected = _hashes(*outputs)
-    shutil.rmtree(folder)
+    folder, outputs = run_dir / "replay", _replay_outputs(run_dir)
     monkeypatch.setattr(disk, "free_bytes", lambda path: 1000)  # a disk nearly full
     capsys.readouterr()
     assert main(argv) == 2
@@ -202,14 +212,14 @@ def test_replay_checks_the_space_for_its_file_and_resumes_from_its_chunks(tmp_pa
     monkeypatch.undo()
     assert main(argv) == 0
     assert "replay: resuming at 1/1 grasps" in capsys.readouterr().out
-    assert _hashes(*outputs) == expected
+    assert _hashes(*outputs) == replayed[1]
     assert not (folder / ".grasps.h5.chunks").exists()
 
 
 @pytest.mark.slow
 def test_export_into_a_full_disk_leaves_no_dataset_and_a_rerun_writes_the_same_one(tmp_path,
-                                                                                   searched):
-    run_dir, dataset = _copy(searched, tmp_path), tmp_path / "dataset"
+                                                                                   replayed):
+    run_dir, dataset = _copy(replayed[0], tmp_path), tmp_path / "dataset"
     argv = ["export", *REPLAY, "--valid-fraction", "0", "--run-dir", str(run_dir),
             "--dataset-dir", str(dataset)]
     assert main(argv) == 0
@@ -218,16 +228,30 @@ def test_export_into_a_full_disk_leaves_no_dataset_and_a_rerun_writes_the_same_o
     shutil.rmtree(dataset)
     shutil.rmtree(run_dir / "export")
     line = _limited(size // 2, *argv)  # the robomimic file is written first, by HDF5
-    assert "grasps_robomimic.hdf5 (" in line
+    assert ".dataset.partial-" in line and "/grasps_robomimic.hdf5 (" in line
     assert not dataset.exists() and not (run_dir / "export" / "manifest.json").exists()
     assert not list(tmp_path.glob(".dataset.partial-*"))
     assert main(argv) == 0
     assert _hashes(dataset, skip=()) == expected
 
 
+def _skip_unless_read_only_is_enforced(tmp_path: Path) -> None:
+    """Root (with its CAP_DAC_OVERRIDE) writes into a folder chmod made read-only."""
+    probe = tmp_path / "probe"
+    probe.mkdir(mode=0o555)
+    try:
+        (probe / "file").touch()
+    except PermissionError:
+        return
+    finally:
+        probe.chmod(0o755)
+        shutil.rmtree(probe)
+    pytest.skip(f"euid {os.geteuid()} writes into read-only folders (root ignores chmod)")
+
+
 @pytest.mark.slow
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders anyway")
 def test_a_read_only_stage_folder_is_named_and_a_rerun_resumes(tmp_path, searched, capsys):
+    _skip_unless_read_only_is_enforced(tmp_path)
     run_dir = _copy(searched, tmp_path, "ingest")
     argv = ["difficulty", "--robot", "kuka_wsg50", "--object", "power_drill", "--n-ed", "4",
             "--executor", "serial", "--run-dir", str(run_dir)]

@@ -95,6 +95,15 @@ def _write_splits(root: Path, parts: list[str]) -> None:
         {part: [i for i, p in enumerate(parts) if p == part] for part in ("train", "valid")}))
 
 
+def _discard(dataset) -> None:
+    """Forget what a failed dataset still holds. A full disk fails ``finalize`` with episode
+    metadata unwritten, and lerobot's ``__del__`` writes it later, when the object is collected:
+    into a folder the failed export has removed by then, which it would create again."""
+    buffer = getattr(dataset.meta, "metadata_buffer", None)
+    if buffer is not None:
+        buffer.clear()
+
+
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
                   robot_type: str, task: str, joint_names: list[str],
                   cameras: list[str] = (), image_size: int | None = None) -> int:
@@ -111,13 +120,17 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
                                         features=features(joint_names, cameras, image_size),
                                         root=root, robot_type=robot_type, use_videos=False)
         try:
-            for index, episode in enumerate(episodes):
-                for t in range(len(episode)):
-                    dataset.add_frame(_frame(episode, t, task, cameras))
-                dataset.save_episode()
-                rows.append(_row(index, episode))
-        finally:
-            dataset.finalize()  # writes the parquet footers; required even after an error
+            try:
+                for index, episode in enumerate(episodes):
+                    for t in range(len(episode)):
+                        dataset.add_frame(_frame(episode, t, task, cameras))
+                    dataset.save_episode()
+                    rows.append(_row(index, episode))
+            finally:
+                dataset.finalize()  # writes the parquet footers; required even after an error
+        except BaseException:
+            _discard(dataset)
+            raise
     pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)
     _write_splits(root, [r["split"] for r in rows])
     return len(rows)

@@ -235,6 +235,36 @@ def test_export_into_a_full_disk_leaves_no_dataset_and_a_rerun_writes_the_same_o
     assert _hashes(dataset, skip=()) == expected
 
 
+@pytest.mark.slow
+def test_lerobot_writes_nothing_after_a_full_disk_failed_its_dataset(tmp_path, replayed,
+                                                                     monkeypatch, capsys):
+    """LeRobot's ``__del__`` flushed the episode metadata a full disk had refused, into the
+    staging folder export had removed by then (creating it again)."""
+    import gc
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    run_dir, dataset = _copy(replayed[0], tmp_path), tmp_path / "dataset"
+    flush = LeRobotDatasetMetadata._flush_metadata_buffer
+
+    def full(self):
+        if self.metadata_buffer:  # refused while the disk is full, as pyarrow refuses it
+            raise OSError(errno.ENOSPC, "Error writing bytes to file")
+        flush(self)
+
+    monkeypatch.setattr(LeRobotDatasetMetadata, "_flush_metadata_buffer", full)
+    argv = ["export", *REPLAY, "--valid-fraction", "0", "--run-dir", str(run_dir),
+            "--dataset-dir", str(dataset)]
+    capsys.readouterr()
+    assert main(argv) == 2
+    monkeypatch.undo()  # the disk has room again when the dataset object is collected
+    line = _error(capsys)
+    assert line.startswith(f"error: no space left on device writing {tmp_path}/.dataset.partial-")
+    assert "/lerobot (" in line
+    gc.collect()
+    assert not list(tmp_path.glob(".dataset.partial-*")) and not dataset.exists()
+
+
 def _skip_unless_read_only_is_enforced(tmp_path: Path) -> None:
     """Root (with its CAP_DAC_OVERRIDE) writes into a folder chmod made read-only."""
     probe = tmp_path / "probe"

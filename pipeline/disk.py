@@ -72,12 +72,12 @@ def free_bytes(path: Path) -> int | None:
 
 
 def _space(path: Path, needed: int | None, first: str | None = None) -> str:
+    """' (<first>; N free on <mount>, about M needed)', of what is known."""
     free = free_bytes(path)
-    parts = [] if free is None else [f"{size_text(free)} free on {mount_point(path)}"]
+    space = [] if free is None else [f"{size_text(free)} free on {mount_point(path)}"]
     if needed is not None:
-        parts.append(f"about {size_text(needed)} needed")
-    parts = [first, ", ".join(parts)] if first is not None else [", ".join(parts)]
-    text = "; ".join(part for part in parts if part)
+        space.append(f"about {size_text(needed)} needed")
+    text = "; ".join(part for part in (first, ", ".join(space)) if part)
     return f" ({text})" if text else ""
 
 
@@ -114,9 +114,9 @@ def disk_error(exc: OSError, path: Path | str | None, needed: int | None = None,
     if code in (errno.EACCES, errno.EPERM):
         return DiskError(f"permission denied: {shown}; fix the permissions of {where.parent} "
                          f"or choose another folder, and {RERUN}")
-    why = {errno.ESTALE: "stale file handle", errno.EIO: "input/output error"}.get(
-        code, f"{where.parent} disappeared")
-    return DiskError(f"{why} writing {shown} (a lost mount or a failing disk?); check "
+    why = {errno.ESTALE: "stale file handle on", errno.EIO: "input/output error on"}.get(
+        code, f"{where.parent} disappeared writing")
+    return DiskError(f"{why} {shown} (a lost mount or a failing disk?); check "
                      f"{mount_point(where)}, then {RERUN}")
 
 

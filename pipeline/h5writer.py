@@ -12,11 +12,19 @@ and keeps the rest of HDF5's writes in memory (reads see them), so the library c
 normally. :class:`H5Writer` then raises the recorded error as one line naming the file
 (``pipeline.disk``). The file on disk is garbage by then: write it under a temporary name
 (``pipeline.atomic.atomic_path``) and let the failure remove it.
+
+Ctrl-C and SIGTERM, likewise, must not reach HDF5: a Python signal handler runs at the next
+Python instruction, which is, while HDF5 works, in one of the sink's callbacks, and the
+KeyboardInterrupt it raises fails HDF5's write just as a full disk does (a segfault at close).
+So while an :class:`H5Writer` is open the two signals are only noted (:class:`_Held`) and
+raised in our own code, at :meth:`H5Writer.check` or when the file is closed.
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import threading
 from pathlib import Path
 
 import h5py
@@ -95,6 +103,39 @@ class _Sink:
         os.close(self.fd)
 
 
+class _Held:
+    """Ctrl-C and SIGTERM noted, not raised, until :meth:`deliver` (main thread only: the
+    only one Python runs signal handlers in)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.pending: int | None = None
+        self.saved: dict = {}
+        if threading.current_thread() is threading.main_thread():
+            self.saved = {n: signal.signal(n, self._note) for n in self.SIGNALS}
+
+    def _note(self, signum: int, _frame) -> None:
+        self.pending = self.pending or signum
+
+    def deliver(self) -> None:
+        """Run the handler of a signal noted so far, here (it raises KeyboardInterrupt)."""
+        signum, self.pending = self.pending, None
+        handler = self.saved.get(signum)
+        if callable(handler):
+            handler(signum, None)
+        elif signum is not None and handler != signal.SIG_IGN:  # the default: terminate
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+
+    def release(self) -> None:
+        """Put the handlers back, then deliver what was noted."""
+        for signum, handler in self.saved.items():
+            signal.signal(signum, handler)
+        self.deliver()
+        self.saved = {}
+
+
 class H5Writer:
     """A new HDF5 file at ``path`` (``file``: the ``h5py.File``) that reports a refused write
     as a ``DiskError`` naming ``shown`` (the name the user knows; default ``path``).
@@ -108,19 +149,24 @@ class H5Writer:
     def __init__(self, path: Path, shown: Path | None = None, **options) -> None:
         self.path, self.shown = Path(path), Path(shown or path)
         self.sink = _Sink(self.path)
+        self.held = _Held()
         try:
             self.file = h5py.File(self.sink, "w", **options)
         except BaseException:
             self.sink.close()
+            self.held.release()
             raise
 
     def check(self) -> None:
-        """Raise the first write the disk refused, if any.
+        """Raise a Ctrl-C or SIGTERM that came meanwhile, then the first write the disk
+        refused, if any.
 
         Raises:
+            KeyboardInterrupt: Ctrl-C or SIGTERM.
             DiskError: the disk is full, read-only or gone (names the file).
             OSError: any other write error (a bug).
         """
+        self.held.deliver()
         error = self.sink.error
         if error is None:
             return
@@ -141,6 +187,7 @@ class H5Writer:
                 self.file.close()
             finally:
                 self.sink.close()
+                self.held.release()
         self.check()
 
     def __enter__(self) -> H5Writer:

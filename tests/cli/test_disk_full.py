@@ -325,6 +325,34 @@ def test_an_hdf5_file_on_a_full_disk_raises_one_line_and_the_process_lives_on(tm
     assert list(tmp_path.iterdir()) == []  # the temporary file is gone
 
 
+def test_ctrl_c_while_hdf5_writes_is_an_interrupt_in_our_code_not_a_crash(tmp_path):
+    # Its handler runs at the next Python instruction: in the sink's write, inside HDF5.
+    script = ("import os, signal, sys, numpy as np\n"
+              "from pipeline import h5writer\n"
+              "from pipeline.atomic import atomic_path\n"
+              "write, calls = h5writer._Sink.write, [0]\n"
+              "def interrupted(self, data):\n"
+              "    calls[0] += 1\n"
+              "    if calls[0] == 5:\n"
+              "        os.kill(os.getpid(), signal.SIGINT)\n"
+              "    return write(self, data)\n"
+              "h5writer._Sink.write = interrupted\n"
+              "path = sys.argv[1]\n"
+              "try:\n"
+              "    with atomic_path(path) as tmp, h5writer.H5Writer(tmp) as writer:\n"
+              "        for i in range(20):\n"
+              "            writer.file.create_dataset(f'd{i}', data=np.random.rand(500, 7),\n"
+              "                                       compression='gzip')\n"
+              "            writer.check()\n"
+              "except KeyboardInterrupt:\n"
+              "    print('interrupted', calls[0] < 50)\n")
+    out = subprocess.run([sys.executable, "-c", script, str(tmp_path / "demo.h5")],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]  # was 139, a segfault
+    assert out.stdout == "interrupted True\n" and out.stderr == ""  # at once, not at the end
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_hdf5_goes_on_reading_what_it_wrote_after_the_disk_filled_up(tmp_path, monkeypatch):
     real, written = os.pwrite, [0]
 
@@ -365,8 +393,8 @@ def test_disk_errors_name_the_path_and_the_way_out_and_others_stay_bugs(tmp_path
     assert line(errno.EROFS) == (f"read-only file system: cannot write {path} "
                                  f"({disk.mount_point(tmp_path)} is mounted read-only); make "
                                  f"it writable or choose another folder, and {RERUN}")
-    assert line(errno.ESTALE).startswith(f"stale file handle writing {path} (a lost mount")
-    assert line(errno.EIO).startswith(f"input/output error writing {path} (a lost mount")
+    assert line(errno.ESTALE).startswith(f"stale file handle on {path} (a lost mount")
+    assert line(errno.EIO).startswith(f"input/output error on {path} (a lost mount")
     assert line(errno.ENOENT, writing=True) is None  # the folder is there: a bug
     assert line(errno.EINVAL, writing=True) is None
     gone = tmp_path / "mount" / "grasps.h5"

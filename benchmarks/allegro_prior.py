@@ -1,12 +1,12 @@
 """Do object-prior genomes grasp with the Allegro hand? Its own layout vs the default one.
 
-Question: the default object-prior layout (waypoint 3 lifts) never succeeded on kuka_allegro;
-does the Allegro's own layout (its YAML's ``prior:`` block, ``pipeline/priors.py``: waypoint 2
-already lifted, rolls near the start orientation, hand points above the table) make its
-genomes succeed? Per variant, ``n`` genomes of one seed evaluated as search does
-(``EvaluateTask``, fast fidelity): successes, touched, invalid. Variants: uniform genomes, the
-object prior with the default layout and the old grasp centre (the prior before), the object
-prior with the Allegro's layout (after).
+Question: the default object-prior layout (waypoint 3 lifts) never succeeded on kuka_allegro; does
+the Allegro's own layout (its YAML's ``prior:`` block, ``pipeline/seeding/priors.py``: waypoint 2
+already lifted, rolls near the start orientation, hand points above the table) make its genomes
+succeed? Per variant, ``n`` genomes of one seed evaluated as search does (``EvaluateTask``, fast
+fidelity): successes, touched, invalid. Variants: uniform genomes, the object prior with the default
+layout and the old grasp centre (the prior before), the object prior with the Allegro's layout
+(after).
 
 Usage: QDGRASP_ASSETS=../shared/assets PYTHONPATH=. python benchmarks/allegro_prior.py
        [--objects mug,power_drill] [--n 100] [--seed 21]
@@ -23,9 +23,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from pipeline.executors import EvaluateTask
-from pipeline.objects import ingest_object
-from pipeline.priors import object_prior
+from pipeline.core.executors import EvaluateTask
+from pipeline.objects.assets import ingest_object
+from pipeline.seeding.priors import object_prior
 from pipeline.sim.fidelity import fidelity
 from pipeline.sim.robot_config import load_robot_config
 

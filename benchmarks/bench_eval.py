@@ -20,11 +20,11 @@ import time
 
 import numpy as np
 
-from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.replay import play_actions
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
+from pipeline.validation.validate import play_actions
 
 PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
 

@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from pipeline.executors import EvaluateTask, ProcessExecutor
-from pipeline.objects import ingest_object
+from pipeline.core.executors import EvaluateTask, ProcessExecutor
+from pipeline.objects.assets import ingest_object
 from pipeline.sim.robot_config import load_robot_config
 
 

@@ -14,7 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
-from pipeline.rundir import RunDir
+from pipeline.core.rundir import RunDir
 
 STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 

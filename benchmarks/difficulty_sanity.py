@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.stats import wilson_interval
+from pipeline.util.stats import wilson_interval
 
 PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
 
@@ -34,7 +34,7 @@ def genomes(robot: str, n: int, seed: int) -> np.ndarray:
 
 def run_domain(job: tuple[str, str, int, int, str, str]) -> str:
     robot, obj, n, seed, out, schedule = job
-    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.objects.assets import asset_from_manifest, ingest_object
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World

@@ -33,14 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.atomic import write_json
-from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.paths import REPO_ROOT
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.qd.variation import mutate
 from pipeline.sim.controller import SCHEDULES
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
+from pipeline.util.atomic import write_json
+from pipeline.util.paths import REPO_ROOT
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "early_stopping"
 OBJECTS = {"kuka_wsg50": "power_drill", "kuka_allegro": "mug"}

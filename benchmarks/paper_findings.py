@@ -2,7 +2,7 @@
 
 Question: which of the paper's findings (§5.2, the 11 methods of its 100k study; §5.3, its
 400k study of the ME variants) does our reduced study reproduce, on the medians over seeds?
-The logic is ``pipeline.findings``; this writes its table.
+The logic is ``pipeline.study.findings``; this writes its table.
 
 Usage: python benchmarks/paper_findings.py [REPORT_JSON]
        (default: benchmarks/results/method_comparison/kuka_allegro__mug__budget3000/report.json)
@@ -15,9 +15,9 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.atomic import write_text
-from pipeline.findings import markdown
-from pipeline.paths import REPO_ROOT
+from pipeline.study.findings import markdown
+from pipeline.util.atomic import write_text
+from pipeline.util.paths import REPO_ROOT
 
 DEFAULT_REPORT = (REPO_ROOT / "benchmarks" / "results" / "method_comparison"
                   / "kuka_allegro__mug__budget3000" / "report.json")

@@ -33,9 +33,9 @@ from pathlib import Path
 import paper_findings  # benchmarks/, on sys.path when run as a script
 
 from pipeline.cli import main as cli
-from pipeline.errors import UserError
-from pipeline.paths import REPO_ROOT
 from pipeline.qd.methods import method_key
+from pipeline.util.errors import UserError
+from pipeline.util.paths import REPO_ROOT
 
 # ME-nov-scs and ME-nov-fit last: while a run holds fewer than λ = 100 successful elites they
 # draw exactly ME-scs's parents (same seed, same fill), so at small budgets they repeat ME-scs.

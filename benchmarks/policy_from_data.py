@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.atomic import write_json
+from pipeline.util.atomic import write_json
 
 #: A 1.5 M-parameter ACT on the state features only: one action chunk of 1 s (24 control steps),
 #: half of it played before the next observation, no VAE (one grasping strategy to learn), and
@@ -107,8 +107,8 @@ def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -
     poses, made by the pipeline's commands (each skips what is already current)."""
     import pandas as pd
 
-    from pipeline.atomic import write_text
-    from pipeline.rundir import RunDir
+    from pipeline.core.rundir import RunDir
+    from pipeline.util.atomic import write_text
 
     generated = RunDir(run).generate
     manifest = json.loads(generated.manifest.read_text())
@@ -148,7 +148,7 @@ def _rows(results: Path) -> dict[str, dict]:
 
 
 def main() -> None:
-    from pipeline.poses import DEFAULT_REGION
+    from pipeline.validation.poses import DEFAULT_REGION
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dataset", type=Path, nargs="?", help="an exported dataset folder")

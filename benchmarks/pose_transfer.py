@@ -1,8 +1,8 @@
 """How often does a validated grasp transfer to another object pose?
 
 Question (issue 20 B): re-target a committed grasp's waypoints into the frame of a moved and
-rotated object (``pipeline.poses.retarget``), simulate it at full fidelity with the object
-there, and count the successes: the transfer rate per grasp and per pose, for a few pose
+rotated object (``pipeline.validation.poses.retarget``), simulate it at full fidelity with
+the object there, and count the successes: the transfer rate per grasp and per pose, for a few pose
 regions (shift only, yaw only, both).
 
 With ``--from-run RUN_DIR``, the grasps are a finished run's validated grasps instead (its
@@ -26,12 +26,18 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.atomic import write_json
-from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.poses import DEFAULT_REGION, PoseRegion, sample_poses, transfer, transfer_table
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
-from pipeline.stats import wilson_interval
+from pipeline.util.atomic import write_json
+from pipeline.util.stats import wilson_interval
+from pipeline.validation.poses import (
+    DEFAULT_REGION,
+    PoseRegion,
+    sample_poses,
+    transfer,
+    transfer_table,
+)
 from tests.sim.grasps import GRASPS
 
 REGIONS = {  # name → region text (see PoseRegion.parse)

@@ -6,7 +6,8 @@ gripper that closes in the middle of a control step cannot be replayed from them
 next boundary (≤ 9 simulation steps, 37 ms, later) makes every motor command fall on a control
 step; does it cost grasps? For each domain of the committed grasps, the grasp and mutants of it
 (the paper's operator, σ = 0.1) are evaluated under both rules; each success is then replayed
-open-loop from its recorded actions (``pipeline.replay.play_actions``) in a fresh scene.
+open-loop from its recorded actions (``pipeline.validation.validate.play_actions``) in a
+fresh scene.
 
 Usage: python benchmarks/reflex_timing.py [--mutants 40]
 Output: benchmarks/results/reflex_timing/results.jsonl (one line per genome and rule) and
@@ -22,14 +23,14 @@ import sys
 
 import numpy as np
 
-from pipeline.atomic import write_json
-from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.paths import REPO_ROOT
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.qd.variation import mutate
-from pipeline.replay import play_actions
 from pipeline.sim.evaluation import REFLEX_TIMINGS, evaluate
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
+from pipeline.util.atomic import write_json
+from pipeline.util.paths import REPO_ROOT
+from pipeline.validation.validate import play_actions
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "reflex_timing"
 

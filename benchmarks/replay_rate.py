@@ -1,8 +1,8 @@
 """Do a dataset's actions reproduce its demonstrations?
 
-Question (issue 19): replayed open-loop from the reset scene, how many exported demonstrations
-lift the object again, through our own playback (``pipeline.replay.play_actions``) and through
-the outsider script shipped in the dataset (``scene/replay.py``, plain pybullet)?
+Question (issue 19): replayed open-loop from the reset scene, how many exported demonstrations lift
+the object again, through our own playback (``pipeline.validation.validate.play_actions``) and
+through the outsider script shipped in the dataset (``scene/replay.py``, plain pybullet)?
 
 Usage: python benchmarks/replay_rate.py DATASET_DIR [--out FILE.json]
        (e.g. datasets/kuka_wsg50/power_drill after ``make dataset``)
@@ -19,12 +19,12 @@ from pathlib import Path
 
 import h5py
 
-from pipeline.atomic import write_json
 from pipeline.formats.hdf5 import raw_actions
-from pipeline.objects import asset_from_manifest
-from pipeline.replay import play_actions
+from pipeline.objects.assets import asset_from_manifest
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
+from pipeline.util.atomic import write_json
+from pipeline.validation.validate import play_actions
 
 
 def ours(dataset: Path) -> tuple[int, int]:

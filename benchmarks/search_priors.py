@@ -3,7 +3,8 @@ seeding from another object's run, or a smaller σ for children of successes? (i
 
 Question: at a fixed small budget of ME-scs evaluations, how do the paper's uniform genomes
 (``--prior uniform``) compare with the object prior (``--prior object``, approaches to the
-object's surface, ``pipeline/priors.py``), with the object prior plus ``--success-sigma``, with
+object's surface, ``pipeline/seeding/priors.py``), with the object prior plus
+``--success-sigma``, with
 ``--fill fresh``, and with ``--init-from`` (the initial population opened with another
 object's successes, QDGset-style)? Per configuration: η_o (touch share), η_s (success share),
 successes, distinct success cells, evaluations to the first success, and per origin of the
@@ -31,17 +32,17 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.atomic import write_text
-from pipeline.executors import EvaluateTask, make_executor
-from pipeline.genome_tables import read_init_from, successes_csv
-from pipeline.objects import ingest_object
-from pipeline.paths import REPO_ROOT
+from pipeline.core.executors import EvaluateTask, make_executor
+from pipeline.objects.assets import ingest_object
 from pipeline.qd.archives import grid_archive, success_elites
 from pipeline.qd.methods import MethodParams, make_method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
-from pipeline.seeding import make_seeding
+from pipeline.seeding.genome_tables import read_init_from, successes_csv
+from pipeline.seeding.options import make_seeding
 from pipeline.sim.robot_config import load_robot_config
+from pipeline.util.atomic import write_text
+from pipeline.util.paths import REPO_ROOT
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "search_priors"
 DRILL, MUG = ("kuka_wsg50", "power_drill"), ("kuka_wsg50", "mug")

@@ -24,9 +24,7 @@ import sys
 
 import numpy as np
 
-from pipeline.atomic import write_json
-from pipeline.objects import asset_from_manifest, ingest_object
-from pipeline.paths import REPO_ROOT
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.qd.variation import mutate
 from pipeline.sim import motors
 from pipeline.sim.bullet import pb
@@ -35,6 +33,8 @@ from pipeline.sim.evaluation import Rollout, evaluate
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
 from pipeline.sim.stopping import REST_SPEED, REST_SPIN
+from pipeline.util.atomic import write_json
+from pipeline.util.paths import REPO_ROOT
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "stopping_margins"
 CAP = 0.5  #: m: distances are measured up to this

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.executors import EvaluateTask, make_executor
+from pipeline.core.executors import EvaluateTask, make_executor
+from pipeline.core.rundir import RunDir
 from pipeline.qd.variation import mutate
-from pipeline.rundir import RunDir
-from pipeline.stats import wilson_interval
+from pipeline.util.stats import wilson_interval
 
 
 def genomes(archive_csv: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -36,7 +36,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from dataset_cost import STAGES, cost  # noqa: E402
 
-from pipeline.atomic import write_json  # noqa: E402
+from pipeline.util.atomic import write_json  # noqa: E402
 
 CONFIGS = {"paper": ["--protocol", "paper"], "fast": ["--protocol", "fast"]}
 WORK = Path("runs/throughput")  #: run folders and datasets (not committed; large)
@@ -86,7 +86,7 @@ def run_config(name: str, flags: list[str], args: argparse.Namespace) -> dict:
 def false_negatives(paper_run: Path, fidelity_name: str, limit: int, robot: str) -> dict:
     """Evaluate up to ``limit`` of the paper run's successes at ``fidelity_name``: how many the
     reduced-fidelity screen would have missed."""
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.fidelity import fidelity
     from pipeline.sim.robot_config import load_robot_config

@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 
-from pipeline.objects import asset_from_manifest, ingest_object
+from pipeline.objects.assets import asset_from_manifest, ingest_object
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import EULER_BOUND
 from pipeline.sim.evaluation import evaluate

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import yaml
 
-from pipeline.atomic import write_json
 from pipeline.cli import main as cli
-from pipeline.rundir import RunDir
+from pipeline.core.rundir import RunDir
 from pipeline.sim.fidelity import FULL_SOLVER_ITERATIONS
+from pipeline.util.atomic import write_json
 
 
 def main() -> int:

@@ -26,7 +26,7 @@ def _session_cache(tmp_path_factory):
 @pytest.fixture(scope="session")
 def ingested():
     """ingested(name, robot) → ObjectAsset, each object ingested once per session."""
-    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.objects.assets import asset_from_manifest, ingest_object
     from pipeline.sim.robot_config import load_robot_config
 
     assets = {}
@@ -49,9 +49,9 @@ def make_run_dir():
 
     import pandas as pd
 
-    from pipeline.catalogue import file_sha256
-    from pipeline.objects import ingest_object
-    from pipeline.rundir import RunDir
+    from pipeline.core.rundir import RunDir
+    from pipeline.objects.assets import ingest_object
+    from pipeline.objects.catalogue import file_sha256
     from pipeline.sim.robot_config import load_robot_config
 
     def make(folder: Path, genomes) -> Path:
@@ -82,14 +82,14 @@ def make_run_dir():
 def run_replay():
     """run_replay(run_dir, log=…, grasps="elites", poses=PoseOptions(…), **robustness options)
     → the replay stage's outputs, run in this process (serial executor)."""
-    from pipeline.replay import RobustnessOptions
-    from pipeline.rundir import RunDir
-    from pipeline.stage import Execution, StageContext
-    from stages.replay import Replay, ReplayConfig
+    from pipeline.core.rundir import RunDir
+    from pipeline.core.stage import Execution, StageContext
+    from pipeline.stages.replay import Replay, ReplayConfig
+    from pipeline.validation.validate import RobustnessOptions
 
     def run(run_dir: Path, log=lambda *a: None, grasps: str = "elites", poses=None,
             **options) -> dict:
-        from pipeline.poses import PoseOptions
+        from pipeline.validation.poses import PoseOptions
 
         config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
                               grasps, Execution("serial"), poses or PoseOptions())
@@ -106,8 +106,8 @@ def plant_archive():
     had found those grasps (short test searches find none)."""
     import json
 
-    from pipeline.catalogue import file_sha256
-    from pipeline.rundir import RunDir
+    from pipeline.core.rundir import RunDir
+    from pipeline.objects.catalogue import file_sha256
 
     def plant(run_dir: Path, frame) -> None:
         files = RunDir(run_dir).generate

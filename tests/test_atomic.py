@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from pipeline.atomic import replace_dir, write_text
+from pipeline.util.atomic import replace_dir, write_text
 
 
 def test_written_files_follow_the_umask_not_owner_only(tmp_path):
@@ -61,7 +61,7 @@ def test_replace_dir_puts_the_old_folder_back_when_the_move_fails(tmp_path, monk
 def test_atomic_path_renames_on_success_and_leaves_nothing_on_failure(tmp_path):
     import pytest
 
-    from pipeline.atomic import atomic_path
+    from pipeline.util.atomic import atomic_path
 
     target = tmp_path / "out.bin"
     with atomic_path(target) as tmp:

@@ -1,11 +1,11 @@
-"""pipeline.findings: the paper's findings read off a comparison report."""
+"""pipeline.study.findings: the paper's findings read off a comparison report."""
 
 from __future__ import annotations
 
 import json
 
-from pipeline import findings as paper_findings
 from pipeline.qd.methods import METHODS
+from pipeline.study import findings as paper_findings
 
 
 def _report(rows: dict[str, tuple[float, float, float]], runs: dict[str, str] | None = None
@@ -86,7 +86,7 @@ def test_the_selection_operator_findings_disagree_and_tie_as_measured():
 def test_the_benchmark_script_writes_findings_beside_the_report(tmp_path, capsys):
     import importlib.util
 
-    from pipeline.paths import REPO_ROOT
+    from pipeline.util.paths import REPO_ROOT
 
     spec = importlib.util.spec_from_file_location(
         "paper_findings_script", REPO_ROOT / "benchmarks" / "paper_findings.py")

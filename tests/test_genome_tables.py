@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.errors import UserError
-from pipeline.genome_tables import read_init_from
+from pipeline.seeding.genome_tables import read_init_from
+from pipeline.util.errors import UserError
 
 
 def _table(path, genomes, success=None, cells=None):

@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 
 from pipeline.cli import main
-from pipeline.errors import UserError
-from pipeline.genome_tables import read_init_from
+from pipeline.seeding.genome_tables import read_init_from
+from pipeline.util.errors import UserError
 
 GENES = ",".join(f"gene_{k}" for k in range(18))
 HEADER = f"cell,success,fitness,{GENES}"

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipeline import objects
-from pipeline.catalogue import catalogue_names, resolve
-from pipeline.errors import UserError
-from pipeline.mesh import read_obj_groups
-from pipeline.objects import ingest_object
+from pipeline.objects import assets as objects
+from pipeline.objects.assets import ingest_object
+from pipeline.objects.catalogue import catalogue_names, resolve
+from pipeline.objects.mesh import read_obj_groups
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, load_robot_config
+from pipeline.util.errors import UserError
 from tests import meshes
 
 
@@ -185,7 +185,7 @@ def test_a_text_file_named_stl_is_not_an_stl_file(tmp_path):
 
 
 def test_ascii_and_binary_stl_both_pass_the_format_check(tmp_path):
-    from pipeline.mesh import check_format
+    from pipeline.objects.mesh import check_format
 
     mesh = trimesh.creation.box(extents=(0.05, 0.05, 0.05))
     (tmp_path / "ascii.stl").write_bytes(trimesh.exchange.stl.export_stl_ascii(mesh).encode())
@@ -205,7 +205,7 @@ def _inside_any(hulls: list, point) -> bool:
 def test_convexity_is_decided_from_the_geometry_not_the_tessellation(tmp_path, monkeypatch):
     """On a 2M-face torus trimesh's local test says "convex" (the hole became one 501,000-vertex
     hull); simulate that verdict on a small torus: the decision must not follow it."""
-    from pipeline.meshops import is_convex_solid
+    from pipeline.objects.geometry import is_convex_solid
 
     ring = trimesh.load(meshes.torus(tmp_path), force="mesh")
     sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.04)
@@ -248,7 +248,7 @@ def test_a_mesh_over_the_face_limit_is_simplified_and_keeps_its_hole(tmp_path, m
 
 
 def test_simplification_is_bounded_and_leaves_small_meshes_alone():
-    from pipeline.meshops import simplified
+    from pipeline.objects.geometry import simplified
 
     small = trimesh.creation.icosphere(subdivisions=2)
     assert simplified(small, 10_000) is small

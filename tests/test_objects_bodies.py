@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipeline.mesh import load_mesh
-from pipeline.meshops import separate_bodies
-from pipeline.objects import bodies_warning, ingest_object
+from pipeline.objects.assets import bodies_warning, ingest_object
+from pipeline.objects.geometry import separate_bodies
+from pipeline.objects.mesh import load_mesh
 
 PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
 
@@ -60,7 +60,7 @@ def test_the_warning_names_the_count_and_the_sizes_of_the_bodies(tmp_path):
 
 @pytest.mark.parametrize("name", PAPER_OBJECTS)
 def test_no_paper_object_is_several_bodies(name):
-    from pipeline.catalogue import resolve
+    from pipeline.objects.catalogue import resolve
 
     bodies = separate_bodies(load_mesh(resolve(name).path)[0])
     assert len(bodies) == 1 and bodies[0].share == 1.0

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pipeline.errors import UserError
-from pipeline.objects import ingest_object
-from pipeline.priors import (
+from pipeline.objects.assets import ingest_object
+from pipeline.seeding.priors import (
     ApproachParams,
     approach_params,
     object_prior,
@@ -20,6 +19,7 @@ from pipeline.priors import (
 )
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
+from pipeline.util.errors import UserError
 
 EXACT = ApproachParams(noise=0.0)
 
@@ -64,7 +64,7 @@ def test_genomes_decode_to_an_approach_of_the_surface_along_its_normal(domain):
 
 def test_noise_keeps_genomes_close_to_the_exact_approach(domain):
     cfg, manifest = domain
-    own = approach_params(cfg)  # the robot's layout (the Allegro's own, pipeline/priors.py)
+    own = approach_params(cfg)  # the robot's layout (the Allegro's own, pipeline/seeding/priors.py)
     exact = object_prior(manifest, cfg, replace(own, noise=0.0))(np.random.default_rng(1), 30)
     noisy = object_prior(manifest, cfg)(np.random.default_rng(1), 30)
     assert 0 < np.abs(noisy - exact)[:, :18].mean() < 0.05
@@ -80,7 +80,7 @@ def test_the_parallel_gripper_keeps_the_default_layout_and_its_recorded_settings
 
 def test_the_allegro_lifts_at_waypoint_2_near_its_start_roll_and_above_the_table():
     # Its reflex holds the plan for 50 of 150 control steps: a touched rollout ends at
-    # waypoint 2, so that one must already be lifted (pipeline/priors.py).
+    # waypoint 2, so that one must already be lifted (pipeline/seeding/priors.py).
     cfg = load_robot_config("kuka_allegro")
     manifest = ingest_object("mug", robot=cfg, log=lambda *a: None)
     params = approach_params(cfg)

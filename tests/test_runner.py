@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from pipeline.rundir import RunDir
-from pipeline.stage import Stage, StageContext
+from pipeline.core.rundir import RunDir
+from pipeline.core.stage import Stage, StageContext
 
 
 class _ToyStage(Stage):
@@ -33,8 +33,8 @@ class _ToyStage(Stage):
 
 
 def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
-    from pipeline.errors import UserError
-    from pipeline.runner import run_stage
+    from pipeline.core.runner import run_stage
+    from pipeline.util.errors import UserError
 
     # a tuple, as in the replay stage's options: it reloads from the manifest as a list
     stage = _ToyStage("toy", settings=lambda c: {"k": c["k"], "cameras": ("front",),
@@ -50,7 +50,7 @@ def test_a_stage_whose_input_changed_reruns_instead_of_refusing(tmp_path):
 
 
 def test_manifests_from_before_input_hashes_were_recorded_stay_current(tmp_path):
-    from pipeline.runner import run_stage
+    from pipeline.core.runner import run_stage
 
     upstream = _ToyStage("up")
     stage = _ToyStage("down", requires=("up",))

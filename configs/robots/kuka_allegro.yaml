@@ -8,7 +8,7 @@ hand_model: robots/allegro_hand_description/urdf/allegro_right_hand.urdf
 hand_mount_offset: 0.149                    # palm_link origin above lbr_iiwa_link_7 (flush on the flange;
                                             # (ref) 0.23 above its own iiwa14 link-7 frame, same world height)
 ee_offset: 0.139                            # end-effector frame 1 cm below the palm origin (ref 0.22)
-# The object prior (--prior object, pipeline/priors.py), in the end-effector frame: the palm
+# The object prior (--prior object, pipeline/seeding/priors.py), in the end-effector frame: the palm
 # faces +x (the fingers curl and the thumb closes towards +x), fingers extend along +z.
 approach_axis: [1.0, 0.0, 0.0]              # palm normal
 grasp_centre: [0.04, 0.0, 0.01]             # 3 cm in front of the palm, where the curled fingers
@@ -29,7 +29,7 @@ prior:
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)
-# The fast protocol (stages/common.py) with the paper's physics in search: at 20 solver
+# The fast protocol (pipeline/stages/arguments.py) with the paper's physics in search: at 20 solver
 # iterations only 56 % of this hand's successes held at full fidelity, and its search found
 # fewer (benchmarks/results/throughput/kuka_allegro__mug__budget2000.json: fast vs fast_outcome).
 fast_protocol: {fidelity: outcome}

@@ -10,7 +10,7 @@ initial_arm_positions: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # arm vertical (ref
 arm_forces: [50, 100, 50, 50, 50, 50, 1]    # N·m (ref)
 arm_max_velocity: 0.5                       # rad/s (ref)
 ik_link: 6                                  # lbr_iiwa_link_7: IK target and behaviour descriptor (ref)
-# The object prior (--prior object, pipeline/priors.py), in the IK link's frame: the fingers
+# The object prior (--prior object, pipeline/seeding/priors.py), in the IK link's frame: the fingers
 # point along +z (tips 0.20 m out), they open along x, and sit 0.024 m off-axis in y.
 approach_axis: [0.0, 0.0, 1.0]
 grasp_centre: [0.0, 0.024, 0.19]            # between the finger tips

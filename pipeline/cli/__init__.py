@@ -12,7 +12,7 @@ import sys
 import threading
 from pathlib import Path
 
-from pipeline.errors import UserError
+from pipeline.util.errors import UserError
 
 INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shells report it)
 
@@ -25,7 +25,7 @@ def default_run_dir(robot: str, object_spec: str) -> Path:
 
 
 def _registry():
-    import stages
+    from pipeline import stages
 
     return stages.STAGES, stages.BY_NAME
 
@@ -120,10 +120,10 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     Raises:
         UserError: another command holds the run folder, or a stage refused to run.
     """
-    from pipeline.lock import exclusive
-    from pipeline.rundir import RunDir
-    from pipeline.runner import run_stage
-    from pipeline.stage import StageContext
+    from pipeline.core.rundir import RunDir
+    from pipeline.core.runner import run_stage
+    from pipeline.core.stage import StageContext
+    from pipeline.util.lock import exclusive
 
     _, by_name = _registry()
     context = StageContext(RunDir(run_dir), force, log, by_name)
@@ -184,11 +184,11 @@ def cmd_evaluate(args) -> None:
     """
     import numpy as np
 
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.robot_check import check_model
     from pipeline.sim.scene import World
-    from stages.ingest import ingest
+    from pipeline.stages.ingest import ingest
 
     cfg = check_model(args.robot)
     try:
@@ -210,7 +210,7 @@ def cmd_evaluate(args) -> None:
 
 def cmd_objects(_args) -> None:
     """Print the catalogue: every object name and the YCB id it resolves to."""
-    from pipeline.catalogue import catalogue_names
+    from pipeline.objects.catalogue import catalogue_names
 
     for name, ycb_id in sorted(catalogue_names().items()):
         if name != ycb_id:
@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     interrupted)."""
     from pipeline.cli.compare import cmd_compare
     from pipeline.cli.policy import cmd_policy_eval
-    from pipeline.provenance import code_version
+    from pipeline.util.provenance import code_version
 
     code_version()  # pinned now: manifests written hours later name the code that ran
     args = build_parser().parse_args(argv)

@@ -1,7 +1,7 @@
 """The ``compare`` command: one generate run per (method, seed) on one domain, then a report.
 
 Runs are made by calling the stages as functions (``pipeline.cli.run_chain``) with configs built
-here, not by re-entering the command line; ``pipeline.comparison`` writes the report.
+here, not by re-entering the command line; ``pipeline.study.comparison`` writes the report.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pipeline.errors import UserError
+from pipeline.util.errors import UserError
 
 COMPARE_HELP = ("The comparison study: one generate run per (method, seed) in "
                 "OUT/<method>/seed<k> (resumable run by run), then report.md, report.json and PNG "
@@ -21,7 +21,7 @@ COMPARE_HELP = ("The comparison study: one generate run per (method, seed) in "
 
 def add_compare_parser(sub, common) -> None:
     """Add the ``compare`` command to the subparsers ``sub`` (``common`` adds --robot/--object)."""
-    from stages.common import add_executor_arguments
+    from pipeline.stages.arguments import add_executor_arguments
 
     compare = sub.add_parser("compare", help="run several methods × seeds on one domain and "
                                              "report", description=COMPARE_HELP)
@@ -58,7 +58,7 @@ def add_compare_parser(sub, common) -> None:
 
 def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
     from pipeline.qd.methods import METHODS, method_key
-    from stages.common import check_seed
+    from pipeline.stages.arguments import check_seed
 
     methods = (list(METHODS) if args.methods == "all"
                else [method_key(m) for m in args.methods.split(",") if m])
@@ -76,9 +76,9 @@ def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
 def _configs(args: argparse.Namespace, method: str, seed: int) -> dict:
     """The ingest and generate configs of one run of the study."""
     from pipeline.qd.methods import MethodParams
-    from stages.common import execution
-    from stages.generate import generate_config
-    from stages.ingest import IngestConfig
+    from pipeline.stages.arguments import execution
+    from pipeline.stages.generate import generate_config
+    from pipeline.stages.ingest import IngestConfig
 
     sizes = {k: v for k, v in (("batch_size", args.batch_size),
                                ("initial_population", args.initial_population)) if v is not None}
@@ -95,10 +95,10 @@ def _check_kept(runs: list, args: argparse.Namespace, results: Path) -> None:
     object…): they would be reported as this study's, or overwritten by it."""
     import sys
 
-    from pipeline import compat
-    from pipeline.comparison import kept_mismatch
-    from pipeline.rundir import RunDir
-    from stages import BY_NAME
+    from pipeline.core import compat
+    from pipeline.core.rundir import RunDir
+    from pipeline.stages import BY_NAME
+    from pipeline.study.comparison import kept_mismatch
 
     unchecked = [run for run in runs if run.is_kept and run.kept_config() is None]
     if unchecked:
@@ -122,10 +122,10 @@ def cmd_compare(args: argparse.Namespace) -> None:
         UserError: bad methods, seeds or settings, or a run that fails or conflicts.
     """
     from pipeline.cli import run_chain
-    from pipeline.comparison import kept_methods, seeds_on_disk, study_runs
     from pipeline.qd.methods import METHODS
     from pipeline.sim.robot_check import check_model
-    from pipeline.study_report import write_report
+    from pipeline.study.comparison import kept_methods, seeds_on_disk, study_runs
+    from pipeline.study.report import write_report
 
     check_model(args.robot)
     methods, seeds = _methods_and_seeds(args)

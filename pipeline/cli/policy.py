@@ -7,18 +7,18 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pipeline.errors import UserError
+from pipeline.util.errors import UserError
 
 if TYPE_CHECKING:
-    from pipeline.policy_eval import PolicyEvalOptions
+    from pipeline.env.policy_eval import PolicyEvalOptions
 
 MAX_EPISODES = 100_000
 
 
 def add_policy_parser(sub: argparse._SubParsersAction, common: Callable[..., None]) -> None:
     """The ``policy-eval`` command's parser (``common`` adds --robot and --object)."""
-    from pipeline.poses import DEFAULT_REGION
-    from stages import BY_NAME
+    from pipeline.stages import BY_NAME
+    from pipeline.validation.poses import DEFAULT_REGION
 
     parser = sub.add_parser(
         "policy-eval", help="roll a trained LeRobot policy out in the grasping environment",
@@ -49,8 +49,8 @@ def add_policy_parser(sub: argparse._SubParsersAction, common: Callable[..., Non
 
 
 def _options(args: argparse.Namespace) -> PolicyEvalOptions:
-    from pipeline.policy_eval import PolicyEvalOptions
-    from pipeline.poses import PoseRegion
+    from pipeline.env.policy_eval import PolicyEvalOptions
+    from pipeline.validation.poses import PoseRegion
 
     if not 1 <= args.episodes <= MAX_EPISODES:
         raise UserError(f"--episodes must be between 1 and {MAX_EPISODES}, got {args.episodes}")
@@ -89,11 +89,11 @@ def _check_device(device: str) -> None:
 
 def cmd_policy_eval(args: argparse.Namespace) -> None:
     """Evaluate the policy and print its success rate."""
-    from pipeline.policy_checkpoint import load_policy
-    from pipeline.policy_eval import evaluate_policy
+    from pipeline.env.policy_checkpoint import load_policy
+    from pipeline.env.policy_eval import evaluate_policy
     from pipeline.sim.robot_config import load_robot_config, robot_name
-    from stages import BY_NAME
-    from stages.ingest import ingest
+    from pipeline.stages import BY_NAME
+    from pipeline.stages.ingest import ingest
 
     load_robot_config(args.robot)
     options = _options(args)

@@ -7,8 +7,8 @@ Same as the exported datasets, by construction:
 * **actions** — LeRobot's ``action``: 7 arm joint targets (rad) and the gripper command
   (> 0.5 closes the hand with the episode's grasp primitive), applied through
   ``pipeline.sim.motors`` for one control step (10 simulation steps at 240 Hz, 24 Hz), exactly
-  as ``pipeline.replay.play_actions`` plays a demonstration; not clipped, as the demos' hold
-  targets may sit a hair past a joint limit;
+  as ``pipeline.validation.validate.play_actions`` plays a demonstration; not clipped, as the
+  demos' hold targets may sit a hair past a joint limit;
 * **observations** — LeRobot's features, recorded by ``pipeline.sim.recording.Recorder`` (the
   replay's recorder) and named by ``pipeline.formats.lerobot.observation``:
   ``observation.state``, ``observation.environment_state``, ``observation.ee_pose`` and
@@ -26,13 +26,13 @@ import numpy as np
 
 from pipeline.env.judge import EpisodeJudge
 from pipeline.formats.lerobot import features, observation
-from pipeline.poses import PoseRegion
 from pipeline.sim import motors
 from pipeline.sim.bullet import pb
 from pipeline.sim.cameras import DEFAULT_SIZE, check_cameras, render
 from pipeline.sim.recording import Recorder
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import Perturbation, World
+from pipeline.validation.poses import PoseRegion
 
 CONTROL_HZ = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
 
@@ -67,7 +67,7 @@ class GraspEnv(gym.Env):
                  manifest: dict | None = None, cameras: tuple[str, ...] | list[str] = (),
                  image_size: int = DEFAULT_SIZE, pose_region: PoseRegion | str | None = None,
                  primitive: int = 0, render_mode: str | None = None) -> None:
-        from pipeline.objects import asset_from_manifest, ingest_object
+        from pipeline.objects.assets import asset_from_manifest, ingest_object
 
         cfg = load_robot_config(robot)
         if manifest is None:

@@ -24,7 +24,7 @@ from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
 from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.formats.quiet import quiet_third_party
-from pipeline.formats.scene import SCENE_DIR, write_scene
+from pipeline.formats.scene_folder import SCENE_DIR, write_scene
 
 HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
 DECOMPOSITION_PNG = "decomposition.png"
@@ -53,7 +53,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
 
     ``env_kwargs`` are the scene settings recorded in the HDF5 ``env_args``.
     """
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.bullet import pb
     from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
     from pipeline.sim.scene import World
@@ -96,8 +96,8 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
 
 def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:
     """The card's pictures of the scene: grasp gallery and the object's decomposition."""
-    from pipeline import plots
-    from pipeline.gallery import write_gallery
+    from pipeline.card import plots
+    from pipeline.card.gallery import write_gallery
 
     urdf = Path(source.manifest["urdf"])
     plots.decomposition(urdf.with_name("visual.obj"), urdf.with_name("collision.obj"),

@@ -20,8 +20,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
+from pipeline.util.atomic import atomic_path
 
 #: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
 #: registered under ``env_name``: robomimic's rollouts need ``experiment.rollout.enabled=False``.

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 from mcap.writer import Writer
 
-from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import TABLE_CENTRE_XY, TABLE_HALF_EXTENTS, World
+from pipeline.util.atomic import atomic_path
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
 TOPICS = {"/tf": "foxglove.FrameTransforms", "/object/pose": "foxglove.PoseInFrame",

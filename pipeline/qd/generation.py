@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.atomic import write_bytes
-from pipeline.errors import UserError
 from pipeline.qd.archives import grid_archive
 from pipeline.qd.base import Method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
 from pipeline.qd.state import StateError, pack, unpack
+from pipeline.util.atomic import write_bytes
+from pipeline.util.errors import UserError
 
 CHECKPOINT = "checkpoint.npz"
 LEGACY_CHECKPOINT = "checkpoint.pkl"  #: formats 1 and 2 (pickles): refused, never loaded

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.base import Method
 from pipeline.qd.cma import LEARNING_RATES, CmaSearch
@@ -23,6 +22,7 @@ from pipeline.qd.ribs_state import archive_state, load_archive_state
 from pipeline.qd.serene import Serene
 from pipeline.qd.variation import Seeding
 from pipeline.sim.robot_config import RobotConfig
+from pipeline.util.errors import UserError
 
 
 @dataclass(frozen=True)

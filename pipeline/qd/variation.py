@@ -7,7 +7,7 @@ the determinism contract: checkpoints and committed results depend on it.
 
 Fresh genomes (the initial population, and whatever a method draws instead of mutating) are
 uniform in the paper. A ``Seeding`` can replace them: a sampler that draws genomes with the
-method's own generator (e.g. the object prior of ``pipeline.priors``, built outside this
+method's own generator (e.g. the object prior of ``pipeline.seeding.priors``, built outside this
 package because it needs the mesh) and genomes that open the initial population (e.g. another
 run's successes). The sampler holds no state of its own, so checkpoints stay exact.
 """
@@ -58,7 +58,7 @@ class Seeding:
 
     Args:
         sampler: draws fresh genomes with the method's generator, e.g.
-            ``pipeline.priors.ObjectPrior``; None: uniform.
+            ``pipeline.seeding.priors.ObjectPrior``; None: uniform.
         initial: (k, genome_size) genomes that open the initial population, the rest of it
             drawn (only the first ``initial_population`` are used); None: none.
     """

@@ -1,8 +1,8 @@
 """Joint-space control of the robot: the one place that sets motor commands and solves IK.
 
-Search (``evaluation``), replay (``pipeline.replay.play_actions``) and anything that drives the
-robot go through these functions, so a demonstration's actions are played with exactly the
-motor settings (forces, velocity limits) it was recorded with.
+Search (``evaluation``), replay (``pipeline.validation.validate.play_actions``) and anything that
+drives the robot go through these functions, so a demonstration's actions are played with exactly
+the motor settings (forces, velocity limits) it was recorded with.
 """
 
 from __future__ import annotations

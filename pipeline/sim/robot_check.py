@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pybullet_data
 
-from pipeline.errors import UserError
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig, load_robot_config, robot_config_path
+from pipeline.util.errors import UserError
 
 _MODEL_SUFFIX = {"wsg50": ".sdf", "allegro": ".urdf"}
 _REFERENCE = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>|filename\s*=\s*[\"']([^\"']+)[\"']")

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import UserError
-from pipeline.paths import CONFIG_DIR
 from pipeline.sim.robot_schema import check_robot, read_robot_yaml
+from pipeline.util.errors import UserError
+from pipeline.util.paths import CONFIG_DIR
 
 SIM_STEPS_PER_CONTROL = 10  #: (ref) one control step = 10 pybullet steps at 240 Hz
 SIM_HZ = 240.0

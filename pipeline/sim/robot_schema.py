@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from pipeline.errors import UserError
+from pipeline.util.errors import UserError
 
 Check = Callable[[Any, str, list], None]
 MAX_YAML_BYTES = 256 * 1024  #: a robot description is a page of text; more is not one

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pybullet_data
 
-from pipeline.atomic import write_text
-from pipeline.paths import cache_dir
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig
+from pipeline.util.atomic import write_text
+from pipeline.util.paths import cache_dir
 
 _FORMAT = "robots-v2"  # bump when generated model files change
 

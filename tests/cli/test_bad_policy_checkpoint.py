@@ -119,14 +119,14 @@ def _one_error_line(capsys) -> str:
 @pytest.mark.parametrize("case", CASES)
 def test_a_damaged_checkpoint_is_one_line_naming_the_file(case, tiny_act, tmp_path, capsys,
                                                           monkeypatch):
-    import stages.ingest
+    import pipeline.stages.ingest
 
     damage, message = CASES[case]
     folder = tmp_path / "checkpoint"
     shutil.copytree(tiny_act, folder)
     damage(folder)
     before = sorted(p.name for p in folder.iterdir())
-    monkeypatch.setattr(stages.ingest, "ingest", _fail_if_ingested)
+    monkeypatch.setattr(pipeline.stages.ingest, "ingest", _fail_if_ingested)
     capsys.readouterr()
     status = main(["policy-eval", "--object", "power_drill", "--policy", str(folder),
                    "--out", str(tmp_path / "eval")])
@@ -152,8 +152,8 @@ def test_the_undamaged_checkpoint_loads_and_fits_the_environment(tiny_act):
     import gymnasium as gym
 
     from pipeline.env.grasp import _space
+    from pipeline.env.policy_checkpoint import check_features, load_policy
     from pipeline.formats.lerobot import features
-    from pipeline.policy_checkpoint import check_features, load_policy
 
     loaded = load_policy(tiny_act.parent)  # the checkpoint folder above pretrained_model/
     assert loaded.path == tiny_act and loaded.config.type == "act"
@@ -181,9 +181,9 @@ def test_a_policy_of_another_robot_is_refused_before_its_first_step(tmp_path, ca
 ])
 def test_a_device_the_machine_lacks_is_one_line_before_loading(device, message, tiny_act,
                                                                capsys, monkeypatch):
-    import pipeline.policy_checkpoint
+    import pipeline.env.policy_checkpoint
 
-    monkeypatch.setattr(pipeline.policy_checkpoint, "load_policy", _fail_if_ingested)
+    monkeypatch.setattr(pipeline.env.policy_checkpoint, "load_policy", _fail_if_ingested)
     status = main(["policy-eval", "--object", "power_drill", "--policy", str(tiny_act),
                    "--device", device])
     assert status == 2 and message in _one_error_line(capsys)

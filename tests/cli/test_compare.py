@@ -10,10 +10,10 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 from pipeline.cli import main
-from pipeline.comparison import study_runs
 from pipeline.qd.methods import METHODS
-from pipeline.study_report import method_style
-from pipeline.study_stats import significance, top10_per_seed
+from pipeline.study.comparison import study_runs
+from pipeline.study.report import method_style
+from pipeline.study.statistics import significance, top10_per_seed
 
 
 @pytest.mark.slow
@@ -58,7 +58,7 @@ def test_bad_input_fails_before_running_anything(tmp_path, capsys, flags, messag
 @pytest.mark.slow
 def test_an_interrupted_study_stops_as_interrupted_not_as_a_failed_run(tmp_path, capsys,
                                                                         monkeypatch):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     def interrupted(*_args, **_kw):
         raise KeyboardInterrupt
@@ -103,7 +103,7 @@ def test_a_seed_with_fewer_than_ten_successes_counts_the_missing_ones_as_zero():
 
 
 def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
-    from pipeline.study_report import _markdown, _summary_table
+    from pipeline.study.report import _markdown, _summary_table
 
     final = pd.DataFrame([{"method": m, "seed": k, "first_success_at": first,
                            "cvg_success": 0.0, "cvg_outcome": 0.0, "success_ratio": 0.0,
@@ -123,7 +123,7 @@ def test_first_success_median_counts_a_seed_that_never_succeeded_as_latest():
 
 
 def test_tied_values_get_the_exact_p_value_not_the_normal_approximation():
-    from pipeline.study_stats import mann_whitney
+    from pipeline.study.statistics import mann_whitney
 
     # 3 seeds against 3 with ties (equal cell counts are common): exact p = 0.1, the smallest
     # attainable; scipy's default approximation would say 0.072
@@ -132,7 +132,7 @@ def test_tied_values_get_the_exact_p_value_not_the_normal_approximation():
 
 
 def test_curves_interpolate_between_logged_batches():
-    from pipeline.study_stats import curve_quartiles
+    from pipeline.study.statistics import curve_quartiles
 
     # a CMA run logs after each 540-evaluation batch; a ME run every 100
     cma = pd.DataFrame({"evaluations": [540, 1080], "cvg_success": [0.0, 0.0054]})
@@ -147,7 +147,7 @@ def test_curves_interpolate_between_logged_batches():
 
 
 def test_the_top10_plot_counts_missing_fitnesses_as_zero():
-    from pipeline.study_stats import top10
+    from pipeline.study.statistics import top10
 
     final = pd.DataFrame([{"method": "ns", "top10": "0.9"}, {"method": "ns", "top10": None}])
     assert list(top10(final, "ns")) == [0.9]
@@ -176,7 +176,7 @@ def test_study_runs_are_one_directory_per_method_and_seed(tmp_path):
 
 
 def test_a_study_split_over_processes_reports_every_seed_found(tmp_path):
-    from pipeline.comparison import seeds_on_disk
+    from pipeline.study.comparison import seeds_on_disk
 
     for folder in ("me_scs/seed0", "ns/seed3", "ns/seedx", "other/seed9"):
         (tmp_path / folder).mkdir(parents=True)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.paths import REPO_ROOT
+from pipeline.util.paths import REPO_ROOT
 from tests.sim.grasps import GRASPS
 
 pytestmark = pytest.mark.slow  # real physics end to end, several runs

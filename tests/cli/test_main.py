@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.cli import build_parser, main
-from pipeline.paths import REPO_ROOT
+from pipeline.util.paths import REPO_ROOT
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -169,7 +169,7 @@ def test_evaluate_rejects_a_bad_genome(capsys):
 
 @pytest.mark.slow
 def test_an_edited_robot_yaml_reruns_every_stage_and_the_search_starts_over(tmp_path, capsys):
-    from pipeline.paths import CONFIG_DIR
+    from pipeline.util.paths import CONFIG_DIR
 
     robot = tmp_path / "my_robot.yaml"
     text = (CONFIG_DIR / "robots" / "kuka_wsg50.yaml").read_text()

@@ -11,8 +11,8 @@ import sys
 import pytest
 
 from pipeline.cli import main
-from pipeline.lock import exclusive
-from pipeline.paths import REPO_ROOT
+from pipeline.util.lock import exclusive
+from pipeline.util.paths import REPO_ROOT
 
 MUG = ["--robot", "kuka_wsg50", "--object", "mug"]
 SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "10",
@@ -36,7 +36,7 @@ def test_a_second_command_on_a_busy_run_folder_fails_at_once_naming_the_holder(t
 
 def test_the_lock_of_a_killed_command_does_not_block_the_next(tmp_path):
     run_dir = tmp_path / "run"
-    script = ("import os, sys; from pipeline.lock import exclusive\n"
+    script = ("import os, sys; from pipeline.util.lock import exclusive\n"
               f"with exclusive(__import__('pathlib').Path({str(run_dir)!r}), 'run folder'):\n"
               "    os.kill(os.getpid(), 9)\n")
     killed = subprocess.run([sys.executable, "-c", script], cwd=REPO_ROOT, timeout=60)
@@ -59,7 +59,7 @@ def test_force_never_replaces_a_folder_we_did_not_write(tmp_path, capsys):
 
 
 def test_stale_staging_folders_of_killed_exports_are_removed(tmp_path):
-    from stages.export import remove_stale_staging
+    from pipeline.stages.export import remove_stale_staging
 
     destination = tmp_path / "datasets" / "mug"
     destination.parent.mkdir(parents=True)
@@ -106,7 +106,7 @@ def test_a_damaged_ingested_object_is_made_again(tmp_path, capsys):
     ("all", "successes.csv", ("successes_sha256", "successes"))])
 def test_replay_refuses_search_results_generate_did_not_write(tmp_path, capsys, damage, grasps,
                                                               name, recorded):
-    from pipeline.catalogue import file_sha256
+    from pipeline.objects.catalogue import file_sha256
 
     run_dir = tmp_path / "run"
     assert main(["generate", *SMALL, "--run-dir", str(run_dir)]) == 0

@@ -26,7 +26,7 @@ def grasps_h5(replay_run):
 
 @pytest.fixture(scope="session")
 def manifest():
-    from pipeline.objects import ingest_object
+    from pipeline.objects.assets import ingest_object
     from pipeline.sim.robot_config import load_robot_config
 
     return ingest_object("power_drill", robot=load_robot_config("kuka_wsg50"),
@@ -35,7 +35,7 @@ def manifest():
 
 @pytest.fixture
 def world(manifest):
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
 
@@ -47,7 +47,7 @@ def world(manifest):
 def initial(manifest):
     """The observation before the first action (the freshly reset scene)."""
     from pipeline.formats.episodes import initial_observation
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
 

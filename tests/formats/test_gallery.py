@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.gallery import best_grasps, lift_step, write_gallery
+from pipeline.card.gallery import best_grasps, lift_step, write_gallery
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 

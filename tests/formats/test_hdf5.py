@@ -59,7 +59,7 @@ def test_existing_dataset_is_not_overwritten(episodes, tmp_path):
 
 
 def test_exported_actions_replay_the_grasp_in_a_fresh_simulator(episodes, world, tmp_path):
-    from pipeline.replay import play_actions
+    from pipeline.validation.validate import play_actions
 
     path = tmp_path / "demo.hdf5"
     write_robomimic(path, episodes(), {}, action_limits(world))

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from pipeline.formats.hdf5 import action_limits, env_args, raw_actions, write_robomimic
-from pipeline.formats.scene import write_scene
+from pipeline.formats.scene_folder import write_scene
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
 
 def test_the_shipped_replay_script_reproduces_our_own_playback(episodes, world, manifest,
                                                                tmp_path):
-    from pipeline.replay import play_actions
+    from pipeline.validation.validate import play_actions
 
     dataset = tmp_path / "dataset"
     dataset.mkdir()

@@ -142,7 +142,7 @@ def record_toy() -> dict:
 
 
 def record(robots=tuple(DOMAINS)) -> dict:
-    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.objects.assets import asset_from_manifest, ingest_object
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
 

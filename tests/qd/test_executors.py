@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.executors import (
+from pipeline.core.executors import (
     DaskExecutor,
     EvaluateTask,
     ProcessExecutor,
     SerialExecutor,
     WorldTask,
 )
-from pipeline.objects import ingest_object
+from pipeline.objects.assets import ingest_object
 from pipeline.sim.robot_config import load_robot_config
 
 
@@ -124,7 +124,7 @@ class _Tagged(WorldTask):
 def test_a_dask_worker_keeps_its_scene_but_runs_each_tasks_own_options():
     import pickle
 
-    from pipeline.executors import _dask_run
+    from pipeline.core.executors import _dask_run
 
     manifest, _ = _setup()
     # As Dask delivers them: freshly unpickled, one after the other in the same worker process.

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.errors import UserError
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.emitters import ParentSelectionEmitter
 from pipeline.qd.methods import make_method
 from pipeline.qd.metrics import Tracker
 from pipeline.qd.results import Batch
+from pipeline.util.errors import UserError
 from tests.qd.toy import CFG, run, toy_batch
 
 

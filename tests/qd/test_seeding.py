@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.errors import UserError
 from pipeline.qd.generation import load_checkpoint, new_state, run_generation
 from pipeline.qd.methods import METHODS, SEEDABLE, MethodParams, make_method
 from pipeline.qd.variation import Seeding, mutate, parent_sigmas, uniform_genomes
+from pipeline.util.errors import UserError
 from tests.qd.toy import CFG, ToyExecutor, assert_same_state, restored, run
 
 PARAMS = MethodParams(batch_size=20, initial_population=20)

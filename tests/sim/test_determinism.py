@@ -10,10 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from pipeline.paths import REPO_ROOT
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import World
+from pipeline.util.paths import REPO_ROOT
 from tests.sim.grasps import GRASPS
 
 pytestmark = pytest.mark.slow  # real physics end to end

@@ -80,7 +80,7 @@ def test_wrong_genome_size_is_refused(ingested):
 
 
 def test_user_mesh_from_a_file_is_ingested_and_grasped(tmp_path):
-    from pipeline.objects import asset_from_manifest, ingest_object
+    from pipeline.objects.assets import asset_from_manifest, ingest_object
     from tests import meshes
     from tests.sim.grasps import USER_BOX_WSG50
 

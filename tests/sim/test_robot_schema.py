@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from pipeline.cli import main
-from pipeline.paths import CONFIG_DIR
+from pipeline.util.paths import CONFIG_DIR
 
 
 def _robot(tmp_path, edit=None, text: str | None = None) -> str:

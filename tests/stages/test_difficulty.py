@@ -14,8 +14,8 @@ SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill"]
 
 def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_path, capsys,
                                                                            monkeypatch):
-    import stages.difficulty as stage
-    from pipeline.executors import make_executor
+    import pipeline.stages.difficulty as stage
+    from pipeline.core.executors import make_executor
 
     run_dir = tmp_path / "r"
     base = ["difficulty", *SMALL[:4], "--n-ed", "8", "--executor", "serial"]

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from stages.export import exported_from
+from pipeline.stages.export import exported_from
 
 pytestmark = pytest.mark.slow  # real physics end to end
 
@@ -150,7 +150,7 @@ def _tiny_dataset(tmp_path, dataset_dir, *extra: str, run: str = "run") -> int:
 
 def test_a_rerun_keeps_what_the_user_put_in_the_dataset_and_redoes_what_was_deleted(tmp_path,
                                                                                    capsys):
-    from pipeline.dataset_files import LIST_NAME, file_table
+    from pipeline.formats.dataset_folder import LIST_NAME, file_table
 
     dest = tmp_path / "dataset"
     assert _tiny_dataset(tmp_path, dest) == 0

@@ -12,9 +12,9 @@ import time
 import pytest
 
 from pipeline.cli import main
-from pipeline.paths import REPO_ROOT
 from pipeline.qd.generation import CHECKPOINT, LEGACY_CHECKPOINT
 from pipeline.qd.state import pack, unpack
+from pipeline.util.paths import REPO_ROOT
 
 pytestmark = pytest.mark.slow  # real searches, killed and resumed
 SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill", "--budget", "30",
@@ -132,7 +132,7 @@ def test_extend_refuses_without_the_finished_runs_checkpoint(tmp_path, capsys):
 
 def _killed_after(evaluations: int):
     """A run_generation that stops at ``evaluations`` (checkpointed) as a kill would."""
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     real = generate_stage.run_generation
 
@@ -144,7 +144,7 @@ def _killed_after(evaluations: int):
 
 def test_an_extension_killed_midway_is_finished_by_its_own_budget(tmp_path, capsys,
                                                                   monkeypatch):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     real = generate_stage.run_generation
     killed_at_20 = _killed_after(20)
@@ -164,7 +164,7 @@ def test_an_extension_killed_midway_is_finished_by_its_own_budget(tmp_path, caps
 
 def test_sigterm_saves_the_last_generation_and_the_rerun_resumes_there(tmp_path, capsys,
                                                                        monkeypatch):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     real = generate_stage.run_generation
 
@@ -198,7 +198,7 @@ def _rewrite_checkpoint(run_dir, change) -> None:
 
 def test_a_checkpoint_of_older_search_code_starts_over_not_resumes(tmp_path, capsys,
                                                                     monkeypatch):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     real = generate_stage.run_generation
     killed_at_20 = _killed_after(20)
@@ -262,7 +262,7 @@ def test_a_crafted_pickle_checkpoint_is_refused_never_executed(tmp_path, capsys)
 @pytest.mark.parametrize("damage", ["truncated", "garbage"])
 def test_a_damaged_checkpoint_is_one_line_and_force_generate_gets_past_it(
         tmp_path, capsys, monkeypatch, damage):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     real = generate_stage.run_generation
     assert main(_small(tmp_path / "fresh", 30)) == 0

@@ -9,9 +9,9 @@ import pandas as pd
 import pytest
 
 from pipeline.cli import main
+from pipeline.core.runner import config_hash, stage_config
 from pipeline.qd.generation import CHECKPOINT
 from pipeline.qd.state import unpack
-from pipeline.runner import config_hash, stage_config
 from tests.sim.grasps import GRASPS
 
 pytestmark = pytest.mark.slow  # real (tiny) searches
@@ -40,7 +40,7 @@ def _grasp_table(path) -> str:
 
 def test_a_seeded_search_resumes_bit_for_bit_and_its_seed_grasp_comes_first(
         tmp_path, capsys, monkeypatch):
-    import stages.generate as generate_stage
+    import pipeline.stages.generate as generate_stage
 
     seeds = _grasp_table(tmp_path / "seeds.csv")
     options = ("--prior", "object", "--init-from", seeds, "--success-sigma", "0.1",

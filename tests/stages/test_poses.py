@@ -11,10 +11,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pipeline.poses import PoseOptions, PoseRegion, move_waypoints, retarget, sample_poses
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.scene import Perturbation
+from pipeline.validation.poses import (
+    PoseOptions,
+    PoseRegion,
+    move_waypoints,
+    retarget,
+    sample_poses,
+)
 from tests.sim.grasps import GRASPS
 
 PIVOT = np.array([0.0, 0.1, 0.05])
@@ -70,8 +76,8 @@ def test_pose_regions_parse_and_sample_within_their_bounds():
 def test_replay_keeps_the_poses_a_grasp_transfers_to_and_reports_the_rate(tmp_path, make_run_dir,
                                                                           run_replay, ingested):
     from pipeline.formats.episodes import initial_observation, read_replay
-    from pipeline.replay import play_actions
     from pipeline.sim.scene import World
+    from pipeline.validation.validate import play_actions
 
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     options = PoseOptions(3, PoseRegion.parse("dx=-0.02:0.02,dy=-0.02:0.02,dyaw=-0.1:0.1"))
@@ -106,9 +112,9 @@ def test_replay_keeps_the_poses_a_grasp_transfers_to_and_reports_the_rate(tmp_pa
 
 
 def test_the_card_describes_and_plots_the_pose_distribution(tmp_path):
-    from pipeline.card import POSE_PLOT, _poses
-    from pipeline.plots import pose_distribution
-    from pipeline.poses import transfer_table
+    from pipeline.card.plots import pose_distribution
+    from pipeline.card.text import POSE_PLOT, _poses
+    from pipeline.validation.poses import transfer_table
 
     poses = sample_poses(PoseRegion(), 4, seed=0)
     table = {"count": 4, "seed": 0, "region": vars(PoseRegion()),
@@ -125,8 +131,8 @@ def test_the_card_describes_and_plots_the_pose_distribution(tmp_path):
 
 def test_replay_settings_name_the_poses_only_when_asked_for(tmp_path):
     # Runs made before pose-diverse demos (or without them) keep their settings: no rerun.
-    from pipeline.rundir import RunDir
-    from stages.replay import Replay, ReplayConfig
+    from pipeline.core.rundir import RunDir
+    from pipeline.stages.replay import Replay, ReplayConfig
 
     run = RunDir(tmp_path)
     plain = Replay().settings(ReplayConfig("kuka_wsg50", "power_drill"), run)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 
 from pipeline.cli import build_parser
-from pipeline.rundir import RunDir
+from pipeline.core.rundir import RunDir
 from pipeline.sim.fidelity import FULL, FULL_SOLVER_ITERATIONS, Fidelity, fidelity
-from stages.difficulty import Difficulty
-from stages.generate import Generate
+from pipeline.stages.difficulty import Difficulty
+from pipeline.stages.generate import Generate
 
 
 def _settings(stage, argv: list[str], tmp_path) -> dict:
@@ -34,7 +34,7 @@ def test_fast_protocol_is_the_default_and_records_its_fidelity(stage, tmp_path):
 
 
 def test_robustness_trials_follow_the_protocol_unless_given():
-    from stages.replay import Replay
+    from pipeline.stages.replay import Replay
 
     def trials(argv):
         args = build_parser().parse_args(["replay", "--object", "mug", *argv])
@@ -58,7 +58,7 @@ def test_search_options_follow_the_protocol_where_the_method_uses_them(tmp_path)
 
 
 def test_compare_configs_use_the_papers_fidelity():
-    from stages.generate import generate_config
+    from pipeline.stages.generate import generate_config
 
     assert generate_config("kuka_wsg50", "power_drill", "me_scs", 100, 0).fidelity == FULL
 
@@ -99,9 +99,9 @@ def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_pa
 
 
 def test_an_unknown_fast_protocol_setting_is_a_clear_error(monkeypatch):
-    from pipeline.errors import UserError
     from pipeline.sim import robot_config
-    from stages.common import protocol_settings
+    from pipeline.stages.arguments import protocol_settings
+    from pipeline.util.errors import UserError
 
     real = robot_config.load_robot_config
 

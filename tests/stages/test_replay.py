@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.replay import RobustnessOptions, perturbations
-from pipeline.rundir import RunDir
+from pipeline.core.rundir import RunDir
 from pipeline.sim.robot_config import load_robot_config
-from stages.replay import Replay
+from pipeline.stages.replay import Replay
+from pipeline.validation.validate import RobustnessOptions, perturbations
 from tests.sim.grasps import GRASPS, NEVER_TOUCHES
 
 pytestmark = pytest.mark.slow  # real physics end to end
@@ -48,8 +48,8 @@ def _contents(path) -> dict:
 
 def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monkeypatch,
                                                                   make_run_dir, run_replay):
-    import stages.replay as stage
-    from pipeline.executors import make_executor
+    import pipeline.stages.replay as stage
+    from pipeline.core.executors import make_executor
 
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     genomes = [grasp, NEVER_TOUCHES, grasp]
@@ -104,7 +104,7 @@ def test_replay_records_camera_images_and_export_keeps_them(tmp_path, make_run_d
 
     from pipeline.formats.episodes import initial_observation, read_replay, replay_cameras
     from pipeline.formats.lerobot import write_lerobot
-    from pipeline.objects import asset_from_manifest
+    from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.scene import World
 
     run_dir = make_run_dir(tmp_path, [GRASPS[("kuka_wsg50", "power_drill")]])
@@ -131,7 +131,7 @@ def test_replay_records_camera_images_and_export_keeps_them(tmp_path, make_run_d
 def test_unknown_camera_is_a_user_error(tmp_path):
     import pytest
 
-    from pipeline.errors import UserError
+    from pipeline.util.errors import UserError
 
     args = argparse.Namespace(robot="kuka_wsg50", object="mug", robustness_trials=1,
                               cameras="top", image_size=64, executor="serial", workers=None,
@@ -144,9 +144,9 @@ def test_unknown_camera_is_a_user_error(tmp_path):
 def test_recorded_actions_replay_the_rollout_exactly(robot, obj, ingested):
     # Every motor command falls on a control step (the reflex closes on the next one), so the
     # 24 Hz actions of a demonstration reproduce it bit for bit from the reset scene.
-    from pipeline.replay import play_actions
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.scene import World
+    from pipeline.validation.validate import play_actions
 
     with World(load_robot_config(robot), ingested(obj, robot)) as world:
         result = evaluate(world, np.array(GRASPS[(robot, obj)]), record=True)
@@ -160,7 +160,7 @@ def test_recorded_actions_replay_the_rollout_exactly(robot, obj, ingested):
 
 def test_every_distinct_success_is_replayed_not_only_each_cells_elite(tmp_path, make_run_dir,
                                                                        run_replay):
-    from pipeline.catalogue import file_sha256
+    from pipeline.objects.catalogue import file_sha256
 
     grasp = np.array(GRASPS[("kuka_wsg50", "power_drill")])
     twin = grasp.copy()

@@ -1,0 +1,1 @@
+"""The dataset card: its text, plots and grasp gallery."""

@@ -1,0 +1,59 @@
+"""The search's fresh genomes beyond the paper, as generate configures them: ``--prior`` (uniform
+or the object prior of ``pipeline.seeding.priors``) and ``--init-from`` (another run's successes,
+``pipeline.seeding.genome_tables``), turned into the ``Seeding`` a method draws from."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pipeline.qd.variation import Seeding
+from pipeline.seeding.genome_tables import InitFrom, read_init_from
+from pipeline.seeding.priors import (
+    PRIORS,
+    ApproachParams,
+    approach_params,
+    object_prior,
+    prior_settings,
+)
+from pipeline.sim.robot_config import RobotConfig
+from pipeline.util.errors import UserError
+
+
+def read_seeding_options(prior: str, init_from: str | None,
+                         cfg: RobotConfig) -> InitFrom | None:
+    """Check ``prior`` and read ``init_from`` (a run directory or genome table, or None).
+
+    Raises:
+        UserError: an unknown prior, or an unusable --init-from (see ``read_init_from``).
+    """
+    if prior not in PRIORS:
+        raise UserError(f"--prior must be one of {', '.join(PRIORS)}, got {prior!r}")
+    return None if init_from is None else read_init_from(init_from, cfg.name, cfg.genome_size)
+
+
+def seeding_settings(prior: str, init_from: InitFrom | None,
+                     cfg: RobotConfig | None = None) -> dict:
+    """What generate records of them (``uniform`` and None: the paper's); the object prior's
+    layout is ``cfg``'s (``pipeline.seeding.priors.approach_params``; None: the default layout)."""
+    layout = ApproachParams() if cfg is None else approach_params(cfg)
+    return {"prior": "uniform" if prior == "uniform" else prior_settings(layout),
+            "init_from": None if init_from is None else init_from.settings()}
+
+
+def make_seeding(prior: str, init_from: InitFrom | None, cfg: RobotConfig, manifest: dict,
+                 initial_population: int, seed: int,
+                 log: Callable[[str], None] = print) -> Seeding:
+    """The seeding of a search on ingested object ``manifest``; the paper's (uniform genomes
+    only) for ``prior="uniform"`` and no ``init_from``.
+
+    Raises:
+        UserError: the object prior cannot be built for this robot and object.
+    """
+    sampler = object_prior(manifest, cfg) if prior == "object" else None
+    initial = None
+    if init_from is not None:
+        initial = init_from.initial(initial_population, seed)
+        rest = initial_population - len(initial)
+        log(f"generate: the initial population opens with {len(initial)} successful genomes of "
+            f"{init_from.path}" + (f", then {rest} {prior} ones" if rest > 0 else ""))
+    return Seeding(sampler, initial)

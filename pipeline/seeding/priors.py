@@ -1,0 +1,282 @@
+"""Object-aware genomes: approaches to the ingested object's surface, in genome space.
+
+In the spirit of Huber et al. 2024 (contact-based priors for QD grasp sampling): instead of
+uniform genomes, of which about 1 in 6 even touches the object on kuka_wsg50, sample a point
+and its outward normal on the object's surface as the object rests in the world, and build the
+three waypoints of a grasp along that normal: the robot's grasp centre ``far`` outside the
+surface, then ``depth`` inside it (the gripper reaches contact on the way and the palmar reflex
+closes it there), then ``lift`` straight up (success needs the object lifted at the end of the
+episode, so an approach that ends inside the surface, far → near → inside, never succeeds).
+The IK link is oriented so that the robot's ``approach_axis`` (a direction in the IK
+link's frame, from its YAML: the fingers' direction for the parallel gripper, the palm normal
+for the Allegro hand) points against the normal, with a random roll about it. ``encode`` turns
+the waypoints into genes; a little Gaussian noise keeps neighbouring genomes apart.
+
+A robot whose palmar reflex holds the arm for a third of the episode (the Allegro: 50 of 150
+control steps) never gets past waypoint 2 once it touches: the plan pauses during the hold, so
+the episode ends where waypoint 2 is planned, and an approach that lifts only at waypoint 3 lifts
+nothing. Its YAML's ``prior:`` block (:func:`approach_params`) then lays the grasp out for that
+(``early_lift``): waypoint 1 just outside the surface and a little low, waypoint 2 inside it and
+already lifted (the line between them meets the surface near the sampled point, so the touch
+comes as the hand arrives), waypoint 3 higher still; rolls near the one that turns the hand
+least from its start pose (its 0.5 rad/s joints lag far behind a large turn, and swing the hand
+about after the hold); and approaches whose hand points would be under the table dropped.
+
+The geometry needs the mesh, so it lives here, outside ``pipeline.qd``: an ``ObjectPrior`` is a
+plain callable ``(rng, n) → (n, genome_size)`` that a method draws its fresh genomes from with
+its own generator (``pipeline.qd.variation.Seeding``), which keeps searches deterministic and
+checkpoints exact. Candidate surface points are fixed per object (seeded sampling); the
+generator only picks among them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
+
+from pipeline.objects.mesh import read_obj_groups
+from pipeline.sim.controller import encode
+from pipeline.sim.robot_config import RobotConfig
+from pipeline.sim.scene import object_rest_position
+from pipeline.util.errors import UserError
+
+PRIORS = ("uniform", "object")  #: uniform: the paper's genomes; object: this module's
+CANDIDATES = 4000  #: surface points sampled once per object (area-weighted, seed 0)
+CLEARANCES = (0.005, 0.02, 0.05, 0.1)  #: m along the normal that must be outside the object
+
+
+@dataclass(frozen=True)
+class ApproachParams:
+    """How an approach is laid out (metres along the surface normal, genes for the noise)."""
+
+    far: float = 0.1  #: first waypoint: grasp centre this far outside the surface
+    depth: float = 0.02  #: second waypoint: grasp centre this far inside the surface
+    lift: float = 0.15  #: third waypoint: the second one raised this much (within the box)
+    noise: float = 0.02  #: σ of the Gaussian noise added to every gene
+    max_down: float = 0.3  #: normals pointing further down than -max_down (z) are not used
+    #: Waypoint 2 is already ``lift`` above the inside point, waypoint 3 ``extra_lift`` above
+    #: that, and waypoint 1 is ``drop`` below the outside point (for robots whose touched plan
+    #: ends at waypoint 2, see the module's docstring). False: the layout above.
+    early_lift: bool = False
+    drop: float = 0.0
+    extra_lift: float = 0.0
+    #: rad: the roll about the normal is drawn within ± this of the one that brings the IK link
+    #: closest to its start orientation; None: uniform in [0, 2π).
+    roll_spread: float | None = None
+    #: m: the robot's ``prior.clear_points`` (IK link frame) must be this far above the table top
+    #: at waypoints 1 and 2; None: not checked.
+    table_clearance: float | None = None
+
+
+_BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
+
+
+def approach_params(cfg: RobotConfig) -> ApproachParams:
+    """The robot's approach layout: ``ApproachParams`` with the overrides of its YAML's
+    ``prior:`` block (none: the defaults, the parallel gripper's).
+
+    Raises:
+        UserError: the block names an unknown field.
+    """
+    block = {k: v for k, v in (cfg.raw.get("prior") or {}).items() if k != "clear_points"}
+    known = {f.name for f in fields(ApproachParams)}
+    unknown = sorted(set(block) - known)
+    if unknown:
+        raise UserError(f"robot {cfg.name}: unknown prior: setting(s) {', '.join(unknown)} "
+                        f"(known: {', '.join(sorted(known))})")
+    return ApproachParams(**block)
+
+
+def robot_tool(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(approach axis, grasp centre) of the robot in its IK link's frame (robot YAML).
+
+    Raises:
+        UserError: the robot's YAML does not give them.
+    """
+    try:
+        axis = np.asarray(cfg.raw["approach_axis"], float)
+        centre = np.asarray(cfg.raw["grasp_centre"], float)
+    except KeyError:
+        raise UserError(f"robot {cfg.name} has no approach_axis / grasp_centre in its YAML; "
+                        f"--prior object needs them") from None
+    if axis.shape != (3,) or centre.shape != (3,) or not np.linalg.norm(axis) > 0:
+        raise UserError(f"robot {cfg.name}: approach_axis and grasp_centre must be 3 numbers "
+                        f"(a non-zero axis)")
+    return axis / np.linalg.norm(axis), centre
+
+
+def _outside(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
+    """Which points lie outside every convex hull (``ConvexHull.equations`` rows)."""
+    inside = np.zeros(len(points), dtype=bool)
+    for eq in planes:
+        inside |= np.all(points @ eq[:, :3].T + eq[:, 3] <= 0.0, axis=1)
+    return ~inside
+
+
+def surface_candidates(manifest: dict, cfg: RobotConfig,
+                       params: ApproachParams = ApproachParams()) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """(points, outward normals), world frame, of the resting object's usable surface: sampled
+    on the visual mesh, normals oriented by the collision hulls, kept where the approach line
+    is clear of the object and does not come from beneath the table.
+
+    Raises:
+        UserError: the asset's meshes are missing, or no usable surface point is left.
+    """
+    folder = Path(manifest["urdf"]).parent
+    try:
+        mesh = trimesh.load(folder / "visual.obj", force="mesh")
+        hulls = read_obj_groups(folder / "collision.obj")
+    except (OSError, ValueError) as exc:
+        raise UserError(f"the ingested object's meshes in {folder} cannot be read ({exc}); "
+                        f"pass --force ingest") from None
+    rotation = Rotation.from_quat(manifest["resting_pose"]["orientation"])
+    origin = object_rest_position(cfg, float(manifest["resting_pose"]["com_height_above_table"]))
+    local, faces = trimesh.sample.sample_surface(mesh, CANDIDATES, seed=0)
+    points = rotation.apply(local) + origin
+    normals = rotation.apply(mesh.face_normals[faces])
+    planes = [ConvexHull(rotation.apply(h.vertices) + origin).equations for h in hulls]
+    # Face winding of scanned meshes is not reliable: an outward normal leaves the hulls.
+    flip = ~_outside(points + 0.005 * normals, planes) & _outside(points - 0.005 * normals,
+                                                                  planes)
+    normals[flip] *= -1.0
+    keep = normals[:, 2] >= -params.max_down
+    for d in (*CLEARANCES, params.far):
+        keep &= _outside(points + d * normals, planes)
+    if not keep.any():
+        raise UserError(f"{manifest.get('name', 'the object')}: no surface point can be "
+                        f"approached from outside; use --prior uniform")
+    return points[keep], normals[keep]
+
+
+class ObjectPrior:
+    """Genomes approaching the object's surface; call it as ``prior(rng, n)``.
+
+    Args:
+        cfg: the robot (workspace box, genome size, approach axis and grasp centre).
+        points: (m, 3) world surface points to approach.
+        normals: (m, 3) their outward unit normals.
+        params: the approach's layout and noise.
+    """
+
+    def __init__(self, cfg: RobotConfig, points: np.ndarray, normals: np.ndarray,
+                 params: ApproachParams = ApproachParams()) -> None:
+        self.cfg, self.params = cfg, params
+        self.points, self.normals = np.asarray(points, float), np.asarray(normals, float)
+        self.axis, self.centre = robot_tool(cfg)
+        self.start = start_orientation(cfg) if params.roll_spread is not None else None
+        self.clear_points = np.asarray((cfg.raw.get("prior") or {}).get("clear_points", []),
+                                       float).reshape(-1, 3)
+        if params.table_clearance is not None and not len(self.clear_points):
+            raise UserError(f"robot {cfg.name}: prior: table_clearance needs clear_points")
+
+    def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+        """(positions (n, 3, 3), quaternions (n, 3, 4), surface point index (n,)) of ``n``
+        grasps, each inside the workspace box (candidates outside are drawn again; the lift
+        stops at the box's top)."""
+        positions, quaternions, chosen = [], [], []
+        for _ in range(100):  # rejection rounds; almost every approach fits the box
+            k = rng.integers(0, len(self.points), size=2 * n + 8)
+            n_out = self.normals[k]
+            align = np.stack([Rotation.align_vectors([-v], [self.axis])[0].as_matrix()
+                              for v in n_out])
+            links, rot, fits = self._layout(rng, k, n_out, Rotation.from_matrix(align))
+            positions.append(links[fits])
+            quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
+            chosen.append(k[fits])
+            if sum(len(c) for c in chosen) >= n:
+                break
+        else:
+            raise UserError(f"{self.cfg.name}: the object's approaches do not fit its "
+                            f"workspace box; use --prior uniform")
+        return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
+                np.concatenate(chosen)[:n])
+
+    def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
+                align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:
+        """(IK link positions (m, 3, 3), orientations, which fit) of the candidates ``k`` in the
+        robot's own layout (``early_lift``, ``roll_spread``, ``table_clearance``)."""
+        p, low, high = self.params, self.cfg.workspace.low, self.cfg.workspace.high
+        if p.roll_spread is None:
+            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
+        else:
+            roll = self._nearest_roll(n_out, align) + rng.uniform(-p.roll_spread,
+                                                                   p.roll_spread, len(k))
+        rot = Rotation.from_rotvec(n_out * roll[:, None]) * align
+        centre = rot.apply(self.centre)
+        up, point = np.array([0.0, 0.0, 1.0]), self.points[k]
+        if p.early_lift:
+            inside = point - p.depth * n_out + p.lift * up
+            links = np.stack([point + p.far * n_out - p.drop * up - centre, inside - centre,
+                              inside + p.extra_lift * up - centre], axis=1)
+            links[:, 1:] = np.minimum(links[:, 1:], high)
+        else:
+            first, inside = point + p.far * n_out - centre, point - p.depth * n_out - centre
+            links = np.stack([first, inside, np.minimum(inside + p.lift * up, high)], axis=1)
+        fits = np.all((links >= low) & (links <= high), axis=(1, 2))
+        if p.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
+            lowest = np.min([rot.apply(np.tile(h, (len(k), 1)))[:, 2]
+                             for h in self.clear_points], axis=0)
+            floor = self.cfg.table_top_z + p.table_clearance
+            fits &= np.all(links[:, :2, 2] + lowest[:, None] > floor, axis=1)
+        return links, rot, fits
+
+    def _nearest_roll(self, n_out: np.ndarray, align: Rotation) -> np.ndarray:
+        """Per candidate, the roll about its normal (on a 5° grid) that brings the IK link
+        closest to its orientation at the start of an episode."""
+        grid = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+        best = np.empty(len(n_out))
+        for j, v in enumerate(n_out):
+            turns = Rotation.from_rotvec(v[None, :] * grid[:, None]) * align[j]
+            best[j] = grid[np.argmin((self.start.inv() * turns).magnitude())]
+        return best
+
+    def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` genomes in [-1, 1], drawn with ``rng``."""
+        positions, quaternions, _ = self.waypoints(rng, n)
+        primitive = rng.uniform(-1.0, 1.0, size=n)  # ignored by encode for the wsg50
+        genomes = encode(positions, quaternions, self.cfg, primitive)
+        genomes = genomes + rng.normal(0.0, self.params.noise, size=genomes.shape)
+        return np.clip(genomes, -1.0, 1.0)
+
+
+def start_orientation(cfg: RobotConfig) -> Rotation:
+    """The IK link's orientation at the start of every episode (the robot's initial pose)."""
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robots import load_robot
+
+    client = pb.connect(pb.DIRECT)
+    try:
+        robot = load_robot(cfg, client)
+        state = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
+                                physicsClientId=client)
+    finally:
+        pb.disconnect(client)
+    return Rotation.from_quat(state[5])
+
+
+def object_prior(manifest: dict, cfg: RobotConfig,
+                 params: ApproachParams | None = None) -> ObjectPrior:
+    """The object prior of the ingested object ``manifest`` (ingest's ``object.json``) for
+    ``cfg``, laid out by ``params`` (None: the robot's, :func:`approach_params`).
+
+    Raises:
+        UserError: the robot lacks its tool geometry, or the object has no usable surface.
+    """
+    robot_tool(cfg)  # before the meshes: the cheaper error first
+    params = approach_params(cfg) if params is None else params
+    return ObjectPrior(cfg, *surface_candidates(manifest, cfg, params), params)
+
+
+def prior_settings(params: ApproachParams = ApproachParams()) -> dict:
+    """What generate records of the object prior (the fields added since the first version
+    only where they differ from their defaults, so older runs keep their checkpoint keys)."""
+    default = asdict(ApproachParams())
+    values = {k: v for k, v in asdict(params).items() if k in _BASE_FIELDS or v != default[k]}
+    return {"kind": "object", **values, "candidates": CANDIDATES}

@@ -1,0 +1,202 @@
+"""Arguments and helpers shared by the stages that evaluate genomes (difficulty, generate,
+replay). Not a stage itself."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from urllib.parse import urlsplit
+
+from pipeline.core.executors import EXECUTORS
+from pipeline.core.rundir import RunDir
+from pipeline.core.stage import Execution
+from pipeline.sim.fidelity import FIDELITIES, FULL, Fidelity, fidelity
+from pipeline.util.errors import UserError
+
+#: What each protocol sets when its flags are not given. ``paper`` is the paper's protocol
+#: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
+#: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
+#: at full fidelity before it ships.
+PROTOCOLS = {
+    "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
+              "success_sigma": None, "fill": "elites"},
+    "fast": {"fidelity": "fast", "robustness_trials": 3, "prior": "object",
+             "success_sigma": 0.1, "fill": "fresh"},
+}
+DEFAULT_PROTOCOL = "fast"
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("execution (results do not depend on these)")
+    group.add_argument("--executor", choices=EXECUTORS, default="processes",
+                       help="where evaluations run (default %(default)s)")
+    group.add_argument("--workers", type=int, default=None,
+                       help="worker processes (default: number of cores)")
+    group.add_argument("--scheduler", default=None,
+                       help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a "
+                            "LocalCluster on this machine)")
+
+
+def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("protocol (results depend on these)")
+    group.add_argument("--protocol", choices=tuple(PROTOCOLS), default=DEFAULT_PROTOCOL,
+                       help="paper: the paper's protocol exactly (full-fidelity search "
+                            "evaluations), for reproduction; fast: cheaper search evaluations, "
+                            "every shipped grasp still validated at full fidelity by replay "
+                            "(default %(default)s); its settings apply where a flag is not given")
+    group.add_argument("--fidelity", choices=tuple(FIDELITIES), default=None,
+                       help="the search's evaluations: full (the paper's physics, early stops "
+                            "that change no result), outcome (touched rollouts also end once "
+                            "success is impossible) or fast (outcome with 20 solver iterations "
+                            "instead of 50); default: the protocol's")
+
+
+def protocol_settings(protocol: str, robot: str | None) -> dict:
+    """What ``protocol`` sets for ``robot``: the ``fast`` protocol takes the overrides of the
+    robot YAML's ``fast_protocol:`` block (measured per robot, see configs/robots/).
+
+    Raises:
+        UserError: the block names a setting no protocol has.
+    """
+    settings = dict(PROTOCOLS[protocol])
+    if protocol != "fast" or robot is None:
+        return settings
+    from pipeline.sim.robot_config import load_robot_config
+
+    try:
+        cfg = load_robot_config(robot)
+    except UserError:
+        return settings  # the stage reports the unknown robot itself
+    overrides = cfg.raw.get("fast_protocol") or {}
+    unknown = sorted(set(overrides) - set(settings))
+    if unknown:
+        raise UserError(f"robot {cfg.name}: unknown fast_protocol setting(s) "
+                        f"{', '.join(unknown)} (known: {', '.join(settings)})")
+    return {**settings, **overrides}
+
+
+def protocol_option(args: argparse.Namespace, name: str):
+    """The value of flag ``name`` (``args.<name>``) if given, else the protocol's for the
+    robot."""
+    value = getattr(args, name)
+    if value is not None:
+        return value
+    return protocol_settings(args.protocol, getattr(args, "robot", None))[name]
+
+
+def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
+    """The search evaluations' fidelity: ``--fidelity``, else the protocol's."""
+    return fidelity(protocol_option(args, "fidelity"))
+
+
+def fidelity_settings(value: Fidelity) -> dict:
+    """What a manifest records of the fidelity: nothing at full fidelity, so runs of the
+    paper's protocol keep the settings (and config hashes) they had before fidelity existed."""
+    return {} if value == FULL else {"fidelity": value.to_dict()}
+
+
+def add_search_arguments(group) -> None:
+    """generate's options beyond the paper (their defaults are the paper's protocol)."""
+    from pipeline.qd.emitters import FILLS
+    from pipeline.seeding.priors import PRIORS
+
+    group.add_argument("--prior", choices=PRIORS, default=None,
+                       help="fresh genomes: uniform (the paper) or object, approaches to the "
+                            "object's surface (default: the protocol's, object for fast)")
+    group.add_argument("--init-from", default=None, metavar="RUN_DIR_OR_CSV",
+                       help="open the initial population with another run's successes (its "
+                            "generate/successes.csv), same robot")
+    group.add_argument("--success-sigma", type=float, default=None,
+                       help="σ for children of successful parents (default: the protocol's, "
+                            "0.1 for fast; paper: the paper's 0.5)")
+    group.add_argument("--fill", choices=FILLS, default=None,
+                       help="ME-scs while it has fewer than λ successes: mutants of random "
+                            "elites (the paper) or fresh genomes (default: the protocol's, "
+                            "fresh for fast)")
+
+
+def search_options(args: argparse.Namespace) -> dict:
+    """generate's search options: the flags given, else the protocol's where the method has a
+    use for them (a CMA method keeps its own start, a method that fills no batch no fill)."""
+    from pipeline.qd.methods import FILLED, SEEDABLE, method_key
+
+    try:
+        key = method_key(args.method)
+    except UserError:
+        key = None  # generate_config reports the unknown method
+    options = {}
+    for name, applies in (("prior", SEEDABLE), ("success_sigma", SEEDABLE), ("fill", FILLED)):
+        given = getattr(args, name)
+        paper = PROTOCOLS["paper"][name]
+        options[name] = given if given is not None else (
+            protocol_option(args, name) if key in applies else paper)
+    return options
+
+
+MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
+
+
+def max_local_workers() -> int:
+    """4 × the cores, or ``QDGRASP_MAX_WORKERS``: past that, processes only slow each other."""
+    return int(os.environ.get("QDGRASP_MAX_WORKERS", 4 * (os.cpu_count() or 1)))
+
+
+def execution(args: argparse.Namespace) -> Execution:
+    """Where evaluations run, checked.
+
+    Raises:
+        UserError: a worker count below 1 or beyond the local cap, or a malformed scheduler.
+    """
+    workers, scheduler = args.workers, args.scheduler
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers must be at least 1, got {workers}")
+    if scheduler is not None:
+        if args.executor != "dask":
+            raise UserError("--scheduler needs --executor dask")
+        parts = urlsplit(scheduler)
+        if parts.scheme not in SCHEDULER_SCHEMES or not parts.netloc or " " in scheduler:
+            raise UserError(f"--scheduler must be an address like tcp://host:8786, got "
+                            f"{scheduler!r}")
+    elif workers is not None and workers > max_local_workers():
+        raise UserError(f"--workers must be at most {max_local_workers()} on this machine "
+                        f"(4 × its cores; QDGRASP_MAX_WORKERS raises it), got {workers}")
+    return Execution(args.executor, workers, scheduler)
+
+
+def check_count(flag: str, value: int) -> int:
+    """``value`` if it is a positive count of evaluations within ``MAX_COUNT``.
+
+    Raises:
+        UserError: otherwise.
+    """
+    if value <= 0:
+        raise UserError(f"{flag} must be positive, got {value}")
+    if value > MAX_COUNT:
+        raise UserError(f"{flag} must be at most {MAX_COUNT:,}, got {value:,}")
+    return value
+
+
+def check_seed(value: int, flag: str = "--seed") -> int:
+    if value < 0:
+        raise UserError(f"{flag} must be ≥ 0, got {value}")
+    return value
+
+
+def ingested_object(run: RunDir) -> dict:
+    """The ingest stage's output in the same run directory.
+
+    Raises:
+        UserError: ingest has not run there.
+    """
+    path = run.ingest.object
+    if not path.exists():
+        raise UserError(f"no ingested object in {path.parent}; run the ingest stage first")
+    try:
+        manifest = json.loads(path.read_text())
+        manifest["urdf"]  # noqa: B018 - what every reader needs
+    except (ValueError, KeyError, TypeError):
+        raise UserError(f"{path} is damaged; pass --force ingest to ingest the object "
+                        f"again") from None
+    return manifest

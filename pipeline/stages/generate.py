@@ -1,0 +1,298 @@
+"""Stage 3, generate: QD search (ME-scs by default) → outcome and success archives, metrics."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from pipeline.core import compat
+from pipeline.core.executors import EvaluateTask, make_executor
+from pipeline.core.rundir import RunDir
+from pipeline.core.runner import config_hash, upstream_sha256
+from pipeline.core.stage import Execution, Stage, StageContext
+from pipeline.objects.catalogue import file_sha256
+from pipeline.qd.archives import success_elites
+from pipeline.qd.generation import (
+    Checkpoint,
+    GenerationState,
+    extend,
+    load_checkpoint,
+    new_state,
+    remove_checkpoints,
+    run_generation,
+)
+from pipeline.qd.methods import METHODS, MethodParams, check_options, make_method
+from pipeline.seeding.genome_tables import InitFrom, write_results
+from pipeline.seeding.options import make_seeding, read_seeding_options, seeding_settings
+from pipeline.sim.evaluation import EVALUATION_VERSION
+from pipeline.sim.fidelity import FULL, Fidelity
+from pipeline.sim.robot_check import robot_identity
+from pipeline.sim.robot_config import load_robot_config
+from pipeline.stages.arguments import (
+    add_executor_arguments,
+    add_protocol_arguments,
+    add_search_arguments,
+    check_count,
+    check_seed,
+    execution,
+    fidelity_settings,
+    ingested_object,
+    protocol_fidelity,
+    search_options,
+)
+from pipeline.util.errors import UserError
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    robot: str
+    object: str
+    method: str = "me_scs"  #: registry key (``method_key``)
+    budget: int = 5000
+    seed: int = 0
+    params: MethodParams = MethodParams()
+    checkpoint_every: int = 500
+    extend: bool = False  #: continue a finished run to a larger budget
+    fidelity: Fidelity = FULL  #: of the search's evaluations (the protocol's)
+    execution: Execution = field(default=Execution(), compare=False)
+    #: fresh genomes: uniform (the paper) or object (pipeline.seeding.priors)
+    prior: str = "uniform"
+    #: another run's successes opening the initial population (its hash is in the settings)
+    init_from: InitFrom | None = field(default=None, compare=False)
+
+
+def generate_config(robot: str, object_spec: str, method: str, budget: int, seed: int,
+                    batch_size: int = MethodParams.batch_size,
+                    initial_population: int = MethodParams.initial_population,
+                    success_sigma: float | None = None, fill: str = "elites",
+                    init_from: str | None = None, **options) -> GenerateConfig:
+    """A validated config (``init_from``: a run directory or genome table, read here).
+
+    Raises:
+        UserError: unknown method, a negative seed, or a budget, batch size, initial population
+            or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
+            unknown prior, an option the method has no use for, or an unusable --init-from.
+    """
+    check_count("--budget", budget)
+    check_seed(seed)
+    if options.get("checkpoint_every", 1) <= 0:
+        raise UserError(f"--checkpoint-every must be positive, got {options['checkpoint_every']}")
+    for flag, value in (("batch-size", batch_size), ("initial-population", initial_population)):
+        if value <= 0:
+            raise UserError(f"--{flag} must be positive, got {value}")
+    params = MethodParams(batch_size=batch_size, initial_population=initial_population,
+                          success_sigma=success_sigma, fill=fill)
+    prior = options.get("prior", "uniform")
+    seeds = read_seeding_options(prior, init_from, load_robot_config(robot))
+    # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
+    key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)
+    return GenerateConfig(robot, object_spec, key, budget, seed, params, init_from=seeds,
+                          **options)
+
+
+def _settings(config: GenerateConfig) -> dict:
+    """What the manifest records: the search's settings, not how or where it ran."""
+    return {"robot": config.robot, "object": config.object, "method": config.method,
+            "budget": config.budget, "seed": config.seed, "params": vars(config.params),
+            **seeding_settings(config.prior, config.init_from, load_robot_config(config.robot)),
+            "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
+
+
+def _search(settings: dict) -> dict:
+    """Settings without the robot's content hash: what a checkpoint of the search is keyed by
+    (the hash travels in its upstream)."""
+    return {k: v for k, v in settings.items() if k != "robot_sha256"}
+
+
+def _digest(settings: dict) -> str:
+    """What checkpoints are keyed by (a search of default options keeps its older key)."""
+    return config_hash(compat.generate_checkpoint_key(settings))
+
+
+class Generate(Stage):
+    name = "generate"
+    help = "run Quality-Diversity search and write the outcome and success archives"
+    requires = ("ingest",)
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        group = parser.add_argument_group("generate")
+        group.add_argument("--method", default="me_scs",
+                           help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
+        group.add_argument("--budget", type=int, default=5000,
+                           help="number of evaluations (default %(default)s)")
+        group.add_argument("--seed", type=int, default=0,
+                           help="random seed (default %(default)s)")
+        group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,
+                           help="λ: offspring per generation (default %(default)s, the paper's)")
+        group.add_argument("--initial-population", type=int,
+                           default=MethodParams.initial_population,
+                           help="uniform random genomes first (default %(default)s)")
+        add_search_arguments(group)
+        group.add_argument("--checkpoint-every", type=int, default=500,
+                           help="evaluations between checkpoints (default %(default)s)")
+        group.add_argument("--extend", action="store_true",
+                           help="continue the finished run in --run-dir to a larger --budget, "
+                                "keeping its evaluations; the result equals a run started with "
+                                "that budget when the old budget ended on a generation boundary")
+        add_protocol_arguments(parser)
+        add_executor_arguments(parser)
+
+    def configure(self, args: argparse.Namespace) -> GenerateConfig:
+        search = search_options(args)
+        return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
+                               args.batch_size, args.initial_population,
+                               search["success_sigma"], search["fill"], args.init_from,
+                               prior=search["prior"],
+                               checkpoint_every=args.checkpoint_every, extend=args.extend,
+                               execution=execution(args), fidelity=protocol_fidelity(args))
+
+    def settings(self, config: GenerateConfig, run: RunDir) -> dict:
+        # The robot's content is an input: checkpoints are keyed by the search's settings
+        # and carry it in their upstream hash (``_upstream``).
+        return {**_settings(config), **robot_identity(config.robot)}
+
+    def normalize(self, settings: dict) -> dict:
+        return compat.generate_settings(settings)
+
+    def outputs(self, config: GenerateConfig, run: RunDir) -> list[Path]:
+        return list(run.generate.outputs)
+
+    def continues(self, previous: dict, current: dict, config: GenerateConfig,
+                  context: StageContext) -> bool:
+        """Whether the finished run ``previous`` may be continued (--extend). Checked before
+        the runner touches the folder: extending needs the finished run's checkpoint.
+
+        Raises:
+            UserError: not --extend, or no usable checkpoint of the finished run (a pickled or
+                damaged one raises its own line).
+        """
+        previous, current = _search(previous), _search(current)
+        old_budget = previous.get("budget", 0)
+        if {**previous, "budget": current["budget"]} != current or old_budget >= config.budget:
+            return False
+        folder = context.run.generate.path
+        if not config.extend:
+            raise _finished_run(folder, old_budget, config.budget)
+        saved = load_checkpoint(folder)
+        if (saved is None or saved.evaluations != old_budget
+                or saved.config_hash != _digest(previous)):
+            raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing "
+                            f"or from an older format); pass --force generate to start over")
+        return True
+
+    def _state(self, config: GenerateConfig, context: StageContext, method) -> GenerationState:
+        """The checkpointed state to go on from under this config, or a new one.
+
+        Raises:
+            UserError: a pickled, damaged or foreign checkpoint (--force generate removes it),
+                or one of another config.
+        """
+        folder, log = context.run.generate.path, context.log
+        digest = _digest(_settings(config))
+        stages_hash = upstream_sha256(context.run, self.requires, context.stages)
+        # What the search ran on: the object (ingest) and the robot's content.
+        upstream = config_hash({"stages": stages_hash, **robot_identity(config.robot)})
+        fresh = new_state(digest, method, load_robot_config(config.robot), config.seed)
+        saved = None
+        if context.forced(self.name):  # --force generate searches again, whatever is there
+            remove_checkpoints(folder)
+        else:
+            saved = load_checkpoint(folder)
+        if saved is not None and not saved.current(method):
+            log("generate: the checkpoint was written by an older version of the search code; "
+                "starting over")
+            saved = None
+        accepted = (None, upstream, *compat.checkpoint_upstreams(stages_hash))
+        if saved is not None and saved.upstream not in accepted:
+            log("generate: the object or the robot changed since the checkpoint was written; "
+                "starting over")
+            saved = None
+        state = fresh if saved is None else _resumable(saved, fresh, config, digest, folder, log)
+        state.budget = config.budget  # lets a later rerun name the budget it was heading for
+        state.upstream = upstream
+        return state
+
+    def run(self, config: GenerateConfig, context: StageContext) -> dict:
+        cfg, files = load_robot_config(config.robot), context.run.generate
+        manifest = ingested_object(context.run)
+        seeding = make_seeding(config.prior, config.init_from, cfg, manifest,
+                               config.params.initial_population, config.seed, context.log)
+        method = make_method(config.method, cfg, config.seed, config.params, seeding)
+        state = self._state(config, context, method)
+        ex = config.execution
+        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest, config.fidelity),
+                                 ex.workers,
+                                 ex.scheduler)
+        bar = tqdm(total=config.budget, initial=state.evaluations, unit="eval",
+                   desc=config.method, dynamic_ncols=True)
+
+        def progress(s, rate: float) -> None:
+            row = s.rows[-1]
+            bar.update(s.evaluations - bar.n)
+            bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
+                            cvg_As=f"{row['cvg_success']:.4f}")
+
+        try:
+            state = run_generation(state, executor, config.budget, files.path,
+                                   checkpoint_every=config.checkpoint_every, progress=progress)
+        finally:
+            bar.close()
+            executor.close()
+        summary = write_results(state, config, files, executor.workers, cfg.genome_size)
+        context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
+                    f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
+                    f"{summary['evals_per_second']:.2f} evals/s")
+        # What replay checks the archive and the successes against before trusting them.
+        return {"summary": summary, "success_archive": str(files.success_archive),
+                "success_archive_sha256": file_sha256(files.success_archive),
+                "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"])),
+                "successes_sha256": file_sha256(files.successes),
+                "successes": len(state.tracker.found)}
+
+
+def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig, digest: str,
+               folder: Path, log) -> GenerationState:
+    """``fresh`` restored from ``saved`` if this config may go on from it (resume, or --extend
+    a finished run).
+
+    Raises:
+        UserError: it is another config's, or a finished run that needs --extend.
+    """
+    if saved.config_hash == digest:
+        state = saved.restore(fresh)
+        if state.evaluations > 0:
+            log(f"generate: resuming at {state.evaluations}/{config.budget} evaluations")
+        return state
+    ours = _settings(config)
+    # A finished run of budget B holds exactly B evaluations, which identifies its config.
+    finished = saved.config_hash == _digest({**ours, "budget": saved.evaluations})
+    if finished and saved.evaluations < config.budget:
+        if not config.extend:
+            raise _finished_run(folder, saved.evaluations, config.budget)
+        log(f"generate: extending the finished {saved.evaluations}-evaluation run to "
+            f"{config.budget}" + {True: " (its last generation was cut short, so the result "
+                                        "will differ from a run started with this budget)",
+                                  None: " (an older checkpoint: whether the result equals a "
+                                        "run started with this budget is unknown)",
+                                  False: ""}[saved.truncated])
+        state = saved.restore(fresh)
+        extend(state, digest)
+        return state
+    heading_for = saved.budget
+    if heading_for is not None and saved.config_hash == _digest(
+            {**ours, "budget": heading_for}):
+        raise UserError(f"{folder} holds an unfinished run of this config to --budget "
+                        f"{heading_for} ({saved.evaluations} evaluations done); rerun with "
+                        f"--budget {heading_for} to finish it, or pass --force generate to "
+                        f"discard it")
+    raise UserError(f"{folder} holds an unfinished run with another config; pass --force "
+                    f"generate to discard it or choose another --run-dir")
+
+
+def _finished_run(folder: Path, done: int, budget: int) -> UserError:
+    return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
+                     f"--extend to continue it to {budget}, --force generate to replace it, "
+                     f"or choose another --run-dir")

@@ -1,0 +1,1 @@
+"""The comparison study: runs, statistics, report and the paper's findings."""

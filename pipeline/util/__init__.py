@@ -1,0 +1,2 @@
+"""Small shared utilities: atomic writes, locks, paths, the user-facing error, provenance,
+statistics."""

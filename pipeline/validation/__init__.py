@@ -1,0 +1,1 @@
+"""Validation of grasps: re-simulation and robustness, replay's grasps file, pose-diverse demos."""

@@ -20,9 +20,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from pipeline.atomic import atomic_path
 from pipeline.formats.episodes import Episode
-from pipeline.h5writer import H5Writer
+from pipeline.util.atomic import atomic_path
+from pipeline.util.h5writer import H5Writer
 
 #: robomimic's ``EnvType.GYM_TYPE``, its generic simulator type. No gym environment is
 #: registered under ``env_name``: robomimic's rollouts need ``experiment.rollout.enabled=False``.

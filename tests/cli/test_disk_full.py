@@ -26,9 +26,9 @@ import pytest
 
 from pipeline import disk
 from pipeline.cli import main
-from pipeline.disk import disk_error, writing
-from pipeline.h5writer import H5Writer
-from pipeline.paths import REPO_ROOT
+from pipeline.util.disk import disk_error, writing
+from pipeline.util.h5writer import H5Writer
+from pipeline.util.paths import REPO_ROOT
 from tests.meshes import box
 from tests.sim.grasps import GRASPS
 
@@ -40,7 +40,7 @@ RERUN = "rerun the same command to resume"
 #: code version is asked first: git (``git status`` rewrites the index) must not run under the
 #: limit, which would leave the repository's index.lock behind.
 LIMITED = ("import resource, signal, sys\n"
-           "from pipeline.provenance import code_version\n"
+           "from pipeline.util.provenance import code_version\n"
            "code_version()\n"
            "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
            "resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[1]),) * 2)\n"
@@ -304,9 +304,9 @@ def test_a_read_only_stage_folder_is_named_and_a_rerun_resumes(tmp_path, searche
 
 def test_an_hdf5_file_on_a_full_disk_raises_one_line_and_the_process_lives_on(tmp_path):
     script = ("import resource, signal, sys, numpy as np\n"
-              "from pipeline.atomic import atomic_path\n"
-              "from pipeline.disk import DiskError\n"
-              "from pipeline.h5writer import H5Writer\n"
+              "from pipeline.util.atomic import atomic_path\n"
+              "from pipeline.util.disk import DiskError\n"
+              "from pipeline.util.h5writer import H5Writer\n"
               "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
               "resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))\n"
               "path = sys.argv[1]\n"
@@ -329,7 +329,7 @@ def test_ctrl_c_while_hdf5_writes_is_an_interrupt_in_our_code_not_a_crash(tmp_pa
     # Its handler runs at the next Python instruction: in the sink's write, inside HDF5.
     script = ("import os, signal, sys, numpy as np\n"
               "from pipeline import h5writer\n"
-              "from pipeline.atomic import atomic_path\n"
+              "from pipeline.util.atomic import atomic_path\n"
               "write, calls = h5writer._Sink.write, [0]\n"
               "def interrupted(self, data):\n"
               "    calls[0] += 1\n"

@@ -29,7 +29,7 @@ DEFAULT_PROTOCOL = "fast"
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("execution (results do not depend on these)")
-    group.add_argument("--executor", choices=EXECUTORS, default="processes",
+    group.add_argument("--executor", choices=EXECUTORS, default=Execution.executor,
                        help="where evaluations run (default %(default)s)")
     group.add_argument("--workers", type=int, default=None,
                        help="worker processes (default: number of cores)")

@@ -53,10 +53,10 @@ class Difficulty(Stage):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         group = parser.add_argument_group("difficulty")
-        group.add_argument("--n-ed", type=int, default=1000,
+        group.add_argument("--n-ed", type=int, default=DifficultyConfig.n_ed,
                            help="random genomes to evaluate (default %(default)s; the paper: "
                                 "400k)")
-        group.add_argument("--seed", type=int, default=0,
+        group.add_argument("--seed", type=int, default=DifficultyConfig.seed,
                            help="random seed (default %(default)s)")
         add_protocol_arguments(parser)
         add_executor_arguments(parser)

@@ -104,7 +104,7 @@ class Export(Stage):
                            help="output folder (default datasets/<robot>/<object>)")
         group.add_argument("--clean-only", action="store_true",
                            help="keep only grasps where the object barely moved before closing")
-        group.add_argument("--valid-fraction", type=float, default=0.1,
+        group.add_argument("--valid-fraction", type=float, default=ExportConfig.valid_fraction,
                            help="share of demos in mask/valid (default %(default)s)")
 
     def configure(self, args: argparse.Namespace) -> ExportConfig:

@@ -119,11 +119,11 @@ class Generate(Stage):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         group = parser.add_argument_group("generate")
-        group.add_argument("--method", default="me_scs",
+        group.add_argument("--method", default=GenerateConfig.method,
                            help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
-        group.add_argument("--budget", type=int, default=5000,
+        group.add_argument("--budget", type=int, default=GenerateConfig.budget,
                            help="number of evaluations (default %(default)s)")
-        group.add_argument("--seed", type=int, default=0,
+        group.add_argument("--seed", type=int, default=GenerateConfig.seed,
                            help="random seed (default %(default)s)")
         group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,
                            help="λ: offspring per generation (default %(default)s, the paper's)")
@@ -131,7 +131,8 @@ class Generate(Stage):
                            default=MethodParams.initial_population,
                            help="uniform random genomes first (default %(default)s)")
         add_search_arguments(group)
-        group.add_argument("--checkpoint-every", type=int, default=500,
+        group.add_argument("--checkpoint-every", type=int,
+                           default=GenerateConfig.checkpoint_every,
                            help="evaluations between checkpoints (default %(default)s)")
         group.add_argument("--extend", action="store_true",
                            help="continue the finished run in --run-dir to a larger --budget, "

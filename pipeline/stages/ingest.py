@@ -69,7 +69,7 @@ class Ingest(Stage):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         group = parser.add_argument_group("ingest")
-        group.add_argument("--scale", type=float, default=1.0,
+        group.add_argument("--scale", type=float, default=IngestConfig.scale,
                            help="multiply mesh coordinates by this (e.g. 0.001 for a mesh in mm)")
         group.add_argument("--mass", type=float, default=None,
                            help="object mass in kg (default: catalogue mass, else from "

@@ -151,19 +151,19 @@ class Replay(Stage):
         group.add_argument("--cameras", default="",
                            help="record RGB images from these cameras, e.g. front,wrist "
                                 "(TinyRenderer; default none)")
-        group.add_argument("--image-size", type=int, default=128,
+        group.add_argument("--image-size", type=int, default=RobustnessOptions.image_size,
                            help="image width and height in pixels (default %(default)s)")
-        group.add_argument("--grasps", choices=GRASPS, default="all",
+        group.add_argument("--grasps", choices=GRASPS, default=ReplayConfig.grasps,
                            help="replay every distinct successful genome the search found "
                                 "(all, the default: several per cell) or only each cell's "
                                 "elite of the success archive (elites, the paper's A_s)")
-        group.add_argument("--poses", type=int, default=0,
+        group.add_argument("--poses", type=int, default=PoseOptions.count,
                            help="also re-target every kept grasp to this many object poses "
                                 "and keep the ones that grasp there (default 0: none)")
         group.add_argument("--pose-region", default=DEFAULT_REGION,
                            help="offsets of those poses from the resting pose, uniform: "
                                 "dx, dy in m, dyaw in rad (default %(default)s)")
-        group.add_argument("--pose-seed", type=int, default=0,
+        group.add_argument("--pose-seed", type=int, default=PoseOptions.seed,
                            help="seed of the pose draws (default %(default)s)")
         add_protocol_arguments(parser)
         add_executor_arguments(parser)

@@ -5,7 +5,7 @@ stages it requires, command-line arguments, a typed, frozen config built and val
 those arguments (``configure``), the settings its manifest records (``settings``: what a rerun
 compares to decide whether the outputs are current), and ``run(config, context)``. The optional
 hooks have defaults. Stages never import each other: they meet through the run directory, and
-only the command-line entry point knows the concrete pipeline.stages (``pipeline.stages.STAGES``).
+only the command-line entry point knows the concrete stages (``pipeline.stages.STAGES``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -70,11 +70,11 @@ class Stage(ABC):
     def folder(self, run: RunDir) -> StageFolder:
         return run.stage(self.name)
 
+    @abstractmethod
     def settings(self, config: Any, run: RunDir) -> dict:
-        """What the manifest records and a rerun compares: the config without its execution
-        settings (a dataclass's fields, as JSON-able values)."""
-        return {f.name: _plain(getattr(config, f.name)) for f in fields(config)
-                if not isinstance(getattr(config, f.name), Execution)}
+        """What the manifest records and a rerun compares: the results' settings (never where
+        or how they ran: no ``Execution``), as JSON-able values, with a ``*_sha256`` key for
+        every input file's content."""
 
     def outputs(self, config: Any, run: RunDir) -> list[Path]:
         """Files a finished run left; one missing means the stage runs again."""
@@ -107,11 +107,3 @@ class Stage(ABC):
         """Whether a finished run with ``previous`` settings may be continued under ``current``
         instead of being refused (generate --extend)."""
         return False
-
-
-def _plain(value: Any) -> Any:
-    if is_dataclass(value):
-        return asdict(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value

@@ -24,8 +24,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline import disk
 from pipeline.cli import main
+from pipeline.util import disk
 from pipeline.util.disk import disk_error, writing
 from pipeline.util.h5writer import H5Writer
 from pipeline.util.paths import REPO_ROOT

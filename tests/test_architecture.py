@@ -113,10 +113,10 @@ def test_no_module_is_longer_than_the_limit():
     assert {k: n for k, n in lengths.items() if n > MAX_MODULE_LINES} == {}
 
 
-@pytest.mark.parametrize("package", ["pipeline/sim", "pipeline/qd"])
-def test_no_function_of_the_simulation_or_search_is_longer_than_the_limit(package):
+@pytest.mark.parametrize("package", sorted(MAY_IMPORT))
+def test_no_function_is_longer_than_the_limit(package):
     long = {}
-    for path in _modules(REPO_ROOT / package):
+    for path in _modules(PIPELINE / package):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 lines = node.end_lineno - node.lineno + 1

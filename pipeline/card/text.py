@@ -41,6 +41,24 @@ def card_text(info: dict, manifest: dict) -> str:
         "Diverse successful grasps found by Quality-Diversity search (qd-grasp) in pybullet, "
         "each re-simulated from its genome and kept only if it grasps again.",
         "",
+        *_contents(info, rep),
+        *_timing(),
+        *_gallery(info.get("pictures", [])),
+        *_poses(rep),
+        "## Plots",
+        *[f"![{name[:-4]}]({name})" for name in PLOTS],
+        "",
+        *_how_it_was_made(info, gen, rep, diff),
+        *_rebuild(),
+        *_loading(info),
+        *_licences(manifest),
+    ]
+    return "\n".join(lines)
+
+
+def _contents(info: dict, rep: dict) -> list[str]:
+    """What the folder holds, format by format."""
+    return [
         "## Contents",
         f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`, one episode per grasp "
         "at 24 fps: `observation.state` (joint positions, arm then hand), "
@@ -73,6 +91,12 @@ def card_text(info: dict, manifest: dict) -> str:
         f"{'yes' if info['clean_only'] else 'no'}; {rep.get('clean', '?')} of "
         f"{rep.get('reproduced', '?')} reproduced grasps are clean.",
         "",
+    ]
+
+
+def _timing() -> list[str]:
+    """How observations, actions and rewards line up in time."""
+    return [
         "## Timing of observations and actions",
         "Frame t holds the observation *before* action t, that action, and the reward and done "
         "flag it earned; frame 0 is the freshly reset scene. robomimic's `next_obs` is the "
@@ -83,11 +107,12 @@ def card_text(info: dict, manifest: dict) -> str:
         "on a control step and the actions, replayed open-loop from the reset scene, reproduce "
         "the demonstration exactly.",
         "",
-        *_gallery(info.get("pictures", [])),
-        *_poses(rep),
-        "## Plots",
-        *[f"![{name[:-4]}]({name})" for name in PLOTS],
-        "",
+    ]
+
+
+def _how_it_was_made(info: dict, gen: dict, rep: dict, diff: dict) -> list[str]:
+    """Search, replay and difficulty figures, and the code and packages that made them."""
+    return [
         "## How it was made",
         f"- Method {gen.get('method', '?')}, {gen.get('evaluations', '?')} evaluations, seed "
         f"{gen.get('seed', '?')}: {gen.get('successes', '?')} successes, cvg(A_s) = "
@@ -103,6 +128,12 @@ def card_text(info: dict, manifest: dict) -> str:
         f"- Code {info['code_version']}; packages: "
         + ", ".join(f"{k} {v}" for k, v in sorted(info["packages"].items())) + ".",
         "",
+    ]
+
+
+def _rebuild() -> list[str]:
+    """The self-contained scene and its plain-pybullet replay."""
+    return [
         "## Rebuild the scene and replay the demos",
         "`scene/` is self-contained: the object's URDF, visual mesh and collision hulls "
         "(`scene/object/`), the robot's model file as simulated with the meshes it uses "
@@ -116,6 +147,12 @@ def card_text(info: dict, manifest: dict) -> str:
         "python scene/replay.py --demo demo_0 demo_1   # all demos without --demo; --gui to watch",
         "```",
         "",
+    ]
+
+
+def _loading(info: dict) -> list[str]:
+    """Loading with LeRobot, our loaders and h5py; training a policy."""
+    return [
         "## Loading",
         "```python",
         "from lerobot.datasets.lerobot_dataset import LeRobotDataset",
@@ -142,13 +179,18 @@ def card_text(info: dict, manifest: dict) -> str:
         f"--output_dir=../outputs/{info['robot']}_{info['object']}_act --steps=20000",
         "```",
         "",
+    ]
+
+
+def _licences(manifest: dict) -> list[str]:
+    """Where the object and the robot models come from."""
+    return [
         "## Licences and credits",
         f"- Object: {manifest['source']['licence']} — YCB Object and Model Set "
         "(Calli et al., 2015) where it comes from YCB.",
         "- Robot models: Bullet pybullet_data (zlib), example-robot-data (BSD).",
         "",
     ]
-    return "\n".join(lines)
 
 
 def _gallery(pictures: list[str]) -> list[str]:

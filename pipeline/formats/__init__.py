@@ -1,1 +1,2 @@
-"""Dataset formats: writers (and, later, loaders) for the exported grasp demonstrations."""
+"""Dataset formats: the writers of the exported grasp demonstrations (LeRobot, robomimic HDF5,
+MCAP, the scene folder), their PyTorch loaders, and what export owns in a dataset folder."""

@@ -1,5 +1,6 @@
-"""Arguments and helpers shared by the stages that evaluate genomes (difficulty, generate,
-replay). Not a stage itself."""
+"""Arguments and helpers the stages share: execution and protocol flags, the protocols' settings,
+count and seed checks, the ingested object (difficulty, generate, replay, export and the
+comparison study use them). Not a stage itself."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Stage 4, replay: re-simulate every success-archive elite, keep those that reproduce, record
+"""Stage 4, replay: re-simulate every distinct success the search found (``--grasps all``, the
+default) or each success-archive elite (``--grasps elites``), keep those that reproduce, record
 their trajectories and score their robustness under perturbations."""
 
 from __future__ import annotations

@@ -88,12 +88,19 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
     top10 = {m: r["top10_median"] for m, r in rows.items()}
     first = {m: v for m, v in cvg.items() if m in FIRST_STUDY}
     every = all(m in rows for m in FIRST_STUDY)
-    out = []
 
     def missing(*methods: str) -> str | None:
         lacking = [f"{m} {partial.get(m, '0')} runs" for m in methods if m not in rows]
         return f"{NOT_YET} ({', '.join(lacking)})" if lacking else None
 
+    return (_ranking_findings(cvg, first, every, missing)
+            + _pair_findings(rows, cvg, top10, missing)
+            + _selection_findings(cvg, top10, missing))
+
+
+def _ranking_findings(cvg: dict, first: dict, every: bool, missing) -> list[tuple]:
+    """§5.2's two rankings on cvg(A_s): ME-scs first by a margin, CMA-MAE and ME-rand next."""
+    out = []
     claim = f"ME-scs first on cvg(A_s) by a large margin (≥ ×{LARGE_MARGIN})"
     if missing("me_scs") or len(first) < 2:
         out.append((claim, "", missing("me_scs") or NOT_YET))
@@ -121,7 +128,12 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
         out.append((claim, f"CMA-MAE rank {_show(ranks['cma_mae'])}, ME-rand rank "
                            f"{_show(ranks['me_rand'])} of {len(first)}",
                     _verdict(inside, straddle)))
+    return out
 
+
+def _pair_findings(rows: dict, cvg: dict, top10: dict, missing) -> list[tuple]:
+    """§5.2's comparisons of pairs: NSMBS ≈ SERENE > NS, NS and Fit no better than Random."""
+    out = []
     claim = f"NSMBS ≈ SERENE on cvg(A_s) (within ×{ALIKE})"
     if missing("nsmbs", "serene"):
         out.append((claim, "", missing("nsmbs", "serene")))
@@ -153,7 +165,7 @@ def findings(report: dict) -> list[tuple[str, str, str]]:
     else:
         out.append((claim, f"Fit {top10['fit']:.3f}, Random {top10['random']:.3f}",
                     _verdict(_at_least(top10["random"], top10["fit"]))))
-    return out + _selection_findings(cvg, top10, missing)
+    return out
 
 
 def _selection_findings(cvg: dict[str, float], top10: dict[str, float],

@@ -88,8 +88,11 @@ def _paths(tmp_path) -> dict[str, str]:
             "PROC": "/proc/qd-grasp-cannot-be-here"}
 
 
-def test_the_table_is_large():
-    assert len(CASES) >= 40
+def test_the_table_covers_every_stage_command_and_no_case_twice():
+    assert {argv[0] for argv, _ in CASES} >= {"ingest", "difficulty", "generate", "replay",
+                                               "export", "dataset", "evaluate", "compare",
+                                               "policy-eval"}
+    assert len({tuple(argv) for argv, _ in CASES}) == len(CASES)
 
 
 @pytest.mark.parametrize("argv, message", CASES, ids=[" ".join(a[:1] + a[-2:]) for a, _ in CASES])

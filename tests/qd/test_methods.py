@@ -54,9 +54,13 @@ def test_me_scs_fills_up_with_uniform_elites_when_successes_are_few():
 def test_me_rand_selects_uniformly_among_all_elites():
     method = make_method("me_rand", CFG, seed=2)
     run(method, 5)
-    picks = np.concatenate([method.emitter.select_parents() for _ in range(50)])
+    picks = np.concatenate([method.emitter.select_parents() for _ in range(200)])
     counts = np.bincount(picks, minlength=len(method.archive))
     assert counts.min() > 0  # every elite gets picked
+    # and about equally often: a chi-square test of uniformity does not reject at 0.1 %
+    from scipy.stats import chisquare
+
+    assert chisquare(counts).pvalue > 1e-3
 
 
 def test_me_scs_beats_me_rand_and_random_on_the_toy_problem():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipeline.objects.assets import assets as objects
+from pipeline.objects import assets as objects
 from pipeline.objects.assets import ingest_object
 from pipeline.objects.catalogue import catalogue_names, resolve
 from pipeline.objects.mesh import read_obj_groups

@@ -16,7 +16,7 @@ def write_plots(run: RunDir, staging: Path) -> None:
 
     import pandas as pd
 
-    from pipeline.card.text import plots
+    from pipeline.card import plots
     from pipeline.qd.archives import GRID_DIMS
 
     generate = run.generate

@@ -100,8 +100,8 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
 
 def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:
     """The card's pictures of the scene: grasp gallery and the object's decomposition."""
-    from pipeline.card.gallery import write_gallery
     from pipeline.card import plots
+    from pipeline.card.gallery import write_gallery
 
     urdf = Path(source.manifest["urdf"])
     plots.decomposition(urdf.with_name("visual.obj"), urdf.with_name("collision.obj"),

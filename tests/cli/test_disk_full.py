@@ -156,8 +156,14 @@ def test_generate_resumes_from_its_last_checkpoint_after_a_full_disk(tmp_path, s
     expected, summary = _hashes(*tables), _without(folder / "summary.json", *timings)
     size = (folder / "checkpoint.npz").stat().st_size
     shutil.rmtree(folder)
-    # The checkpoint after 2 evaluations fits, the one after 4 (one byte larger or more) not.
-    line = _limited(size - 1, *argv)
+    # The size of the checkpoint after 2 evaluations (a budget-2 run's, in another folder).
+    half = _copy(searched, tmp_path / "half", "ingest")
+    assert main([*argv[:-1], str(half), "--budget", "2"]) == 0
+    size_2 = (half / "generate" / "checkpoint.npz").stat().st_size
+    # The compressed timings make sizes vary by a few bytes from run to run: the limit lies
+    # halfway between, so the one after 2 evaluations fits and the one after 4 does not.
+    assert size - size_2 > 64
+    line = _limited((size + size_2) // 2, *argv)
     assert f"writing {folder / 'checkpoint.npz'} (" in line and "needed" in line
     assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.npz"]
     capsys.readouterr()
@@ -328,7 +334,7 @@ def test_an_hdf5_file_on_a_full_disk_raises_one_line_and_the_process_lives_on(tm
 def test_ctrl_c_while_hdf5_writes_is_an_interrupt_in_our_code_not_a_crash(tmp_path):
     # Its handler runs at the next Python instruction: in the sink's write, inside HDF5.
     script = ("import os, signal, sys, numpy as np\n"
-              "from pipeline import h5writer\n"
+              "from pipeline.util import h5writer\n"
               "from pipeline.util.atomic import atomic_path\n"
               "write, calls = h5writer._Sink.write, [0]\n"
               "def interrupted(self, data):\n"

@@ -89,7 +89,8 @@ def test_a_run_folder_from_before_the_options_reads_as_the_paper_defaults(tmp_pa
     assert "up to date" in capsys.readouterr().out
     # its checkpoint is keyed as older code keyed it, so it can still be extended
     tree = unpack((run_dir / "generate" / CHECKPOINT).read_bytes())
-    assert tree["config_hash"] == config_hash(stage_config(manifest["config"]))
+    search = {k: v for k, v in stage_config(manifest["config"]).items() if k != "robot_sha256"}
+    assert tree["config_hash"] == config_hash(search)  # the robot's hash is in its upstream
     assert main(_args(run_dir, 10, "--extend", *paper)) == 0
     assert "extending the finished 5-evaluation run to 10" in capsys.readouterr().out
     assert main(_args(run_dir, 10, "--extend", *paper, "--prior", "object")) == 2

@@ -56,6 +56,7 @@ from prior_geometry import (  # noqa: E402
 )
 
 from pipeline.atomic import write_json, write_text  # noqa: E402
+from pipeline.errors import UserError  # noqa: E402
 from pipeline.executors import EvaluateTask  # noqa: E402
 from pipeline.objects import asset_from_manifest, ingest_object  # noqa: E402
 from pipeline.paths import REPO_ROOT  # noqa: E402
@@ -78,6 +79,8 @@ VARIANTS = {
     "table_filter": Variant(table="filter"),
     "table_raise": Variant(table="raise"),
     "top_down": Variant(max_tilt=30.0),
+    "narrow_raise": Variant(roll="narrow", table="raise"),
+    "raise_closed": Variant(table="raise", hand="closed"),
 }
 LIFTED = 0.01  #: m above the resting height: the object was lifted
 
@@ -197,7 +200,11 @@ def run_one(obj: str, name: str, variant: Variant, n: int, seed: int, verify: in
         assert np.array_equal(genomes, prior(np.random.default_rng(seed), n))
     else:
         prior = VariantPrior(cfg, manifest, variant, gripper, hulls)
-        genomes, chosen = draw(prior, np.random.default_rng(seed), n, variant.rot_noise)
+        try:
+            genomes, chosen = draw(prior, np.random.default_rng(seed), n, variant.rot_noise)
+        except UserError as exc:  # no approach passes the variant's filter
+            return {"object": obj, "variant": name, "settings": variant.to_dict(), "n": 0,
+                    "seed": seed, "infeasible": str(exc)}
     fast = fidelity("fast")
     world = World(cfg, asset_from_manifest(manifest), fidelity=fast)
     full_world = None
@@ -309,6 +316,9 @@ def table(summary: dict) -> str:
             r = summary.get(f"{o}__{v}")
             if r is None:
                 cells.append("")
+                continue
+            if r["n"] == 0:
+                cells.append("no approach passes")
                 continue
             s = r["success"]
             cells.append(f"{s['k']}/{s['n']} = {100 * s['rate']:.1f} % "

@@ -8,11 +8,14 @@ no touch, an invalid rollout, the object knocked before the touch, the gripper c
 nothing, the object never lifted, lifted and dropped, the robot on the table? And what does
 each genome plan: approach direction, the closing axis against the object's width there and
 the fingers' opening (measured in the simulator), the fingers' height above the table at
-waypoint 2, how far the genes' noise moves the grasp centre? Then: how often do variants of the
-prior (``prior_geometry.Variant``: the closing axis along the object's narrowest width, no
-noise on the orientation genes, approaches that keep the gripper above the table or raise
-waypoint 2 until it does, top-down approaches only) succeed, with 95 % Wilson intervals, and at
-what CPU cost per evaluation?
+waypoint 2, how far the genes' noise moves the grasp centre; and at the first touch, how far
+the arm is from its plan, which way it moves, where the contact is? Then: how often do variants
+of the prior (``VARIANTS``, ``prior_geometry.Variant``: the closing axis along the object's
+narrowest width, no noise on the orientation genes, approaches that keep the gripper above the
+table or waypoint 2 raised until it does, rolls near the start orientation, top-down approaches
+only) succeed, with 95 % Wilson intervals, and at what CPU cost per evaluation? One more
+variant changes the controller instead of the prior (``reflex_both``: the library prior's
+genomes, the hand closing only once both fingers touch).
 
 Each genome runs through the library's own ``Rollout`` in the loop of
 ``pipeline.sim.evaluation.evaluate`` (fast fidelity: 20 solver iterations, ``outcome``
@@ -24,8 +27,8 @@ again.
 
 Usage: QDGRASP_ASSETS=../shared/assets PYTHONPATH=. python benchmarks/prior_diagnosis.py
        [--objects banana,hammer,rubiks_cube,mustard_bottle,power_drill] [--variants current,...]
-       [--n 200] [--seed 0] [--verify 10] [--table]
-Output: benchmarks/results/prior_diagnosis/<object>__<variant>.jsonl (one line per genome:
+       [--n 200] [--seed 0] [--verify 10] [--label NAME] [--table]
+Output: benchmarks/results/prior_diagnosis/<object>__<variant>.jsonl.gz (a line per genome:
         geometry, outcome class, observations), gripper.json (the fingers' gap profile),
         summary.json (per object and variant: classes, success with Wilson interval, by
         approach, CPU s per evaluation); --table prints the markdown tables of summary.json.
@@ -34,12 +37,15 @@ Output: benchmarks/results/prior_diagnosis/<object>__<variant>.jsonl (one line p
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from prior_geometry import (  # noqa: E402
@@ -55,7 +61,7 @@ from prior_geometry import (  # noqa: E402
     genome_geometry,
 )
 
-from pipeline.atomic import write_json, write_text  # noqa: E402
+from pipeline.atomic import write_bytes, write_json  # noqa: E402
 from pipeline.errors import UserError  # noqa: E402
 from pipeline.executors import EvaluateTask  # noqa: E402
 from pipeline.objects import asset_from_manifest, ingest_object  # noqa: E402
@@ -65,7 +71,7 @@ from pipeline.sim import checks, motors  # noqa: E402
 from pipeline.sim.bullet import pb  # noqa: E402
 from pipeline.sim.evaluation import PlausibilityLimits, Rollout, evaluate  # noqa: E402
 from pipeline.sim.fidelity import FULL, fidelity  # noqa: E402
-from pipeline.sim.robot_config import load_robot_config  # noqa: E402
+from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config  # noqa: E402
 from pipeline.sim.scene import World  # noqa: E402
 from pipeline.stats import wilson_interval  # noqa: E402
 
@@ -81,6 +87,9 @@ VARIANTS = {
     "top_down": Variant(max_tilt=30.0),
     "narrow_raise": Variant(roll="narrow", table="raise"),
     "raise_closed": Variant(table="raise", hand="closed"),
+    "nearest_roll": Variant(roll="nearest"),
+    "nearest_raise": Variant(roll="nearest", table="raise"),
+    "reflex_both": Variant(reflex="both"),
 }
 LIFTED = 0.01  #: m above the resting height: the object was lifted
 
@@ -112,6 +121,7 @@ class Observer:
             return
         if not self.touch_links:
             self.touch_links = sorted({p[3] for p in touch}) or [-1]
+            self.at_touch = self._at_touch(rollout, touch)
         self.table_after |= on_table
         links = {p[3] for p in touch}
         sides = {s for s, group in (("left", LEFT), ("right", RIGHT)) if links & group}
@@ -135,6 +145,21 @@ class Observer:
 
     _window_seen = 0
     on_floor = False
+    at_touch: dict | None = None
+
+    def _at_touch(self, rollout: Rollout, touch: list) -> dict:
+        """The end of the touch's control step: the IK link's pose and velocity, its planned
+        target then, and the contact points (world frame)."""
+        w = self.world
+        ee = pb.getLinkState(w.robot.body, w.robot.ik_link, computeLinkVelocity=True,
+                             computeForwardKinematics=True, physicsClientId=w.client)
+        target, quat = rollout.plan.target(max(rollout.schedule_step - 1, 0))
+        r = lambda v, d=4: [round(float(x), d) for x in v]  # noqa: E731
+        return {"ee": r(ee[4]), "ee_quat": r(ee[5]), "ee_velocity": r(ee[6]),
+                "target": r(target), "target_quat": r(quat),
+                "wp2": r(rollout.waypoints.positions[1]),
+                "wp2_quat": r(rollout.waypoints.quaternions[1]),
+                "contacts": [r(p[5]) for p in touch][:6]}
 
     def finish(self) -> None:
         w = self.world
@@ -144,11 +169,27 @@ class Observer:
         self.hand_closure = float(np.mean((q - o) / (shut - o)))
 
 
-def diagnosed_evaluate(world: World, genome: np.ndarray, stopping: str):
-    """``evaluate(world, genome, stopping=stopping)``, with an ``Observer`` after each step."""
+class BothFingersRollout(Rollout):
+    """The library's rollout, but a touch counts (closes the hand, gives the descriptor) only
+    once both fingers touch the object: a fingertip alone pushes, the arm keeps its plan."""
+
+    def simulate(self, step: int, arm_targets: list[float]) -> list[float]:
+        for _ in range(SIM_STEPS_PER_CONTROL):
+            pb.stepSimulation(physicsClientId=self.world.client)
+            self.sim_steps += 1
+            if self.touch is None and step < self.n_ctrl:
+                links = {p[3] for p in checks.gripper_touches(self.world)}
+                if links & LEFT and links & RIGHT:
+                    self.touch = self._first_touch(step)
+        return arm_targets
+
+
+def diagnosed_evaluate(world: World, genome: np.ndarray, stopping: str, reflex: str = "first"):
+    """``evaluate(world, genome, stopping=stopping)``, with an ``Observer`` after each step
+    (``reflex="both"``: with :class:`BothFingersRollout`)."""
     world.reset()
-    rollout = Rollout(world, genome, "interpolate", PlausibilityLimits(),
-                      "control_step", stopping)
+    kind = Rollout if reflex == "first" else BothFingersRollout
+    rollout = kind(world, genome, "interpolate", PlausibilityLimits(), "control_step", stopping)
     seen = Observer(world)
     for step in range(rollout.total_steps):
         arm_targets = rollout.arm_targets(step)
@@ -194,7 +235,7 @@ def run_one(obj: str, name: str, variant: Variant, n: int, seed: int, verify: in
             cfg, gripper: Gripper) -> dict:
     manifest = ingest_object(obj, robot=cfg, log=lambda *a: None)
     hulls = Hulls(manifest, cfg)
-    if name == "current":  # the library's prior itself, and the genomes it would give
+    if replace(variant, reflex="first") == Variant():  # the library's prior and its genomes
         prior = object_prior(manifest, cfg)
         genomes, chosen = draw(prior, np.random.default_rng(seed), n)
         assert np.array_equal(genomes, prior(np.random.default_rng(seed), n))
@@ -212,7 +253,7 @@ def run_one(obj: str, name: str, variant: Variant, n: int, seed: int, verify: in
     try:
         for i, (g, k) in enumerate(zip(genomes, chosen, strict=True)):
             start = time.process_time()
-            rollout, result, seen = diagnosed_evaluate(world, g, fast.stopping)
+            rollout, result, seen = diagnosed_evaluate(world, g, fast.stopping, variant.reflex)
             cpu += time.process_time() - start
             if i < verify:
                 first.append(result)
@@ -222,14 +263,17 @@ def run_one(obj: str, name: str, variant: Variant, n: int, seed: int, verify: in
             if result.success:
                 full_world = full_world or World(cfg, asset_from_manifest(manifest),
                                                  fidelity=FULL)
-                row["full_fidelity_success"] = evaluate(full_world, g).success
+                row["full_fidelity_success"] = (
+                    evaluate(full_world, g).success if variant.reflex == "first" else
+                    diagnosed_evaluate(full_world, g, FULL.stopping, variant.reflex)[1].success)
             rows.append(row)
         verified = _verify(cfg, manifest, fast, genomes[:verify], first) if verify else None
     finally:
         world.close()
         if full_world is not None:
             full_world.close()
-    write_text(OUT / f"{obj}__{name}.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+    write_bytes(OUT / f"{obj}__{name}.jsonl.gz", gzip.compress(
+        "".join(json.dumps(r) + "\n" for r in rows).encode(), mtime=0))
     return summarise(obj, name, variant, rows, cpu, seed, verified)
 
 
@@ -247,7 +291,8 @@ def _observations(result, seen: Observer) -> dict:
         "tips_min_after": None if not np.isfinite(seen.tips_min_after)
         else round(float(seen.tips_min_after), 4),
         "max_lift": round(seen.max_lift, 4), "window_fail": seen.window_fail,
-        "hand_closure": None if seen.hand_closure is None else round(seen.hand_closure, 3)}
+        "hand_closure": None if seen.hand_closure is None else round(seen.hand_closure, 3),
+        "at_touch": seen.at_touch}
 
 
 def _verify(cfg, manifest, fast, genomes, ours) -> dict:
@@ -300,17 +345,21 @@ def summarise(obj, name, variant, rows, cpu, seed, verified) -> dict:
 def table(summary: dict) -> str:
     """Markdown tables of the summaries: outcome classes per object, success per variant."""
     rows = list(summary.values())
-    names = sorted({c for r in rows for c in r["classes"]}, key=_class_order)
-    objects = list(dict.fromkeys(r["object"] for r in rows))
-    current = [r for r in rows if r["variant"] == "current"]
+    names = sorted({c for r in rows for c in r.get("classes", {})}, key=_class_order)
+    objects = _ordered(r["object"] for r in rows)
+    current = sorted((r for r in rows if r["variant"] == "current"),
+                     key=lambda r: objects.index(r["object"]))
     lines = ["| class | " + " | ".join(r["object"] for r in current) + " |",
              "|---|" + "---|" * len(current)]
     for c in names:
         lines.append(f"| {c} | " + " | ".join(
             f"{r['classes'].get(c, 0)}" for r in current) + " |")
-    lines += ["", "| variant | " + " | ".join(objects) + " | CPU s/eval |",
+    lines += ["", "| variant (fast successes / n [95 % CI], held at full fidelity) | "
+              + " | ".join(objects) + " | CPU s/eval |",
               "|---|" + "---|" * (len(objects) + 1)]
-    for v in dict.fromkeys(r["variant"] for r in rows):
+    labels = list(dict.fromkeys(r["variant"] for r in rows))
+    order = ["current", "current_s1", *VARIANTS]
+    for v in sorted(labels, key=lambda x: order.index(x) if x in order else len(order)):
         cells, cost = [], []
         for o in objects:
             r = summary.get(f"{o}__{v}")
@@ -322,10 +371,60 @@ def table(summary: dict) -> str:
                 continue
             s = r["success"]
             cells.append(f"{s['k']}/{s['n']} = {100 * s['rate']:.1f} % "
-                         f"[{100 * s['ci95'][0]:.1f}, {100 * s['ci95'][1]:.1f}]")
+                         f"[{100 * s['ci95'][0]:.1f}, {100 * s['ci95'][1]:.1f}], "
+                         f"held {r['full_fidelity_held']}")
             cost.append(r["cpu_s_per_eval"])
         lines.append(f"| {v} | " + " | ".join(cells) + f" | {np.mean(cost):.2f} |")
     return "\n".join(lines)
+
+
+def read_rows(obj: str, label: str) -> list[dict]:
+    """The per-genome records of one (object, variant) run (none if it did not run)."""
+    path = OUT / f"{obj}__{label}.jsonl.gz"
+    if not path.exists():
+        return []
+    return [json.loads(x) for x in gzip.decompress(path.read_bytes()).decode().splitlines()]
+
+
+def facts(labels: list[str], objects: list[str]) -> str:
+    """Markdown table of what the genomes plan and what happens at the first touch (from the
+    per-genome files; the at-touch columns need files written with ``at_touch`` records)."""
+    head = ["fingertips below the table at wp2", "width at the grasp centre (median)",
+            "touched: one finger side only", "touched: tips on the table after the touch",
+            "touched: hand fully closed at the stop", "arm–plan distance at the touch (median)",
+            "touches moving along the approach axis", "successes among touches with the arm "
+            "within 5 cm of its plan / beyond"]
+    lines = ["| | " + " | ".join(objects) + " |", "|---|" + "---|" * len(objects)]
+    cols = []
+    for obj in objects:
+        rows = [r for label in labels for r in read_rows(obj, label)]
+        t = [r for r in rows if r["touched"]]
+        at = [r for r in t if r.get("at_touch")]
+        lag = np.array([np.linalg.norm(np.subtract(r["at_touch"]["ee"], r["at_touch"]["target"]))
+                        for r in at])
+        along = [abs(Rotation.from_quat(r["at_touch"]["ee_quat"]).inv().apply(
+            r["at_touch"]["ee_velocity"])[2]) > 0.7 * np.linalg.norm(r["at_touch"]["ee_velocity"])
+            for r in at]
+        near = [r["success"] for r, x in zip(at, lag, strict=True) if x < 0.05]
+        far = [r["success"] for r, x in zip(at, lag, strict=True) if x >= 0.05]
+        pct = lambda k, n: f"{100 * k / n:.0f} % ({k}/{n})" if n else "–"  # noqa: E731
+        cols.append([pct(sum(r["tips_wp2"] < 0 for r in rows), len(rows)),
+                     f"{100 * np.median([r['width_centre'] for r in rows]):.1f} cm",
+                     pct(sum(len(r["sides_after"]) == 1 for r in t), len(t)),
+                     pct(sum(bool(set(r["table_after"]) & set(TIP_LINKS)) for r in t), len(t)),
+                     pct(sum((r["hand_closure"] or 0) >= 0.95 for r in t), len(t)),
+                     f"{100 * np.median(lag):.1f} cm" if len(lag) else "–",
+                     pct(sum(along), len(at)), f"{sum(near)}/{len(near)} / {sum(far)}/{len(far)}"])
+    for i, h in enumerate(head):
+        lines.append(f"| {h} | " + " | ".join(c[i] for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def _ordered(objects) -> list[str]:
+    """The objects in ``OBJECTS``' order (low ones first), others after."""
+    seen = list(dict.fromkeys(objects))
+    known = OBJECTS.split(",")
+    return [o for o in known if o in seen] + [o for o in seen if o not in known]
 
 
 def _class_order(c: str) -> int:
@@ -343,24 +442,28 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--verify", type=int, default=0)
+    parser.add_argument("--label", default=None,
+                        help="results key instead of the variant's name (one variant)")
     parser.add_argument("--table", action="store_true")
     args = parser.parse_args()
     path = OUT / "summary.json"
     summary = json.loads(path.read_text()) if path.exists() else {}
     if args.table:
-        print(table(summary))
+        objects = _ordered(r["object"] for r in summary.values())
+        print(table(summary) + "\n\n" + facts(["current", "current_s1"], objects))
         return
     cfg = load_robot_config(ROBOT)
     gripper = Gripper(cfg)
     write_json(OUT / "gripper.json", _gripper_facts(gripper, cfg))
     for name in args.variants.split(","):
+        label = args.label or name
         for obj in args.objects.split(","):
-            if f"{obj}__{name}" in summary:
+            if f"{obj}__{label}" in summary:
                 continue
-            row = run_one(obj, name, VARIANTS[name], args.n, args.seed, args.verify, cfg,
+            row = run_one(obj, label, VARIANTS[name], args.n, args.seed, args.verify, cfg,
                           gripper)
             print(json.dumps(row), flush=True)
-            summary[f"{obj}__{name}"] = row
+            summary[f"{obj}__{label}"] = row
             write_json(path, summary)
     gripper.close()
 

@@ -15,7 +15,7 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from pipeline.mesh import read_obj_groups
-from pipeline.priors import ApproachParams, ObjectPrior, surface_candidates
+from pipeline.priors import ApproachParams, ObjectPrior, start_orientation, surface_candidates
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import decode, encode
 from pipeline.sim.robot_config import RobotConfig
@@ -124,13 +124,21 @@ class Hulls:
 class Variant:
     """How a variant lays out an approach, beside the library's object prior."""
 
-    roll: str = "random"  #: random: uniform roll (the library); narrow: see NarrowRoll
+    #: random: uniform roll (the library's default); narrow: ``VariantPrior._narrow_roll``;
+    #: nearest: within ± ``roll_spread`` of the roll that turns the IK link least from its
+    #: start orientation (the library's ``ApproachParams.roll_spread``, the Allegro's layout)
+    roll: str = "random"
+    roll_spread: float = 0.5  #: rad, for ``roll="nearest"
     rot_noise: bool = True  #: the Euler genes get the prior's noise too (the library)
     max_tilt: float | None = None  #: degrees: only approaches within this of straight down
     table: str | None = None  #: filter: drop approaches whose gripper reaches below the table
     #: at waypoints 1 and 2; raise: lift waypoint 2 (and so 3) until it does not
     clearance: float = 0.005  #: m above the table top for ``table``
     hand: str = "open"  #: the hand state whose extent ``table`` keeps above the table
+    #: first: the palmar reflex closes at the first touch of any finger link (the library);
+    #: both: the touch (reflex and descriptor) counts only once both fingers touch the object
+    #: (a controller change, measured on the library prior's own genomes)
+    reflex: str = "first"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -144,11 +152,18 @@ class VariantPrior(ObjectPrior):
         params = ApproachParams()
         super().__init__(cfg, *surface_candidates(manifest, cfg, params), params)
         self.variant, self.gripper, self.hulls = variant, gripper, hulls
+        if variant.roll == "nearest":
+            self.start = start_orientation(cfg)
 
     def _layout(self, rng, k, n_out, align):
         p, v, low, high = self.params, self.variant, self.cfg.workspace.low, self.cfg.workspace.high
-        roll = (rng.uniform(0.0, 2.0 * np.pi, size=len(k)) if v.roll == "random"
-                else self._narrow_roll(rng, k, n_out, align))
+        if v.roll == "random":
+            roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
+        elif v.roll == "nearest":
+            roll = self._nearest_roll(n_out, align) + rng.uniform(-v.roll_spread,
+                                                                  v.roll_spread, len(k))
+        else:
+            roll = self._narrow_roll(rng, k, n_out, align)
         rot = Rotation.from_rotvec(n_out * roll[:, None]) * align
         centre, point = rot.apply(self.centre), self.points[k]
         first, inside = point + p.far * n_out - centre, point - p.depth * n_out - centre

@@ -61,19 +61,19 @@ from prior_geometry import (  # noqa: E402
     genome_geometry,
 )
 
-from pipeline.atomic import write_bytes, write_json  # noqa: E402
-from pipeline.errors import UserError  # noqa: E402
-from pipeline.executors import EvaluateTask  # noqa: E402
-from pipeline.objects import asset_from_manifest, ingest_object  # noqa: E402
-from pipeline.paths import REPO_ROOT  # noqa: E402
-from pipeline.priors import object_prior  # noqa: E402
+from pipeline.core.executors import EvaluateTask  # noqa: E402
+from pipeline.objects.assets import asset_from_manifest, ingest_object  # noqa: E402
+from pipeline.seeding.priors import object_prior  # noqa: E402
 from pipeline.sim import checks, motors  # noqa: E402
 from pipeline.sim.bullet import pb  # noqa: E402
 from pipeline.sim.evaluation import PlausibilityLimits, Rollout, evaluate  # noqa: E402
 from pipeline.sim.fidelity import FULL, fidelity  # noqa: E402
 from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config  # noqa: E402
 from pipeline.sim.scene import World  # noqa: E402
-from pipeline.stats import wilson_interval  # noqa: E402
+from pipeline.util.atomic import write_bytes, write_json  # noqa: E402
+from pipeline.util.errors import UserError  # noqa: E402
+from pipeline.util.paths import REPO_ROOT  # noqa: E402
+from pipeline.util.stats import wilson_interval  # noqa: E402
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "prior_diagnosis"
 ROBOT = "kuka_wsg50"

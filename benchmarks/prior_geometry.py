@@ -14,8 +14,13 @@ import numpy as np
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from pipeline.mesh import read_obj_groups
-from pipeline.priors import ApproachParams, ObjectPrior, start_orientation, surface_candidates
+from pipeline.objects.mesh import read_obj_groups
+from pipeline.seeding.priors import (
+    ApproachParams,
+    ObjectPrior,
+    start_orientation,
+    surface_candidates,
+)
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import decode, encode
 from pipeline.sim.robot_config import RobotConfig

@@ -56,10 +56,10 @@ nightly-tiny: $(STAMP)
 		--datasets datasets/nightly-tiny
 
 bench: $(STAMP)
-	$(PY) benchmarks/bench_eval.py
+	$(PY) -m benchmarks.bench_eval
 
 difficulty-sanity: $(STAMP)
-	$(PY) benchmarks/difficulty_sanity.py
+	$(PY) -m benchmarks.difficulty_sanity
 
 clean:
 	rm -rf runs .pytest_cache

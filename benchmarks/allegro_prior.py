@@ -8,7 +8,7 @@ fidelity): successes, touched, invalid. Variants: uniform genomes, the object pr
 layout and the old grasp centre (the prior before), the object prior with the Allegro's layout
 (after).
 
-Usage: QDGRASP_ASSETS=../shared/assets PYTHONPATH=. python benchmarks/allegro_prior.py
+Usage: QDGRASP_ASSETS=../shared/assets python -m benchmarks.allegro_prior
        [--objects mug,power_drill] [--n 100] [--seed 21]
 Output: one JSON line per object and variant on stdout (kept in
         benchmarks/results/allegro_prior/results.jsonl).

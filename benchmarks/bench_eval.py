@@ -7,7 +7,7 @@ evaluated (timed); then the same episodes are replayed with only the recorded mo
 overhead ratio is meaningful on a noisy machine. Reset strategies: ``rebuild`` (default) and
 ``restoreState``, with their cost and whether re-evaluating the genomes gives identical results.
 
-Usage: python benchmarks/bench_eval.py [--n 20] [--robots kuka_wsg50,kuka_allegro]
+Usage: python -m benchmarks.bench_eval [--n 20] [--robots kuka_wsg50,kuka_allegro]
        [--objects power_drill,mug,...] [--seed 0]
 Output: one JSON object per domain on stdout, then a summary object.
 """

@@ -5,7 +5,7 @@ leave the other worker idle for a whole batch. Do smaller batches recover that t
 do they cost in messaging? Same genomes, same workers, generation by generation, in one run,
 so the ratios are comparable even on a noisy machine; results must be identical.
 
-Usage: python benchmarks/bench_executor.py [--robot kuka_allegro] [--object mug] [--n 300]
+Usage: python -m benchmarks.bench_executor [--robot kuka_allegro] [--object mug] [--n 300]
        [--workers 2] [--batch-sizes 10,5,2] [--generation 100]
 Output: one JSON object per batch size (evals/s and ratio to the first), then a Markdown table.
 """

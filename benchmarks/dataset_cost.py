@@ -4,7 +4,7 @@ Question: for one domain at the default budget, how many evaluations and how muc
 does each stage take, how many grasps are validated, how many reproduce, how robust are they,
 and what share of the total is export?
 
-Usage: python benchmarks/dataset_cost.py runs/kuka_wsg50/power_drill [more run dirs]
+Usage: python -m benchmarks.dataset_cost runs/kuka_wsg50/power_drill [more run dirs]
 Output: one JSON object per run directory, then a Markdown table.
 """
 

@@ -4,7 +4,7 @@ Question: do our domains have the paper's difficulty? N uniform random genomes p
 the outcome ratio η_o = touched/N and success ratio η_s = successes/N. The paper found η_o
 31-54 % for kuka_allegro, 9-19 % for kuka_wsg50, and η_s at most ≈ 0.06 %.
 
-Usage: python benchmarks/difficulty_sanity.py [--n 2000] [--workers 2]
+Usage: python -m benchmarks.difficulty_sanity [--n 2000] [--workers 2]
        [--out benchmarks/results/difficulty_sanity] [--robots R1,R2] [--objects O1,...]
 Resumable: every evaluation is appended to <out>/<robot>__<object>.jsonl; a rerun skips what is
 there. Prints one JSON object per domain, then a Markdown table.

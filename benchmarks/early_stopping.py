@@ -10,7 +10,7 @@ over both schedules: half uniform, half mutants of the committed grasps (``tests
 so that touched and successful rollouts are well represented. Each genome is evaluated under
 every mode in turn (interleaved, so a busy machine slows all modes alike) and timed.
 
-Usage: python benchmarks/early_stopping.py [--n 2000] [--robots kuka_wsg50,kuka_allegro]
+Usage: python -m benchmarks.early_stopping [--n 2000] [--robots kuka_wsg50,kuka_allegro]
        [--seed 0]
 Resumable: each genome's line is appended to benchmarks/results/early_stopping/<robot>.jsonl as
 it finishes; a rerun skips what is there (a larger --n extends the same seeded set), then writes
@@ -51,7 +51,6 @@ SIGMAS = (0.05, 0.15, 0.3)  #: mutation strengths, in turn: near grasps to far m
 def genome_set(robot: str, genome_size: int, n: int, seed: int) -> list[tuple[str, str, list]]:
     """(schedule, kind, genome) × n: per schedule, uniform genomes alternating with mutants of
     the committed grasp of the robot's object, seeded."""
-    sys.path.insert(0, str(REPO_ROOT))
     from tests.sim.grasps import GRASPS
 
     grasp = np.array(GRASPS[(robot, OBJECTS[robot])])
@@ -175,7 +174,7 @@ def main() -> None:
     else:
         by_robot = {robot: run_robot(robot, args.n, args.seed, args.out)
                     for robot in args.robots.split(",")}
-    summary = {"command": "python benchmarks/early_stopping.py " + " ".join(sys.argv[1:]),
+    summary = {"command": "python -m benchmarks.early_stopping " + " ".join(sys.argv[1:]),
                "objects": OBJECTS, "genomes": {r: len(v) for r, v in by_robot.items()},
                **summarise(by_robot)}
     write_json(args.out / "summary.json", summary)

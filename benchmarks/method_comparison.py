@@ -5,7 +5,7 @@ cvg(A_s), successes and success ratio, as the paper reports (ME-scs ≫ ME-rand 
 reaching η_s ≈ 3.7 % on kuka_allegro)? This is ``python -m pipeline compare`` restricted to the
 three methods: one resumable run directory per method, then report.md / report.json / plots.
 
-Usage: python benchmarks/method_comparison.py --robot kuka_allegro --object mug --budget 10000
+Usage: python -m benchmarks.method_comparison --robot kuka_allegro --object mug --budget 10000
        [--methods me_scs,me_rand,random] [--seed 0] [--workers 2] [--out DIR]
 Output: the study folder (default runs/compare/<robot>/<object>/budget<N>) with report.md.
 """

@@ -11,7 +11,7 @@ the same study folder, then writes the report over every method and seed with
 stopped early still answers the main questions. Everything resumes: rerun the same command.
 Ctrl-C or SIGTERM stops every process after saving its last generation.
 
-Usage: python benchmarks/paper_study.py [--robot kuka_allegro] [--object mug] [--budget 3000]
+Usage: python -m benchmarks.paper_study [--robot kuka_allegro] [--object mug] [--budget 3000]
        [--seeds 0,1] [--processes 2] [--methods serene,ns,...] [--results DIR]
 Output (then benchmarks/paper_findings.py's findings.md beside the report):
 benchmarks/results/method_comparison/<robot>__<object>__budget<N>/report.md (and
@@ -30,8 +30,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import paper_findings  # benchmarks/, on sys.path when run as a script
-
+from benchmarks import paper_findings
 from pipeline.cli import main as cli
 from pipeline.qd.methods import method_key
 from pipeline.util.errors import UserError

@@ -23,7 +23,7 @@ Resumable: each n trains into ``OUT/n<n>/train`` with checkpoints every ``--save
 a rerun resumes lerobot-train from ``checkpoints/last`` (``--resume=true``) and skips what is
 finished (a training that reached ``--steps``, an evaluation whose report exists).
 
-Usage: python benchmarks/policy_from_data.py (DATASET_DIR | --from-run RUN --evaluations 1,2)
+Usage: python -m benchmarks.policy_from_data (DATASET_DIR | --from-run RUN --evaluations 1,2)
            [--poses 100] --demos 12,48,229 --steps 12000 --episodes 50 [--fixed-pose] [--out DIR]
            [--policy-args "--policy.chunk_size=24 ..."]
 Output: OUT/results.json and a table (n, episodes, success rate, interval).

@@ -10,8 +10,8 @@ With ``--from-run RUN_DIR``, the grasps are a finished run's validated grasps in
 transfer per (grasp, pose) pair over many grasps, and by the grasp's robustness score, which says
 whether a robust grasp transfers better.
 
-Usage: python benchmarks/pose_transfer.py [--poses 12] [--seed 0] [--out DIR]
-       python benchmarks/pose_transfer.py --from-run runs/ROBOT/OBJECT [--grasps 40] [--poses 8]
+Usage: python -m benchmarks.pose_transfer [--poses 12] [--seed 0] [--out DIR]
+       python -m benchmarks.pose_transfer --from-run runs/ROBOT/OBJECT [--grasps 40] [--poses 8]
 Output: one JSON per domain in DIR (default benchmarks/results/pose_transfer/) and a table.
 """
 

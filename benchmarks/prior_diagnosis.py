@@ -25,7 +25,7 @@ descriptor and simulation steps). Each fast success is evaluated once more at fu
 (the replay stage's validation). One process; a finished (object, variant) file is not run
 again.
 
-Usage: QDGRASP_ASSETS=../shared/assets PYTHONPATH=. python benchmarks/prior_diagnosis.py
+Usage: QDGRASP_ASSETS=../shared/assets python -m benchmarks.prior_diagnosis
        [--objects banana,hammer,rubiks_cube,mustard_bottle,power_drill] [--variants current,...]
        [--n 200] [--seed 0] [--verify 10] [--label NAME] [--table]
 Output: benchmarks/results/prior_diagnosis/<object>__<variant>.jsonl.gz (a line per genome:
@@ -39,16 +39,13 @@ from __future__ import annotations
 import argparse
 import gzip
 import json
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from prior_geometry import (  # noqa: E402
+from benchmarks.prior_geometry import (  # noqa: E402
     LEFT,
     LEVELS,
     RIGHT,
@@ -60,7 +57,6 @@ from prior_geometry import (  # noqa: E402
     draw,
     genome_geometry,
 )
-
 from pipeline.core.executors import EvaluateTask  # noqa: E402
 from pipeline.objects.assets import asset_from_manifest, ingest_object  # noqa: E402
 from pipeline.seeding.priors import object_prior  # noqa: E402

@@ -9,7 +9,7 @@ step; does it cost grasps? For each domain of the committed grasps, the grasp an
 open-loop from its recorded actions (``pipeline.validation.validate.play_actions``) in a
 fresh scene.
 
-Usage: python benchmarks/reflex_timing.py [--mutants 40]
+Usage: python -m benchmarks.reflex_timing [--mutants 40]
 Output: benchmarks/results/reflex_timing/results.jsonl (one line per genome and rule) and
         summary.json, also printed.
 """
@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 
 import numpy as np
 
@@ -36,7 +35,6 @@ OUT = REPO_ROOT / "benchmarks" / "results" / "reflex_timing"
 
 
 def _grasps() -> dict:
-    sys.path.insert(0, str(REPO_ROOT))
     from tests.sim.grasps import GRASPS
 
     return GRASPS

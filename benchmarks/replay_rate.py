@@ -4,7 +4,7 @@ Question (issue 19): replayed open-loop from the reset scene, how many exported 
 the object again, through our own playback (``pipeline.validation.validate.play_actions``) and
 through the outsider script shipped in the dataset (``scene/replay.py``, plain pybullet)?
 
-Usage: python benchmarks/replay_rate.py DATASET_DIR [--out FILE.json]
+Usage: python -m benchmarks.replay_rate DATASET_DIR [--out FILE.json]
        (e.g. datasets/kuka_wsg50/power_drill after ``make dataset``)
 Output: JSON with both rates, printed (and written to --out).
 """

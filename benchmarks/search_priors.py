@@ -17,7 +17,7 @@ Configurations run in order; each finished one is one JSON line of ``results.jso
 successes a genome table, which later configurations can ``--init-from``): rerunning the
 command skips the finished ones.
 
-Usage: QDGRASP_ASSETS=../shared/assets PYTHONPATH=. python benchmarks/search_priors.py
+Usage: QDGRASP_ASSETS=../shared/assets python -m benchmarks.search_priors
        [--budget 400] [--only NAME,...] [--table]
 Output: benchmarks/results/search_priors/results.jsonl, <config>__successes.csv; --table
         prints the markdown table of results.jsonl.

@@ -11,7 +11,7 @@ the simulated one. Output, per robot: ``benchmarks/results/stopping_margins/<rob
 the error quantiles and, per margin, how many look-aheads would have stopped and how many of
 those were followed by a touch (must be 0) or by the robot within 2 cm of the object.
 
-Usage: python benchmarks/stopping_margins.py [--robot kuka_wsg50] [--object power_drill]
+Usage: python -m benchmarks.stopping_margins [--robot kuka_wsg50] [--object power_drill]
        [--uniform 30] [--mutants 15] [--every 5] [--seed 7]
 """
 
@@ -109,7 +109,6 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--raw", help="also pickle every record to this file (analysis)")
     args = parser.parse_args()
-    sys.path.insert(0, str(REPO_ROOT))
     from tests.sim.grasps import GRASPS
 
     cfg = load_robot_config(args.robot)

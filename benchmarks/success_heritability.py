@@ -6,7 +6,7 @@ parent is a touching elite). This mutates every success-archive elite of a finis
 run, and as many failed touching elites of its outcome archive, ``--children`` times each with
 the paper's operator (σ = 0.5 on each gene with probability 0.3), and evaluates the children.
 
-Usage: python benchmarks/success_heritability.py --run-dir runs/kuka_wsg50/power_drill
+Usage: python -m benchmarks.success_heritability --run-dir runs/kuka_wsg50/power_drill
        [--robot kuka_wsg50] [--children 10] [--max-parents 30] [--workers 2] [--seed 0]
 Output: one JSON object: per parent kind the children, successes, rate and 95 % Wilson interval.
 """

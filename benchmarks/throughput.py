@@ -11,7 +11,7 @@ With ``--false-negatives N``, up to N successes of the paper-protocol run are ev
 each other configuration's fidelity: the share that fails there is the reduced-fidelity screen's
 false-negative rate.
 
-Usage: python benchmarks/throughput.py --robot kuka_wsg50 --object power_drill --budget 2000
+Usage: python -m benchmarks.throughput --robot kuka_wsg50 --object power_drill --budget 2000
            [--configs paper,fast] [--workers 2] [--n-ed 1000] [--false-negatives 100]
            [--config NAME="--flag value ..."] [--out benchmarks/results/throughput]
 Output: one JSON object per configuration on stdout (and in OUT/<robot>__<object>__budget<N>.json,
@@ -33,9 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from dataset_cost import STAGES, cost  # noqa: E402
-
+from benchmarks.dataset_cost import STAGES, cost  # noqa: E402
 from pipeline.util.atomic import write_json  # noqa: E402
 
 CONFIGS = {"paper": ["--protocol", "paper"], "fast": ["--protocol", "fast"]}

@@ -59,7 +59,7 @@ def test_force_never_replaces_a_folder_we_did_not_write(tmp_path, capsys):
 
 
 def test_stale_staging_folders_of_killed_exports_are_removed(tmp_path):
-    from pipeline.stages.export import remove_stale_staging
+    from pipeline.formats.destination import remove_stale_staging
 
     destination = tmp_path / "datasets" / "mug"
     destination.parent.mkdir(parents=True)

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from pipeline.stages.export import exported_from
+from pipeline.formats.destination import exported_from
 
 pytestmark = pytest.mark.slow  # real physics end to end
 

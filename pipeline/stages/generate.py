@@ -12,16 +12,13 @@ from pipeline.core import compat
 from pipeline.core.executors import EvaluateTask, make_executor
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
+from pipeline.core.search_resume import checkpoint_digest, may_extend, starting_state
 from pipeline.core.stage import Execution, Stage, StageContext
 from pipeline.objects.catalogue import file_sha256
 from pipeline.qd.archives import success_elites
 from pipeline.qd.generation import (
-    Checkpoint,
     GenerationState,
-    extend,
-    load_checkpoint,
     new_state,
-    remove_checkpoints,
     run_generation,
 )
 from pipeline.qd.methods import METHODS, MethodParams, check_options, make_method
@@ -101,17 +98,6 @@ def _settings(config: GenerateConfig) -> dict:
             "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
 
 
-def _search(settings: dict) -> dict:
-    """Settings without the robot's content hash: what a checkpoint of the search is keyed by
-    (the hash travels in its upstream)."""
-    return {k: v for k, v in settings.items() if k != "robot_sha256"}
-
-
-def _digest(settings: dict) -> str:
-    """What checkpoints are keyed by (a search of default options keeps its older key)."""
-    return config_hash(compat.generate_checkpoint_key(settings))
-
-
 class Generate(Stage):
     name = "generate"
     help = "run Quality-Diversity search and write the outcome and success archives"
@@ -152,7 +138,7 @@ class Generate(Stage):
 
     def settings(self, config: GenerateConfig, run: RunDir) -> dict:
         # The robot's content is an input: checkpoints are keyed by the search's settings
-        # and carry it in their upstream hash (``_upstream``).
+        # and carry it in their upstream hash (``pipeline.core.search_resume``).
         return {**_settings(config), **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
@@ -163,58 +149,22 @@ class Generate(Stage):
 
     def continues(self, previous: dict, current: dict, config: GenerateConfig,
                   context: StageContext) -> bool:
-        """Whether the finished run ``previous`` may be continued (--extend). Checked before
-        the runner touches the folder: extending needs the finished run's checkpoint.
-
-        Raises:
-            UserError: not --extend, or no usable checkpoint of the finished run (a pickled or
-                damaged one raises its own line).
-        """
-        previous, current = _search(previous), _search(current)
-        old_budget = previous.get("budget", 0)
-        if {**previous, "budget": current["budget"]} != current or old_budget >= config.budget:
-            return False
-        folder = context.run.generate.path
-        if not config.extend:
-            raise _finished_run(folder, old_budget, config.budget)
-        saved = load_checkpoint(folder)
-        if (saved is None or saved.evaluations != old_budget
-                or saved.config_hash != _digest(previous)):
-            raise UserError(f"{folder} has no checkpoint of its finished run to extend (missing "
-                            f"or from an older format); pass --force generate to start over")
-        return True
+        """Whether the finished run ``previous`` may be continued (--extend); checked before
+        the runner touches the folder (``pipeline.core.search_resume``)."""
+        return may_extend(previous, current, config.budget, config.extend,
+                          context.run.generate.path)
 
     def _state(self, config: GenerateConfig, context: StageContext, method) -> GenerationState:
-        """The checkpointed state to go on from under this config, or a new one.
-
-        Raises:
-            UserError: a pickled, damaged or foreign checkpoint (--force generate removes it),
-                or one of another config.
-        """
-        folder, log = context.run.generate.path, context.log
-        digest = _digest(_settings(config))
+        """The checkpointed state to go on from under this config, or a new one."""
+        ours = _settings(config)
         stages_hash = upstream_sha256(context.run, self.requires, context.stages)
         # What the search ran on: the object (ingest) and the robot's content.
         upstream = config_hash({"stages": stages_hash, **robot_identity(config.robot)})
-        fresh = new_state(digest, method, load_robot_config(config.robot), config.seed)
-        saved = None
-        if context.forced(self.name):  # --force generate searches again, whatever is there
-            remove_checkpoints(folder)
-        else:
-            saved = load_checkpoint(folder)
-        if saved is not None and not saved.current(method):
-            log("generate: the checkpoint was written by an older version of the search code; "
-                "starting over")
-            saved = None
-        accepted = (None, upstream, *compat.checkpoint_upstreams(stages_hash))
-        if saved is not None and saved.upstream not in accepted:
-            log("generate: the object or the robot changed since the checkpoint was written; "
-                "starting over")
-            saved = None
-        state = fresh if saved is None else _resumable(saved, fresh, config, digest, folder, log)
-        state.budget = config.budget  # lets a later rerun name the budget it was heading for
-        state.upstream = upstream
-        return state
+        fresh = new_state(checkpoint_digest(ours), method, load_robot_config(config.robot),
+                          config.seed)
+        return starting_state(context.run.generate.path, fresh, ours, config.budget,
+                              config.extend, context.forced(self.name),
+                              (upstream, stages_hash), context.log)
 
     def run(self, config: GenerateConfig, context: StageContext) -> dict:
         cfg, files = load_robot_config(config.robot), context.run.generate
@@ -252,48 +202,3 @@ class Generate(Stage):
                 "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"])),
                 "successes_sha256": file_sha256(files.successes),
                 "successes": len(state.tracker.found)}
-
-
-def _resumable(saved: Checkpoint, fresh: GenerationState, config: GenerateConfig, digest: str,
-               folder: Path, log) -> GenerationState:
-    """``fresh`` restored from ``saved`` if this config may go on from it (resume, or --extend
-    a finished run).
-
-    Raises:
-        UserError: it is another config's, or a finished run that needs --extend.
-    """
-    if saved.config_hash == digest:
-        state = saved.restore(fresh)
-        if state.evaluations > 0:
-            log(f"generate: resuming at {state.evaluations}/{config.budget} evaluations")
-        return state
-    ours = _settings(config)
-    # A finished run of budget B holds exactly B evaluations, which identifies its config.
-    finished = saved.config_hash == _digest({**ours, "budget": saved.evaluations})
-    if finished and saved.evaluations < config.budget:
-        if not config.extend:
-            raise _finished_run(folder, saved.evaluations, config.budget)
-        log(f"generate: extending the finished {saved.evaluations}-evaluation run to "
-            f"{config.budget}" + {True: " (its last generation was cut short, so the result "
-                                        "will differ from a run started with this budget)",
-                                  None: " (an older checkpoint: whether the result equals a "
-                                        "run started with this budget is unknown)",
-                                  False: ""}[saved.truncated])
-        state = saved.restore(fresh)
-        extend(state, digest)
-        return state
-    heading_for = saved.budget
-    if heading_for is not None and saved.config_hash == _digest(
-            {**ours, "budget": heading_for}):
-        raise UserError(f"{folder} holds an unfinished run of this config to --budget "
-                        f"{heading_for} ({saved.evaluations} evaluations done); rerun with "
-                        f"--budget {heading_for} to finish it, or pass --force generate to "
-                        f"discard it")
-    raise UserError(f"{folder} holds an unfinished run with another config; pass --force "
-                    f"generate to discard it or choose another --run-dir")
-
-
-def _finished_run(folder: Path, done: int, budget: int) -> UserError:
-    return UserError(f"{folder} holds a finished {done}-evaluation run of this config; pass "
-                     f"--extend to continue it to {budget}, --force generate to replace it, "
-                     f"or choose another --run-dir")

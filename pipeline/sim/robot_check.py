@@ -21,30 +21,30 @@ from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import RobotConfig, load_robot_config, robot_config_path
 from pipeline.util.errors import UserError
 
-_MODEL_SUFFIX = {"wsg50": ".sdf", "allegro": ".urdf"}
+MODEL_SUFFIXES = (".sdf", ".urdf")  #: what pybullet loads a robot from
 _REFERENCE = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>|filename\s*=\s*[\"']([^\"']+)[\"']")
 _ERP_PACKAGE = "package://example-robot-data/"
 
 
 def model_files(cfg: RobotConfig) -> list[Path]:
-    """The model files the description names: the arm's, and the hand's where it is apart.
+    """The model files the description names: the arm's (``model``, in pybullet_data), and a
+    hand's kept apart (``hand_model``, in example-robot-data) where there is one.
 
     Raises:
-        UserError: one is missing or of the wrong kind.
+        UserError: one is missing, or the model is not a file pybullet loads (SDF, URDF).
     """
     from pipeline.sim.robots import _example_robot_data_share
 
     model = Path(pybullet_data.getDataPath()) / cfg.model
     files = [model]
-    if cfg.kind == "allegro":
+    if "hand_model" in cfg.raw:
         files.append(_example_robot_data_share() / cfg.raw["hand_model"])
     for path in files:
         if not path.is_file():
             raise UserError(f"robot {cfg.name}: model file {path} does not exist")
-    suffix = _MODEL_SUFFIX[cfg.kind]
-    if model.suffix.lower() != suffix:
-        raise UserError(f"robot {cfg.name}: model must be a {suffix} file for kind "
-                        f"{cfg.kind}, got {cfg.model}")
+    if model.suffix.lower() not in MODEL_SUFFIXES:
+        raise UserError(f"robot {cfg.name}: model must be a {' or '.join(MODEL_SUFFIXES)} "
+                        f"file, got {cfg.model}")
     return files
 
 
@@ -148,19 +148,20 @@ def _index_errors(cfg: RobotConfig, joints: dict[int, tuple[str, int]]) -> list[
             if not -1 <= link < n:
                 errors.append(f"disabled_collision_pairs: link {link} is not in the model "
                               f"(links -1-{n - 1})")
-    if cfg.kind == "wsg50":
-        for j in cfg.fingers:
-            movable_joint("fingers", int(j))
-        errors += [f"contact_links: link {link} is not in the model (links 0-{n - 1})"
-                   for link in cfg.contact_links if not 0 <= link < n]
-        ik_link = cfg.raw.get("ik_link", n - 1)
-        if not 0 <= ik_link < n:
-            errors.append(f"ik_link: link {ik_link} is not in the model (links 0-{n - 1})")
-    else:
-        names = {name: j for j, (name, _) in joints.items()}
-        fingers = [j for js in cfg.fingers.values() for j in js]
-        errors += [f"joint {name!r} is not in the hand model" for name in
-                   (*fingers, *cfg.raw["hand_fixed"]) if name not in names]
-        errors += [f"fingers: joint {name!r} is fixed in the model" for name in fingers
-                   if name in names and names[name] not in movable]
+    # Fingers are given by joint index (index → [open, closed]) or as named joints per finger.
+    for j in (k for k in cfg.fingers if isinstance(k, int)):
+        movable_joint("fingers", j)
+    links = cfg.contact_links if isinstance(cfg.contact_links, list) else []  # or "hand"
+    errors += [f"contact_links: link {link} is not in the model (links 0-{n - 1})"
+               for link in links if not 0 <= link < n]
+    ik_link = cfg.raw.get("ik_link", 0)
+    if not 0 <= ik_link < n:
+        errors.append(f"ik_link: link {ik_link} is not in the model (links 0-{n - 1})")
+    names = {name: j for j, (name, _) in joints.items()}
+    named = [j for js in cfg.fingers.values() if isinstance(js, list)
+             for j in js if isinstance(j, str)]
+    errors += [f"joint {name!r} is not in the hand model" for name in
+               (*named, *cfg.raw.get("hand_fixed", {})) if name not in names]
+    errors += [f"fingers: joint {name!r} is fixed in the model" for name in named
+               if name in names and names[name] not in movable]
     return errors

@@ -172,16 +172,18 @@ BY_KIND = {
 }
 
 
-class _NoAliases(yaml.SafeLoader):
-    """YAML without anchors and aliases: a few lines of ``*alias`` can expand into gigabytes
-    (a "YAML bomb"), and a robot description has no use for them."""
+def _refuse_aliases(data: bytes) -> None:
+    """A few lines of ``*alias`` can expand into gigabytes (a "YAML bomb"), and a robot
+    description has no use for anchors: refused from the event stream, before anything is
+    built.
 
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            mark = self.peek_event().start_mark
+    Raises:
+        yaml.YAMLError: the document uses an alias (or does not parse).
+    """
+    for event in yaml.parse(data, Loader=yaml.SafeLoader):
+        if isinstance(event, yaml.AliasEvent):
             raise yaml.YAMLError(f"YAML aliases (*name) are not allowed in a robot description "
-                                 f"(line {mark.line + 1})")
-        return super().compose_node(parent, index)
+                                 f"(line {event.start_mark.line + 1})")
 
 
 def read_robot_yaml(path: Path) -> Any:
@@ -198,7 +200,8 @@ def read_robot_yaml(path: Path) -> Any:
         raise UserError(f"{path} is {len(data):,} bytes; a robot description is at most "
                         f"{MAX_YAML_BYTES:,}")
     try:
-        return yaml.load(data, Loader=_NoAliases)  # noqa: S506 - a SafeLoader subclass
+        _refuse_aliases(data)
+        return yaml.safe_load(data)
     except yaml.YAMLError as exc:
         raise UserError(f"{path} is not valid YAML ({str(exc).splitlines()[0]})") from None
 

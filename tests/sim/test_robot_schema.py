@@ -57,7 +57,7 @@ CASES = [
     (_set("arm_joints", [0, 1, 2, 3, 4, 5, 42]), "arm_joints: joint 42 is not in the model"),
     (_set("fingers", {8: [-0.5, -0.05], 99: [0.5, 0.05]}), "fingers: joint 99 is not in the model"),
     (_set("model", "kuka_iiwa/no_such_model.sdf"), "no_such_model.sdf does not exist"),
-    (_set("model", "/etc/hostname"), "model must be a .sdf file"),
+    (_set("model", "/etc/hostname"), "model must be a .sdf or .urdf file"),
     (_set("arm_forces", [50, 100, 50, 50, 50, 50]), "arm_forces: must have one entry per arm"),
     (_set("episode_sim_steps", 0), "episode_sim_steps: must be > 0"),
     (_set("episode_sim_steps", 20), "episode_sim_steps: must be at least 30"),

@@ -14,6 +14,15 @@ ik_link: 6                                  # lbr_iiwa_link_7: IK target and beh
 # point along +z (tips 0.20 m out), they open along x, and sit 0.024 m off-axis in y.
 approach_axis: [0.0, 0.0, 1.0]
 grasp_centre: [0.0, 0.024, 0.19]            # between the finger tips
+# The grasp prior (--prior grasp, pipeline/seeding/antipodal.py), IK link frame, as simulated
+# (benchmarks/results/prior_diagnosis/gripper.json): the open fingers form a V, 21 cm apart at
+# their tips (0.245 m out); closing, the tips swing 3 cm further out and stop 2-3 cm apart.
+grasp:
+  centre: [0.0, 0.024, 0.24]                # pinch point: just inside the open fingertips
+  approach_axis: [0.0, 0.0, 1.0]
+  closing_axis: [1.0, 0.0, 0.0]
+  max_opening: 0.19                         # m between the open fingers at the centre
+  min_opening: 0.025                        # m: the closed tips' gap; thinner is not pinched
 ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
                -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
 # Finger joints: index -> [open target, closed target] (ref: joint limits of the tuned SDF)

@@ -26,13 +26,15 @@ class WorldTask:
     """Work on one robot and object; the scene is built on first use, in whichever process runs
     the task, and kept for the life of that process. Subclasses define ``run(world, items)``."""
 
-    def __init__(self, robot: str, manifest: dict, fidelity: Fidelity = FULL) -> None:
+    def __init__(self, robot: str, manifest: dict, fidelity: Fidelity = FULL,
+                 closing: str = "touch") -> None:
         self.robot, self.manifest, self.fidelity = robot, manifest, fidelity
+        self.closing = closing  #: what closes the hand (``pipeline.sim.evaluation.CLOSINGS``)
         self._world = None
 
     def __getstate__(self) -> dict:
         return {"robot": self.robot, "manifest": self.manifest, "fidelity": self.fidelity,
-                "_world": None}
+                "closing": self.closing, "_world": None}
 
     def __call__(self, items) -> list:
         if self._world is None:
@@ -57,7 +59,8 @@ class EvaluateTask(WorldTask):
     def run(self, world, items) -> list[EvalResult]:
         from pipeline.sim.evaluation import evaluate
 
-        return [evaluate(world, g, stopping=self.fidelity.stopping) for g in items]
+        return [evaluate(world, g, stopping=self.fidelity.stopping, closing=self.closing)
+                for g in items]
 
 
 class SerialExecutor:

@@ -110,7 +110,7 @@ def robot_tool(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     return axis / np.linalg.norm(axis), centre
 
 
-def _outside(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
+def outside(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
     """Which points lie outside every convex hull (``ConvexHull.equations`` rows)."""
     inside = np.zeros(len(points), dtype=bool)
     for eq in planes:
@@ -118,15 +118,14 @@ def _outside(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
     return ~inside
 
 
-def surface_candidates(manifest: dict, cfg: RobotConfig,
-                       params: ApproachParams = ApproachParams()) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-    """(points, outward normals), world frame, of the resting object's usable surface: sampled
-    on the visual mesh, normals oriented by the collision hulls, kept where the approach line
-    is clear of the object and does not come from beneath the table.
+def oriented_surface(manifest: dict, cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray,
+                                                                  list[np.ndarray]]:
+    """(points, outward normals, hull planes), world frame, of the resting object: ``CANDIDATES``
+    points sampled on the visual mesh (seed 0), normals oriented by the collision hulls (each
+    hull's ``ConvexHull.equations``).
 
     Raises:
-        UserError: the asset's meshes are missing, or no usable surface point is left.
+        UserError: the asset's meshes are missing.
     """
     folder = Path(manifest["urdf"]).parent
     try:
@@ -142,12 +141,26 @@ def surface_candidates(manifest: dict, cfg: RobotConfig,
     normals = rotation.apply(mesh.face_normals[faces])
     planes = [ConvexHull(rotation.apply(h.vertices) + origin).equations for h in hulls]
     # Face winding of scanned meshes is not reliable: an outward normal leaves the hulls.
-    flip = ~_outside(points + 0.005 * normals, planes) & _outside(points - 0.005 * normals,
+    flip = ~outside(points + 0.005 * normals, planes) & outside(points - 0.005 * normals,
                                                                   planes)
     normals[flip] *= -1.0
+    return points, normals, planes
+
+
+def surface_candidates(manifest: dict, cfg: RobotConfig,
+                       params: ApproachParams = ApproachParams()) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """(points, outward normals), world frame, of the resting object's usable surface
+    (:func:`oriented_surface`), kept where the approach line is clear of the object and does not
+    come from beneath the table.
+
+    Raises:
+        UserError: the asset's meshes are missing, or no usable surface point is left.
+    """
+    points, normals, planes = oriented_surface(manifest, cfg)
     keep = normals[:, 2] >= -params.max_down
     for d in (*CLEARANCES, params.far):
-        keep &= _outside(points + d * normals, planes)
+        keep &= outside(points + d * normals, planes)
     if not keep.any():
         raise UserError(f"{manifest.get('name', 'the object')}: no surface point can be "
                         f"approached from outside; use --prior uniform")

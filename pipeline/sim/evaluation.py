@@ -34,6 +34,12 @@ CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold afte
 #: 24 Hz actions replay it exactly), or at the very simulation step of the touch (the rule before
 #: 2026-12; ``benchmarks/reflex_timing.py`` compares the two).
 REFLEX_TIMINGS = ("control_step", "sim_step")
+#: What closes the hand: ``touch``, the palmar reflex alone (the paper: a rollout that never
+#: touches never closes); ``waypoint``, the reflex or, untouched, the plan reaching waypoint 2
+#: (the hand closes there and the arm holds as after a touch). A gripper whose open fingers
+#: straddle a low object without touching it (the WSG50's V over a banana) can grasp it only
+#: so: ``benchmarks/closing.py`` measures both.
+CLOSINGS = ("touch", "waypoint")
 #: Raised whenever a change gives some genome another result. Every stage that evaluates records
 #: it, so a run folder (or a kept study run) made by an older evaluation is never mixed with new
 #: results: 1 = the reflex at the touch's simulation step; 2 = on the next control step; 3 = the
@@ -98,7 +104,9 @@ class Rollout:
 
     def __init__(self, world: World, genome: np.ndarray, schedule: str,
                  limits: PlausibilityLimits, reflex: str = "control_step",
-                 stopping: str = "exact") -> None:
+                 stopping: str = "exact", closing: str = "touch") -> None:
+        if closing not in CLOSINGS:
+            raise ValueError(f"closing must be one of {CLOSINGS}, got {closing!r}")
         if reflex not in REFLEX_TIMINGS:
             raise ValueError(f"reflex must be one of {REFLEX_TIMINGS}, got {reflex!r}")
         if stopping not in STOPPING:
@@ -109,6 +117,8 @@ class Rollout:
         self.waypoints = decode(genome, cfg)
         self.n_ctrl = cfg.control_steps
         self.total_steps = self.n_ctrl + HOLD_CONTROL_STEPS
+        #: plan step at which an untouched hand closes (None: only a touch closes it)
+        self.close_step = 2 * self.n_ctrl // 3 if closing == "waypoint" else None
         ee0 = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
                               physicsClientId=c)
         self.plan = Plan(self.waypoints, np.array(ee0[4]), np.array(ee0[5]), self.n_ctrl, cfg,
@@ -132,6 +142,8 @@ class Rollout:
         """The arm's targets for control step ``step``: the plan through IK, or a hold."""
         if self.touch is not None and not self.closed:  # the reflex, on this step's boundary
             self._palmar_reflex(self.touch.step)
+        elif not self.closed and self.schedule_step == self.close_step and step < self.n_ctrl:
+            self._palmar_reflex(step)  # untouched at waypoint 2: close there all the same
         if step >= self.n_ctrl:  # the final 1 s hold: the arm keeps its pose, the hand shut
             if step == self.n_ctrl:
                 self.hold_targets = motors.arm_positions(self.world)
@@ -241,7 +253,7 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
              record: bool = False, limits: PlausibilityLimits = PlausibilityLimits(),
              perturbation: Perturbation | None = None, cameras: tuple[str, ...] = (),
              image_size: int = 128, reflex: str = "control_step",
-             stopping: str = "exact") -> EvalResult:
+             stopping: str = "exact", closing: str = "touch") -> EvalResult:
     """Reset the world, roll out ``genome`` and return the result.
 
     With ``record``, the result carries the trajectory at the control rate, plus one RGB image
@@ -251,10 +263,10 @@ def evaluate(world: World, genome: np.ndarray, *, schedule: str = "interpolate",
 
     Raises:
         ValueError: the genome has the wrong shape for the robot, or an unknown ``schedule``,
-            ``reflex`` or ``stopping``.
+            ``reflex``, ``stopping`` or ``closing``.
     """
     world.reset(perturbation)
-    rollout = Rollout(world, genome, schedule, limits, reflex, stopping)
+    rollout = Rollout(world, genome, schedule, limits, reflex, stopping, closing)
     recorder = Recorder(cameras, image_size) if record else None
     if recorder is not None and perturbation is not None:
         # A perturbed scene is not the reset scene exports read frame 0 from: record its own

@@ -143,6 +143,8 @@ _PRIOR = mapping({}, {
     "max_down": number(), "early_lift": boolean, "drop": number(ge=0),
     "extra_lift": number(ge=0), "roll_spread": nullable(number(ge=0)),
     "table_clearance": nullable(number()), "clear_points": vector(item=_VEC3, min_length=0)})
+_GRASP = mapping({"centre": _VEC3, "approach_axis": _VEC3, "closing_axis": _VEC3,
+                  "max_opening": number(gt=0)}, {"min_opening": number(ge=0)})
 _SCALAR = either(number(), text(), boolean, what="a number, a string or true/false")
 
 COMMON = {
@@ -157,7 +159,7 @@ COMMON = {
     "hold_control_steps": number(integer=True, ge=0),
     "workspace": mapping({"low": _VEC3, "high": _VEC3}),
     "energy_bounds": vector(2), "object_position": vector(2), "table_top_z": number()}
-OPTIONAL = {"approach_axis": _VEC3, "grasp_centre": _VEC3, "prior": _PRIOR,
+OPTIONAL = {"approach_axis": _VEC3, "grasp_centre": _VEC3, "prior": _PRIOR, "grasp": _GRASP,
             "fast_protocol": table(text(), _SCALAR, min_length=0)}
 #: What each hand family adds: its fingers, contacts and model parts.
 BY_KIND = {

@@ -155,8 +155,8 @@ class Transferred:
 
 
 def transfer(world: World, genome: np.ndarray, poses: list[Perturbation], *,
-             record: bool = False, cameras: tuple[str, ...] = (), image_size: int = 128
-             ) -> list[Transferred]:
+             record: bool = False, cameras: tuple[str, ...] = (), image_size: int = 128,
+             closing: str = "touch") -> list[Transferred]:
     """Re-target ``genome`` to each of ``poses`` and evaluate it there, in ``world``.
 
     A recorded trajectory starts with the initial state at that pose (``control_step`` −1),
@@ -166,6 +166,6 @@ def transfer(world: World, genome: np.ndarray, poses: list[Perturbation], *,
     for i, pose in enumerate(poses):
         moved, clipped = retarget(genome, world.robot_config, world.object_rest_position, pose)
         result = evaluate(world, moved, record=record, perturbation=pose, cameras=cameras,
-                          image_size=image_size)
+                          image_size=image_size, closing=closing)
         out.append(Transferred(i, pose, moved, clipped, result))
     return out

@@ -116,8 +116,8 @@ class ReplayTask(WorldTask):
     perturbations (its cell when only elites are replayed, its evaluation number otherwise)."""
 
     def __init__(self, robot: str, manifest: dict, options: RobustnessOptions,
-                 poses: PoseOptions | None = None) -> None:
-        super().__init__(robot, manifest)
+                 poses: PoseOptions | None = None, closing: str = "touch") -> None:
+        super().__init__(robot, manifest, closing=closing)
         self.options, self.poses = options, poses or PoseOptions()
 
     def __getstate__(self) -> dict:
@@ -127,12 +127,13 @@ class ReplayTask(WorldTask):
         records = []
         for key, cell, genome in items:
             result = evaluate(world, genome, record=True, cameras=self.options.cameras,
-                              image_size=self.options.image_size)
+                              image_size=self.options.image_size, closing=self.closing)
             robustness, variants = None, []
             if result.success:
                 # A trial only asks "success?": outcome stops give exactly that answer (they
                 # stop once success is impossible), at a fraction of the failed trials' cost.
-                trials = [evaluate(world, genome, perturbation=p, stopping="outcome").success
+                trials = [evaluate(world, genome, perturbation=p, stopping="outcome",
+                                   closing=self.closing).success
                           for p in perturbations(self.options, int(key))]
                 robustness = float(np.mean(trials)) if trials else None
                 variants = self._variants(world, genome)
@@ -144,7 +145,8 @@ class ReplayTask(WorldTask):
     def _variants(self, world, genome) -> list[Transferred]:
         """The grasp re-targeted to every pose, recorded; failures keep no trajectory."""
         variants = transfer(world, genome, self.poses.poses(), record=True,
-                            cameras=self.options.cameras, image_size=self.options.image_size)
+                            cameras=self.options.cameras, image_size=self.options.image_size,
+                            closing=self.closing)
         for variant in variants:
             if not variant.result.success:
                 variant.result.trajectory = None

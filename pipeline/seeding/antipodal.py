@@ -1,0 +1,225 @@
+"""The grasp prior: antipodal pinches laid out from the gripper's geometry, for any object.
+
+The object prior (``pipeline.seeding.priors``) approaches one surface point along its normal
+with a random roll, blind to the gripper's opening and to the table: on low objects its open
+fingertips end under the table top (``benchmarks/results/prior_diagnosis/``). This prior does
+what ACRONYM, Dex-Net and GPD do for parallel grippers. It samples **antipodal pairs** on the
+resting object: a surface point, the opposite surface along the inward normal through the
+collision hulls, a width the gripper's opening fits, and an opposite normal inside the friction
+cone. The closing axis runs along the pair. Approaches are sampled around that axis, never from
+below, and kept only where the open fingers stay above the table and the three waypoints fit the
+workspace box. The layout: waypoint 1 backed off ``far`` along the approach, waypoint 2 with the
+robot's pinch point (``grasp.centre`` of its YAML, where closing fingers meet) on the pair's
+midpoint (give or take ``depth_spread`` along the approach), waypoint 3 that lifted ``lift``.
+
+It is meant for the ``waypoint`` closing rule (``pipeline.sim.evaluation.CLOSINGS``): the V of
+open fingers straddles a low object without touching it, and the hand closes at waypoint 2.
+
+The robot's YAML describes the gripper in its IK link's frame (``grasp:`` block): ``centre``,
+``approach_axis`` (where the fingers point), ``closing_axis`` (along which they close) and
+``max_opening`` (m between the open fingers at the centre). Pairs are fixed per object (seeded
+sampling); a generator only picks among them, so searches stay deterministic and checkpoints
+exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pipeline.seeding.priors import oriented_surface, outside
+from pipeline.sim.controller import encode
+from pipeline.sim.robot_config import RobotConfig
+from pipeline.util.errors import UserError
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class GripperGeometry:
+    """A parallel gripper in its IK link's frame (the robot YAML's ``grasp:`` block)."""
+
+    centre: np.ndarray  #: where the closing fingers pinch
+    approach: np.ndarray  #: unit: the direction the fingers point
+    closing: np.ndarray  #: unit, orthogonal to ``approach``: the direction they close along
+    max_opening: float  #: m between the open fingers at ``centre``
+    min_opening: float = 0.0  #: m: a pair thinner than this is not pinched (closed fingers' gap)
+
+
+def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
+    """The robot's parallel-gripper geometry.
+
+    Raises:
+        UserError: its YAML has no ``grasp:`` block, or the axes are not orthogonal.
+    """
+    block = cfg.raw.get("grasp")
+    if not block:
+        raise UserError(f"robot {cfg.name} has no grasp: block (centre, approach_axis, "
+                        f"closing_axis, max_opening) in its YAML; --prior grasp needs it")
+    approach, closing = (np.asarray(block[k], float) for k in ("approach_axis", "closing_axis"))
+    approach, closing = approach / np.linalg.norm(approach), closing / np.linalg.norm(closing)
+    if abs(approach @ closing) > 1e-6:
+        raise UserError(f"robot {cfg.name}: grasp.approach_axis and grasp.closing_axis must be "
+                        f"orthogonal")
+    return GripperGeometry(np.asarray(block["centre"], float), approach, closing,
+                           float(block["max_opening"]), float(block.get("min_opening", 0.0)))
+
+
+@dataclass(frozen=True)
+class PinchParams:
+    """Which pairs and approaches the prior keeps, and how it lays them out (metres)."""
+
+    friction_deg: float = 30.0  #: the opposite normal within this of the pair's axis
+    margin: float = 0.01  #: the pair at most ``max_opening - margin`` wide
+    clearance: float = 0.01  #: the pinch point and the open fingers this far above the table
+    max_up: float = 0.0  #: approach directions with z above this are not used (from below)
+    far: float = 0.12  #: waypoint 1: backed off this far along the approach
+    lift: float = 0.15  #: waypoint 3: waypoint 2 raised this much (within the box)
+    depth_spread: float = 0.02  #: the pinch point moves U(-d, d) along the approach
+    noise: float = 0.01  #: σ of the Gaussian noise added to every gene
+
+
+def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.ndarray],
+                    widths: tuple[float, float], friction_deg: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(midpoints (m, 3), unit closing axes (m, 3)) of the antipodal pairs among the surface
+    ``points``: from each, along its inward normal through the union of convex hulls to where
+    the ray leaves it; kept where that exit face's outward normal opposes the point's within
+    ``friction_deg`` and the width is within ``widths`` (min, max)."""
+    inward = -normals
+    start = points + 0.002 * inward
+    inside = ~outside(start, planes)
+    exit_point, exit_normal = start.copy(), np.full_like(start, np.nan)
+    for _ in range(8):  # hull to hull: a concave object is the union of several
+        t, m = _leave(exit_point, inward, planes)
+        moved = np.isfinite(t) & (t > 0)
+        exit_point[moved] += (t[moved] + 1e-4)[:, None] * inward[moved]
+        exit_normal[moved] = m[moved]
+        if not moved.any():
+            break
+    width = np.linalg.norm(exit_point - points, axis=1)
+    opposed = np.einsum("ij,ij->i", np.nan_to_num(exit_normal), normals)
+    keep = (inside & np.isfinite(exit_normal[:, 0]) & (width >= max(widths[0], 0.004))
+            & (width <= widths[1])
+            & (opposed <= -np.cos(np.radians(friction_deg))))
+    return 0.5 * (points[keep] + exit_point[keep]), inward[keep]
+
+
+def _leave(points: np.ndarray, direction: np.ndarray,
+           planes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per point inside some hull: how far along ``direction`` it leaves the farthest-reaching
+    such hull, and that hull's exit face normal (inf/NaN outside every hull)."""
+    best_t = np.full(len(points), -np.inf)
+    best_n = np.full(points.shape, np.nan)
+    for eq in planes:
+        normal, offset = eq[:, :3], eq[:, 3]
+        inside = np.all(points @ normal.T + offset <= 1e-9, axis=1)
+        speed = direction @ normal.T  # (m, faces): > 0 where the ray heads out of the face
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(speed > 1e-12, -(points @ normal.T + offset) / speed, np.inf)
+        face = np.argmin(t, axis=1)
+        t_exit = t[np.arange(len(points)), face]
+        better = inside & (t_exit > best_t) & np.isfinite(t_exit)
+        best_t[better], best_n[better] = t_exit[better], normal[face[better]]
+    best_t[~np.isfinite(best_t)] = np.inf
+    return np.where(np.isinf(best_t), np.inf, best_t), best_n
+
+
+class GraspPrior:
+    """Genomes pinching the object at antipodal pairs; call it as ``prior(rng, n)``.
+
+    Args:
+        cfg: the robot (workspace box, genome size, table height).
+        gripper: its geometry.
+        midpoints: (m, 3) world midpoints of the pairs.
+        axes: (m, 3) their unit closing axes.
+        params: which approaches are kept, the layout and the noise.
+    """
+
+    def __init__(self, cfg: RobotConfig, gripper: GripperGeometry, midpoints: np.ndarray,
+                 axes: np.ndarray, params: PinchParams = PinchParams()) -> None:
+        self.cfg, self.gripper, self.params = cfg, gripper, params
+        self.midpoints, self.axes = np.asarray(midpoints, float), np.asarray(axes, float)
+        link = np.stack([gripper.approach, gripper.closing,
+                         np.cross(gripper.approach, gripper.closing)], axis=1)
+        self._link_inv = link.T  #: the link triad's inverse (orthonormal)
+
+    def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+        """(IK-link positions (n, 3, 3), quaternions (n, 3, 4), pair index (n,)) of ``n``
+        pinches whose approach passes the table and box checks (drawn again until it does)."""
+        positions, quaternions, chosen = [], [], []
+        for _ in range(200):
+            k = rng.integers(0, len(self.midpoints), size=2 * n + 8)
+            links, rot, fits = self._layout(rng, k)
+            positions.append(links[fits])
+            quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
+            chosen.append(k[fits])
+            if sum(len(c) for c in chosen) >= n:
+                break
+        else:
+            raise UserError(f"{self.cfg.name}: no pinch of the object fits its workspace box "
+                            f"above the table; use --prior object or uniform")
+        return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
+                np.concatenate(chosen)[:n])
+
+    def _layout(self, rng: np.random.Generator, k: np.ndarray) -> tuple[np.ndarray, Rotation,
+                                                                         np.ndarray]:
+        """(IK link positions (m, 3, 3), orientations, which pass) of pairs ``k``, each with an
+        approach drawn uniformly around its closing axis and a random closing sign."""
+        p, g, cfg = self.params, self.gripper, self.cfg
+        axis = self.axes[k] * rng.choice([-1.0, 1.0], size=len(k))[:, None]
+        u = np.cross(axis, UP)
+        small = np.linalg.norm(u, axis=1) < 1e-6  # a vertical pair: any horizontal u
+        u[small] = np.cross(axis[small], [1.0, 0.0, 0.0])
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        v = np.cross(axis, u)
+        phi = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
+        approach = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
+        world = np.stack([approach, axis, np.cross(approach, axis)], axis=2)
+        rot = Rotation.from_matrix(world @ self._link_inv)
+        pinch = self.midpoints[k] + rng.uniform(-p.depth_spread, p.depth_spread,
+                                                len(k))[:, None] * approach
+        second = pinch - rot.apply(g.centre)
+        low, high = cfg.workspace.low, cfg.workspace.high
+        links = np.stack([second - p.far * approach, second,
+                          np.minimum(second + p.lift * UP, high)], axis=1)
+        floor = cfg.table_top_z + p.clearance
+        lowest_finger = pinch[:, 2] - 0.5 * g.max_opening * np.abs(axis[:, 2])
+        fits = (np.all((links >= low) & (links <= high), axis=(1, 2))
+                & (approach[:, 2] <= p.max_up) & (pinch[:, 2] >= floor)
+                & (lowest_finger >= floor - p.clearance))
+        return links, rot, fits
+
+    def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` genomes in [-1, 1], drawn with ``rng``."""
+        positions, quaternions, _ = self.waypoints(rng, n)
+        primitive = rng.uniform(-1.0, 1.0, size=n)  # ignored by encode for a parallel gripper
+        genomes = encode(positions, quaternions, self.cfg, primitive)
+        genomes = genomes + rng.normal(0.0, self.params.noise, size=genomes.shape)
+        return np.clip(genomes, -1.0, 1.0)
+
+
+def grasp_prior(manifest: dict, cfg: RobotConfig,
+                params: PinchParams = PinchParams()) -> GraspPrior:
+    """The grasp prior of the ingested object ``manifest`` for ``cfg``.
+
+    Raises:
+        UserError: the robot has no gripper geometry, or no pair of the object fits its opening.
+    """
+    gripper = gripper_geometry(cfg)  # before the meshes: the cheaper error first
+    points, normals, planes = oriented_surface(manifest, cfg)
+    widths = (gripper.min_opening, gripper.max_opening - params.margin)
+    midpoints, axes = antipodal_pairs(points, normals, planes, widths, params.friction_deg)
+    if not len(midpoints):
+        raise UserError(f"{manifest.get('name', 'the object')}: no antipodal pair of its surface "
+                        f"fits {cfg.name}'s opening ({gripper.max_opening * 100:.1f} cm); use "
+                        f"--prior object or uniform")
+    return GraspPrior(cfg, gripper, midpoints, axes, params)
+
+
+def grasp_prior_settings(params: PinchParams = PinchParams()) -> dict:
+    """What generate records of the grasp prior."""
+    return {"kind": "grasp", **asdict(params)}

@@ -1,0 +1,94 @@
+"""The grasp prior: antipodal pairs that fit the gripper's opening, pinched from above the table,
+deterministic per seed; objects no pair of which fits are refused in one line."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pipeline.objects.assets import ingest_object
+from pipeline.seeding.antipodal import (
+    PinchParams,
+    antipodal_pairs,
+    grasp_prior,
+    gripper_geometry,
+)
+from pipeline.seeding.priors import oriented_surface
+from pipeline.sim.controller import decode
+from pipeline.sim.robot_config import load_robot_config
+from pipeline.util.errors import UserError
+from tests import meshes
+
+EXACT = PinchParams(noise=0.0, depth_spread=0.0)
+WSG50 = load_robot_config("kuka_wsg50")
+
+
+@pytest.fixture(scope="module")
+def banana():
+    return ingest_object("banana", robot=WSG50, log=lambda *a: None)
+
+
+def _box(tmp_path, extents):
+    return ingest_object(str(meshes.box(tmp_path, extents)), robot=WSG50, log=lambda *a: None)
+
+
+def test_genomes_are_in_the_box_and_deterministic_per_seed(banana):
+    prior = grasp_prior(banana, WSG50)
+    a = prior(np.random.default_rng(3), 50)
+    assert a.shape == (50, WSG50.genome_size) and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_array_equal(a, grasp_prior(banana, WSG50)(np.random.default_rng(3), 50))
+    assert not np.array_equal(a, prior(np.random.default_rng(4), 50))
+
+
+def test_genomes_pinch_a_pair_along_its_axis_from_above_the_table(banana):
+    prior = grasp_prior(banana, WSG50, EXACT)
+    gripper = gripper_geometry(WSG50)
+    genomes = prior(np.random.default_rng(0), 40)
+    _, _, picked = prior.waypoints(np.random.default_rng(0), 40)
+    for genome, k in zip(genomes, picked, strict=True):
+        w = decode(genome, WSG50)
+        rotation = Rotation.from_quat(w.quaternions[1])
+        pinch = w.positions[1] + rotation.apply(gripper.centre)
+        np.testing.assert_allclose(pinch, prior.midpoints[k], atol=1e-6)
+        closing = rotation.apply(gripper.closing)
+        assert abs(closing @ prior.axes[k]) == pytest.approx(1.0, abs=1e-6)
+        approach = rotation.apply(gripper.approach)
+        assert approach[2] <= EXACT.max_up + 1e-9  # never from below
+        np.testing.assert_allclose(w.positions[0], w.positions[1] - EXACT.far * approach,
+                                   atol=1e-6)
+        assert w.positions[2][2] > w.positions[1][2]  # waypoint 3 lifts
+        assert pinch[2] >= WSG50.table_top_z + EXACT.clearance - 1e-9
+
+
+def test_pairs_of_a_box_are_its_widths_and_opposed(tmp_path):
+    manifest = _box(tmp_path, (0.04, 0.08, 0.06))
+    points, normals, planes = oriented_surface(manifest, WSG50)
+    mid, axes = antipodal_pairs(points, normals, planes, (0.0, 0.07), 30.0)
+    assert len(mid) > 100
+    widths = np.abs(axes) @ np.array([0.04, 0.08, 0.06])  # each axis is along a box axis
+    # the 0.08 side does not fit 0.07; only the 0.04 and 0.06 sides are pinched
+    assert set(np.round(widths, 3)) <= {0.04, 0.06}
+    assert np.all(np.isclose(np.abs(axes).max(axis=1), 1.0, atol=1e-6))
+
+
+def test_an_object_wider_than_the_opening_in_every_direction_is_one_line(tmp_path):
+    manifest = _box(tmp_path, (0.25, 0.25, 0.25))
+    with pytest.raises(UserError, match=r"fits kuka_wsg50's opening \(19\.0 cm\)") as info:
+        grasp_prior(manifest, WSG50)
+    assert "\n" not in str(info.value)
+
+
+def test_a_robot_without_a_gripper_geometry_is_one_line(banana):
+    allegro = load_robot_config("kuka_allegro")
+    with pytest.raises(UserError, match="no grasp: block") as info:
+        grasp_prior(banana, allegro)
+    assert "\n" not in str(info.value)
+
+
+def test_a_smaller_opening_keeps_fewer_pairs(banana):
+    wide = grasp_prior(banana, WSG50)
+    narrow = grasp_prior(banana, WSG50, replace(PinchParams(), margin=0.15))
+    assert 0 < len(narrow.midpoints) < len(wide.midpoints)

@@ -31,6 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from pipeline.seeding.priors import oriented_surface, outside
 from pipeline.sim.controller import encode
+from pipeline.sim.reach import ArmReach
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError
 
@@ -79,6 +80,7 @@ class PinchParams:
     lift: float = 0.15  #: waypoint 3: waypoint 2 raised this much (within the box)
     depth_spread: float = 0.02  #: the pinch point moves U(-d, d) along the approach
     noise: float = 0.01  #: σ of the Gaussian noise added to every gene
+    reach: bool = True  #: keep only pinches the arm reaches (``pipeline.sim.reach``)
 
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.ndarray],
@@ -145,6 +147,7 @@ class GraspPrior:
         link = np.stack([gripper.approach, gripper.closing,
                          np.cross(gripper.approach, gripper.closing)], axis=1)
         self._link_inv = link.T  #: the link triad's inverse (orthonormal)
+        self._reach: ArmReach | None = None  #: built on first use (a pybullet client)
 
     def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
                                                                    np.ndarray]:
@@ -154,6 +157,8 @@ class GraspPrior:
         for _ in range(200):
             k = rng.integers(0, len(self.midpoints), size=2 * n + 8)
             links, rot, fits = self._layout(rng, k)
+            if self.params.reach:
+                fits &= self._reached(links, rot, fits)
             positions.append(links[fits])
             quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
             chosen.append(k[fits])
@@ -192,6 +197,16 @@ class GraspPrior:
                 & (approach[:, 2] <= p.max_up) & (pinch[:, 2] >= floor)
                 & (lowest_finger >= floor - p.clearance))
         return links, rot, fits
+
+    def _reached(self, links: np.ndarray, rot: Rotation, fits: np.ndarray) -> np.ndarray:
+        """Which of the fitting layouts' waypoint 2 the arm arrives at."""
+        if self._reach is None:
+            self._reach = ArmReach(self.cfg)
+        quats = rot.as_quat()
+        out = np.zeros(len(links), dtype=bool)
+        for i in np.flatnonzero(fits):
+            out[i] = self._reach.arrives(links[i], np.repeat(quats[i][None], 3, axis=0))
+        return out
 
     def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` genomes in [-1, 1], drawn with ``rng``."""

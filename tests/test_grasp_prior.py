@@ -16,6 +16,7 @@ from pipeline.seeding.antipodal import (
     grasp_prior,
     gripper_geometry,
 )
+from pipeline.seeding.graspability import why_ungraspable
 from pipeline.seeding.priors import oriented_surface
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
@@ -31,8 +32,9 @@ def banana():
     return ingest_object("banana", robot=WSG50, log=lambda *a: None)
 
 
-def _box(tmp_path, extents):
-    return ingest_object(str(meshes.box(tmp_path, extents)), robot=WSG50, log=lambda *a: None)
+def _box(tmp_path, extents, mass=0.5):
+    return ingest_object(str(meshes.box(tmp_path, extents)), mass=mass, robot=WSG50,
+                         log=lambda *a: None)
 
 
 def test_genomes_are_in_the_box_and_deterministic_per_seed(banana):
@@ -66,9 +68,10 @@ def test_genomes_pinch_a_pair_along_its_axis_from_above_the_table(banana):
 def test_pairs_of_a_box_are_its_widths_and_opposed(tmp_path):
     manifest = _box(tmp_path, (0.04, 0.08, 0.06))
     points, normals, planes = oriented_surface(manifest, WSG50)
-    mid, axes = antipodal_pairs(points, normals, planes, (0.0, 0.07), 30.0)
+    mid, axes, widths = antipodal_pairs(points, normals, planes, (0.0, 0.07), 30.0)
     assert len(mid) > 100
-    widths = np.abs(axes) @ np.array([0.04, 0.08, 0.06])  # each axis is along a box axis
+    np.testing.assert_allclose(widths, np.abs(axes) @ np.array([0.04, 0.08, 0.06]),
+                               atol=1e-3)  # each axis is along a box axis
     # the 0.08 side does not fit 0.07; only the 0.04 and 0.06 sides are pinched
     assert set(np.round(widths, 3)) <= {0.04, 0.06}
     assert np.all(np.isclose(np.abs(axes).max(axis=1), 1.0, atol=1e-6))
@@ -92,3 +95,17 @@ def test_a_smaller_opening_keeps_fewer_pairs(banana):
     wide = grasp_prior(banana, WSG50)
     narrow = grasp_prior(banana, WSG50, replace(PinchParams(), margin=0.15))
     assert 0 < len(narrow.midpoints) < len(wide.midpoints)
+
+
+def test_a_holdable_object_has_no_reason(banana):
+    assert why_ungraspable(banana, WSG50) is None
+
+
+def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
+    wide = why_ungraspable(_box(tmp_path, (0.25, 0.25, 0.25)), WSG50)
+    assert "wider than kuka_wsg50's opening in every direction" in wide
+    assert "its narrowest pinch (two opposite faces) is 25.0 cm" in wide
+    heavy = ingest_object(str(meshes.box(tmp_path, (0.05, 0.05, 0.06), name="heavy.stl")),
+                          mass=40.0, robot=WSG50, log=lambda *a: None)
+    assert "weighs 40.00 kg" in why_ungraspable(heavy, WSG50)
+    assert why_ungraspable(banana, load_robot_config("kuka_allegro")) is None  # not described

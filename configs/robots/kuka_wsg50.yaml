@@ -23,6 +23,7 @@ grasp:
   closing_axis: [1.0, 0.0, 0.0]
   max_opening: 0.19                         # m between the open fingers at the centre
   min_opening: 0.025                        # m: the closed tips' gap; thinner is not pinched
+  max_payload: 5.0                          # kg: 5 held, 6 not (benchmarks/gripper_limits.py)
 ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
                -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
 # Finger joints: index -> [open target, closed target] (ref: joint limits of the tuned SDF)

@@ -47,6 +47,7 @@ class GripperGeometry:
     closing: np.ndarray  #: unit, orthogonal to ``approach``: the direction they close along
     max_opening: float  #: m between the open fingers at ``centre``
     min_opening: float = 0.0  #: m: a pair thinner than this is not pinched (closed fingers' gap)
+    max_payload: float | None = None  #: kg the grip and arm hold (measured); None: unknown
 
 
 def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
@@ -65,7 +66,8 @@ def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
         raise UserError(f"robot {cfg.name}: grasp.approach_axis and grasp.closing_axis must be "
                         f"orthogonal")
     return GripperGeometry(np.asarray(block["centre"], float), approach, closing,
-                           float(block["max_opening"]), float(block.get("min_opening", 0.0)))
+                           float(block["max_opening"]), float(block.get("min_opening", 0.0)),
+                           block.get("max_payload"))
 
 
 @dataclass(frozen=True)
@@ -85,11 +87,11 @@ class PinchParams:
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.ndarray],
                     widths: tuple[float, float], friction_deg: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """(midpoints (m, 3), unit closing axes (m, 3)) of the antipodal pairs among the surface
-    ``points``: from each, along its inward normal through the union of convex hulls to where
-    the ray leaves it; kept where that exit face's outward normal opposes the point's within
-    ``friction_deg`` and the width is within ``widths`` (min, max)."""
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(midpoints (m, 3), unit closing axes (m, 3), widths (m,)) of the antipodal pairs among
+    the surface ``points``: from each, along its inward normal through the union of convex
+    hulls to where the ray leaves it; kept where that exit face's outward normal opposes the
+    point's within ``friction_deg`` and the width is within ``widths`` (min, max)."""
     inward = -normals
     start = points + 0.002 * inward
     inside = ~outside(start, planes)
@@ -106,7 +108,7 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.nda
     keep = (inside & np.isfinite(exit_normal[:, 0]) & (width >= max(widths[0], 0.004))
             & (width <= widths[1])
             & (opposed <= -np.cos(np.radians(friction_deg))))
-    return 0.5 * (points[keep] + exit_point[keep]), inward[keep]
+    return 0.5 * (points[keep] + exit_point[keep]), inward[keep], width[keep]
 
 
 def _leave(points: np.ndarray, direction: np.ndarray,
@@ -156,9 +158,9 @@ class GraspPrior:
         positions, quaternions, chosen = [], [], []
         for _ in range(200):
             k = rng.integers(0, len(self.midpoints), size=2 * n + 8)
-            links, rot, fits = self._layout(rng, k)
+            links, rot, fits = self.layout(rng, k)
             if self.params.reach:
-                fits &= self._reached(links, rot, fits)
+                fits &= self.reached(links, rot, fits)
             positions.append(links[fits])
             quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
             chosen.append(k[fits])
@@ -170,7 +172,7 @@ class GraspPrior:
         return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
                 np.concatenate(chosen)[:n])
 
-    def _layout(self, rng: np.random.Generator, k: np.ndarray) -> tuple[np.ndarray, Rotation,
+    def layout(self, rng: np.random.Generator, k: np.ndarray) -> tuple[np.ndarray, Rotation,
                                                                          np.ndarray]:
         """(IK link positions (m, 3, 3), orientations, which pass) of pairs ``k``, each with an
         approach drawn uniformly around its closing axis and a random closing sign."""
@@ -198,7 +200,7 @@ class GraspPrior:
                 & (lowest_finger >= floor - p.clearance))
         return links, rot, fits
 
-    def _reached(self, links: np.ndarray, rot: Rotation, fits: np.ndarray) -> np.ndarray:
+    def reached(self, links: np.ndarray, rot: Rotation, fits: np.ndarray) -> np.ndarray:
         """Which of the fitting layouts' waypoint 2 the arm arrives at."""
         if self._reach is None:
             self._reach = ArmReach(self.cfg)
@@ -227,7 +229,7 @@ def grasp_prior(manifest: dict, cfg: RobotConfig,
     gripper = gripper_geometry(cfg)  # before the meshes: the cheaper error first
     points, normals, planes = oriented_surface(manifest, cfg)
     widths = (gripper.min_opening, gripper.max_opening - params.margin)
-    midpoints, axes = antipodal_pairs(points, normals, planes, widths, params.friction_deg)
+    midpoints, axes, _ = antipodal_pairs(points, normals, planes, widths, params.friction_deg)
     if not len(midpoints):
         raise UserError(f"{manifest.get('name', 'the object')}: no antipodal pair of its surface "
                         f"fits {cfg.name}'s opening ({gripper.max_opening * 100:.1f} cm); use "

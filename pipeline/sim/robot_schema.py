@@ -144,7 +144,8 @@ _PRIOR = mapping({}, {
     "extra_lift": number(ge=0), "roll_spread": nullable(number(ge=0)),
     "table_clearance": nullable(number()), "clear_points": vector(item=_VEC3, min_length=0)})
 _GRASP = mapping({"centre": _VEC3, "approach_axis": _VEC3, "closing_axis": _VEC3,
-                  "max_opening": number(gt=0)}, {"min_opening": number(ge=0)})
+                  "max_opening": number(gt=0)},
+                 {"min_opening": number(ge=0), "max_payload": number(gt=0)})
 _SCALAR = either(number(), text(), boolean, what="a number, a string or true/false")
 
 COMMON = {

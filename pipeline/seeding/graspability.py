@@ -1,0 +1,67 @@
+"""Whether a robot's hand can hold an object at all, told before a search spends its budget.
+
+Three reasons, each with its numbers, from the robot YAML's ``grasp:`` block and the ingested
+object: heavier than the grip holds (``max_payload``, measured by
+``benchmarks/gripper_limits.py``); wider than the opening in every direction (no antipodal pair
+of its surface between the closed and the open fingers' gap; the narrowest pair is reported);
+out of the arm's reach (no pinch that fits above the table and in the workspace box has the arm
+arriving at it, among the first ``REACH_TRIES`` the grasp prior lays out). A robot without a
+``grasp:`` block is not judged (its hand's limits are not described).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.seeding.antipodal import (
+    GraspPrior,
+    PinchParams,
+    antipodal_pairs,
+    gripper_geometry,
+)
+from pipeline.seeding.priors import oriented_surface
+from pipeline.sim.robot_config import RobotConfig
+
+REACH_TRIES = 64  #: pinches laid out (table and box checks passed) before "out of reach"
+ROUNDS = 20  #: draws of REACH_TRIES candidates at most
+
+
+def why_ungraspable(manifest: dict, cfg: RobotConfig,
+                    params: PinchParams | None = None) -> str | None:
+    """Why ``cfg``'s hand cannot hold the ingested object (one sentence with the measured
+    numbers), or None when it may; ``params``: the grasp prior's (None: its defaults)."""
+    params = PinchParams() if params is None else params
+    if not cfg.raw.get("grasp"):
+        return None
+    gripper, name = gripper_geometry(cfg), manifest.get("name", "the object")
+    mass = float(manifest["mass"])
+    if gripper.max_payload is not None and mass > gripper.max_payload:
+        return (f"{name} weighs {mass:.2f} kg; {cfg.name}'s grip holds at most "
+                f"{gripper.max_payload:g} kg (grasp.max_payload in its YAML)")
+    points, normals, planes = oriented_surface(manifest, cfg)
+    mids, axes, widths = antipodal_pairs(points, normals, planes, (0.0, np.inf),
+                                         params.friction_deg)
+    low, high = gripper.min_opening, gripper.max_opening - params.margin
+    fit = (widths >= low) & (widths <= high)
+    if not fit.any():
+        narrowest = f"{widths.min() * 100:.1f} cm" if len(widths) else "none found"
+        return (f"{name} is wider than {cfg.name}'s opening in every direction: its narrowest "
+                f"pinch (two opposite faces) is {narrowest}, the fingers take "
+                f"{low * 100:.1f}-{high * 100:.1f} cm")
+    prior = GraspPrior(cfg, gripper, mids[fit], axes[fit], params)
+    rng = np.random.default_rng(0)
+    laid_out = 0
+    for _ in range(ROUNDS):
+        k = rng.integers(0, len(prior.midpoints), size=REACH_TRIES)
+        links, rot, fits = prior.layout(rng, k)
+        laid_out += int(fits.sum())
+        if prior.reached(links, rot, fits).any():
+            return None
+        if laid_out >= REACH_TRIES:
+            break
+    if not laid_out:
+        return (f"no pinch of {name} fits {cfg.name}'s workspace box above the table "
+                f"(box {np.round(cfg.workspace.low, 2).tolist()} to "
+                f"{np.round(cfg.workspace.high, 2).tolist()} m)")
+    return (f"{name} is out of {cfg.name}'s reach: the arm arrives at none of {laid_out} "
+            f"pinches of it (within 2 cm, pipeline.sim.reach)")

@@ -38,16 +38,13 @@ def main() -> None:
     genomes = np.random.default_rng(args.seed).uniform(-1, 1, (args.n, cfg.genome_size))
     rows, reference = [], None
     for size in [int(s) for s in args.batch_sizes.split(",")]:
-        executor = ProcessExecutor(task, workers=args.workers, batch_size=size)
-        try:
+        with ProcessExecutor(task, workers=args.workers, batch_size=size) as executor:
             executor.map(genomes[: args.workers])  # build every worker's scene first
             started = time.perf_counter()
             results = []
             for i in range(0, args.n, args.generation):
                 results += executor.map(genomes[i:i + args.generation])
             seconds = time.perf_counter() - started
-        finally:
-            executor.close()
         outcome = [(r.success, r.fitness, r.touched) for r in results]
         reference = reference or outcome
         rows.append({"robot": args.robot, "object": args.object, "batch_size": size,

@@ -112,11 +112,10 @@ def run_config(name: str, domain: tuple[str, str], options: dict, budget: int) -
                            params.initial_population, 0, log=lambda *a: None)
     method = make_method("me_scs", cfg, 0, params, seeding)
     tracker = Tracker(grid_archive(cfg, seed=0))
-    executor = make_executor("serial", EvaluateTask(robot, manifest), 1)
     stats = {o: {"n": 0, "touched": 0, "successes": 0, "new_success_cells": 0}
              for o in ORIGINS}
     started, first = time.perf_counter(), True
-    try:
+    with make_executor("serial", EvaluateTask(robot, manifest), 1) as executor:
         while tracker.evaluations < budget:
             genomes = method.ask()[: budget - tracker.evaluations]
             origins = _origins(method, genomes, first)[: len(genomes)]
@@ -125,8 +124,6 @@ def run_config(name: str, domain: tuple[str, str], options: dict, budget: int) -
             method.tell(batch)
             tracker.add(batch)
             first = False
-    finally:
-        executor.close()
     wall = time.perf_counter() - started
     write_text(OUT / f"{_key(name, domain)}__successes.csv",
                successes_csv(tracker, cfg.genome_size))

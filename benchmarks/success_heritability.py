@@ -50,10 +50,9 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     winners = genes[success][rng.permutation(int(success.sum()))[: args.max_parents]]
     losers = genes[~success][rng.permutation(int((~success).sum()))[: len(winners)]]
-    executor = make_executor("processes", EvaluateTask(robot, obj), args.workers)
     report = {"run_dir": str(args.run_dir), "robot": robot, "object": obj["name"],
               "method": generate["config"]["method"], "children_per_parent": args.children}
-    try:
+    with make_executor("processes", EvaluateTask(robot, obj), args.workers) as executor:
         for kind, parents in (("successful_parents", winners), ("failed_touching_parents",
                                                                 losers)):
             children = mutate(np.repeat(parents, args.children, axis=0), rng)
@@ -63,8 +62,6 @@ def main() -> None:
                             "successes": wins, "rate": wins / max(len(results), 1),
                             "rate_ci95": wilson_interval(wins, len(results)),
                             "touched": sum(r.touched for r in results) / max(len(results), 1)}
-    finally:
-        executor.close()
     print(json.dumps(report))
 
 

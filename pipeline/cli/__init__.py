@@ -185,10 +185,10 @@ def cmd_evaluate(args) -> None:
     import numpy as np
 
     from pipeline.objects.assets import asset_from_manifest
+    from pipeline.objects.ingestion import ingest
     from pipeline.sim.evaluation import evaluate
     from pipeline.sim.robot_check import check_model
     from pipeline.sim.scene import World
-    from pipeline.stages.ingest import ingest
 
     cfg = check_model(args.robot)
     try:

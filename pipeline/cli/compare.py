@@ -57,8 +57,8 @@ def add_compare_parser(sub, common) -> None:
 
 
 def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
+    from pipeline.core.protocols import check_seed
     from pipeline.qd.methods import METHODS, method_key
-    from pipeline.stages.arguments import check_seed
 
     methods = (list(METHODS) if args.methods == "all"
                else [method_key(m) for m in args.methods.split(",") if m])
@@ -75,10 +75,10 @@ def _methods_and_seeds(args: argparse.Namespace) -> tuple[list[str], list[int]]:
 
 def _configs(args: argparse.Namespace, method: str, seed: int) -> dict:
     """The ingest and generate configs of one run of the study."""
+    from pipeline.objects.ingestion import IngestConfig
     from pipeline.qd.methods import MethodParams
+    from pipeline.seeding.search_config import generate_config
     from pipeline.stages.arguments import execution
-    from pipeline.stages.generate import generate_config
-    from pipeline.stages.ingest import IngestConfig
 
     sizes = {k: v for k, v in (("batch_size", args.batch_size),
                                ("initial_population", args.initial_population)) if v is not None}

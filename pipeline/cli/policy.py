@@ -91,9 +91,9 @@ def cmd_policy_eval(args: argparse.Namespace) -> None:
     """Evaluate the policy and print its success rate."""
     from pipeline.env.policy_checkpoint import load_policy
     from pipeline.env.policy_eval import evaluate_policy
+    from pipeline.objects.ingestion import ingest
     from pipeline.sim.robot_config import load_robot_config, robot_name
     from pipeline.stages import BY_NAME
-    from pipeline.stages.ingest import ingest
 
     load_robot_config(args.robot)
     options = _options(args)

@@ -1,9 +1,9 @@
 """Where evaluations run: serially, in persistent local worker processes, or on Dask.
 
 All executors take a list of items (genomes) and return the task's results in the same order;
-evaluation is
-deterministic, so the archive does not depend on the executor or the number of workers.
-Each worker holds its own pybullet client and scene for its whole life.
+evaluation is deterministic, so the archive does not depend on the executor or the number of
+workers. Each worker holds its own pybullet client and scene for its whole life. Every executor
+is a context manager: ``with make_executor(...) as executor:`` closes it however the block ends.
 """
 
 from __future__ import annotations
@@ -60,7 +60,26 @@ class EvaluateTask(WorldTask):
         return [evaluate(world, g, stopping=self.fidelity.stopping) for g in items]
 
 
-class SerialExecutor:
+class Executor:
+    """What every executor is: ``map(items)`` in order, ``close()``, and a context manager that
+    closes it on leaving (an interrupt or an error included)."""
+
+    workers: int
+
+    def map(self, items) -> list:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
     """Evaluate in this process (tests, debugging)."""
 
     workers = 1
@@ -70,9 +89,6 @@ class SerialExecutor:
 
     def map(self, items) -> list:
         return self._task(items)
-
-    def close(self) -> None:
-        pass
 
 
 def _worker_main(task: WorldTask, conn) -> None:
@@ -92,7 +108,7 @@ def _worker_main(task: WorldTask, conn) -> None:
         return
 
 
-class ProcessExecutor:
+class ProcessExecutor(Executor):
     """Persistent local worker processes; genomes go out in batches.
 
     A worker that dies mid-batch is replaced and its batch sent again, so nothing is lost or
@@ -174,7 +190,7 @@ class ProcessExecutor:
                 proc.kill()
 
 
-class DaskExecutor:
+class DaskExecutor(Executor):
     """Dask distributed: an existing scheduler (``tcp://host:port``) or a LocalCluster.
 
     Each task evaluates a batch; every Dask worker process keeps its scene between tasks.
@@ -229,8 +245,8 @@ def _dask_run(task: WorldTask, items) -> list:
 
 
 def make_executor(kind: str, task: WorldTask, workers: int | None = None,
-                  scheduler: str | None = None):
-    """Build an executor by name.
+                  scheduler: str | None = None) -> Executor:
+    """Build an executor by name (a context manager: ``with make_executor(...) as ex:``).
 
     Raises:
         UserError: unknown executor, non-positive worker count, unreachable scheduler.

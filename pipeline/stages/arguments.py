@@ -1,31 +1,19 @@
-"""Arguments and helpers the stages share: execution and protocol flags, the protocols' settings,
-count and seed checks, the ingested object (difficulty, generate, replay, export and the
-comparison study use them). Not a stage itself."""
+"""The flags the stages share and their checks: execution (where evaluations run), the protocol
+and the settings it fills in where a flag is not given (``pipeline.core.protocols``), generate's
+search options, counts and seeds (difficulty, generate, replay and the comparison study use
+them). Not a stage itself."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from urllib.parse import urlsplit
 
 from pipeline.core.executors import EXECUTORS
-from pipeline.core.rundir import RunDir
+from pipeline.core.protocols import DEFAULT_PROTOCOL, PROTOCOLS, protocol_settings
 from pipeline.core.stage import Execution
-from pipeline.sim.fidelity import FIDELITIES, FULL, Fidelity, fidelity
+from pipeline.sim.fidelity import FIDELITIES, Fidelity, fidelity
 from pipeline.util.errors import UserError
-
-#: What each protocol sets when its flags are not given. ``paper`` is the paper's protocol
-#: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
-#: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
-#: at full fidelity before it ships.
-PROTOCOLS = {
-    "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
-              "success_sigma": None, "fill": "elites"},
-    "fast": {"fidelity": "fast", "robustness_trials": 3, "prior": "object",
-             "success_sigma": 0.1, "fill": "fresh"},
-}
-DEFAULT_PROTOCOL = "fast"
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,30 +41,6 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                             "instead of 50); default: the protocol's")
 
 
-def protocol_settings(protocol: str, robot: str | None) -> dict:
-    """What ``protocol`` sets for ``robot``: the ``fast`` protocol takes the overrides of the
-    robot YAML's ``fast_protocol:`` block (measured per robot, see configs/robots/).
-
-    Raises:
-        UserError: the block names a setting no protocol has.
-    """
-    settings = dict(PROTOCOLS[protocol])
-    if protocol != "fast" or robot is None:
-        return settings
-    from pipeline.sim.robot_config import load_robot_config
-
-    try:
-        cfg = load_robot_config(robot)
-    except UserError:
-        return settings  # the stage reports the unknown robot itself
-    overrides = cfg.raw.get("fast_protocol") or {}
-    unknown = sorted(set(overrides) - set(settings))
-    if unknown:
-        raise UserError(f"robot {cfg.name}: unknown fast_protocol setting(s) "
-                        f"{', '.join(unknown)} (known: {', '.join(settings)})")
-    return {**settings, **overrides}
-
-
 def protocol_option(args: argparse.Namespace, name: str):
     """The value of flag ``name`` (``args.<name>``) if given, else the protocol's for the
     robot."""
@@ -89,12 +53,6 @@ def protocol_option(args: argparse.Namespace, name: str):
 def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
     """The search evaluations' fidelity: ``--fidelity``, else the protocol's."""
     return fidelity(protocol_option(args, "fidelity"))
-
-
-def fidelity_settings(value: Fidelity) -> dict:
-    """What a manifest records of the fidelity: nothing at full fidelity, so runs of the
-    paper's protocol keep the settings (and config hashes) they had before fidelity existed."""
-    return {} if value == FULL else {"fidelity": value.to_dict()}
 
 
 def add_search_arguments(group) -> None:
@@ -135,7 +93,6 @@ def search_options(args: argparse.Namespace) -> dict:
     return options
 
 
-MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
 
 
@@ -164,40 +121,3 @@ def execution(args: argparse.Namespace) -> Execution:
         raise UserError(f"--workers must be at most {max_local_workers()} on this machine "
                         f"(4 × its cores; QDGRASP_MAX_WORKERS raises it), got {workers}")
     return Execution(args.executor, workers, scheduler)
-
-
-def check_count(flag: str, value: int) -> int:
-    """``value`` if it is a positive count of evaluations within ``MAX_COUNT``.
-
-    Raises:
-        UserError: otherwise.
-    """
-    if value <= 0:
-        raise UserError(f"{flag} must be positive, got {value}")
-    if value > MAX_COUNT:
-        raise UserError(f"{flag} must be at most {MAX_COUNT:,}, got {value:,}")
-    return value
-
-
-def check_seed(value: int, flag: str = "--seed") -> int:
-    if value < 0:
-        raise UserError(f"{flag} must be ≥ 0, got {value}")
-    return value
-
-
-def ingested_object(run: RunDir) -> dict:
-    """The ingest stage's output in the same run directory.
-
-    Raises:
-        UserError: ingest has not run there.
-    """
-    path = run.ingest.object
-    if not path.exists():
-        raise UserError(f"no ingested object in {path.parent}; run the ingest stage first")
-    try:
-        manifest = json.loads(path.read_text())
-        manifest["urdf"]  # noqa: B018 - what every reader needs
-    except (ValueError, KeyError, TypeError):
-        raise UserError(f"{path} is damaged; pass --force ingest to ingest the object "
-                        f"again") from None
-    return manifest

@@ -7,14 +7,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pipeline.core import compat
-from pipeline.core.executors import EvaluateTask, make_executor
+from pipeline.core.chunks import evaluate_in_chunks
+from pipeline.core.executors import EvaluateTask
+from pipeline.core.protocols import check_count, check_seed, fidelity_settings
 from pipeline.core.resume import Progress
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
 from pipeline.core.stage import Execution, Stage, StageContext
+from pipeline.objects.ingestion import ingested_object
 from pipeline.qd.results import Batch
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.fidelity import FULL, Fidelity
@@ -23,11 +25,7 @@ from pipeline.sim.robot_config import load_robot_config
 from pipeline.stages.arguments import (
     add_executor_arguments,
     add_protocol_arguments,
-    check_count,
-    check_seed,
     execution,
-    fidelity_settings,
-    ingested_object,
     protocol_fidelity,
 )
 from pipeline.util.atomic import write_json
@@ -84,7 +82,7 @@ class Difficulty(Stage):
 
     def run(self, config: DifficultyConfig, context: StageContext) -> dict:
         cfg, run = load_robot_config(config.robot), context.run
-        manifest = ingested_object(run)
+        manifest = ingested_object(run.ingest.object)
         genomes = np.random.default_rng(config.seed).uniform(-1, 1,
                                                              (config.n_ed, cfg.genome_size))
         progress = self._progress(config, context)
@@ -92,26 +90,21 @@ class Difficulty(Stage):
         if counts is not None:
             context.log(f"difficulty: resuming at {counts['done']}/{config.n_ed} genomes")
         counts = counts or {"done": 0, "touched": 0, "successes": 0, "invalid": 0}
-        ex = config.execution
-        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest, config.fidelity),
-                                 ex.workers,
-                                 ex.scheduler)
-        try:
-            with tqdm(total=config.n_ed, initial=counts["done"], unit="eval", desc="difficulty",
-                      dynamic_ncols=True) as bar:
-                while counts["done"] < config.n_ed:
-                    chunk = genomes[counts["done"]: counts["done"] + BATCH]
-                    batch = Batch.from_results(chunk, executor.map(chunk))
-                    counts["done"] += len(batch)
-                    counts["touched"] += int(batch.eligible.sum())
-                    counts["successes"] += int(batch.success.sum())
-                    counts["invalid"] += int(batch.invalid.sum())
-                    progress.save(counts)
-                    bar.update(len(batch))
-                    bar.set_postfix(eta_o=f"{counts['touched'] / counts['done']:.3f}",
-                                    successes=counts["successes"])
-        finally:
-            executor.close()
+
+        def count(chunk, results) -> dict:
+            batch = Batch.from_results(chunk, results)
+            counts["done"] += len(batch)
+            counts["touched"] += int(batch.eligible.sum())
+            counts["successes"] += int(batch.success.sum())
+            counts["invalid"] += int(batch.invalid.sum())
+            progress.save(counts)
+            return {"eta_o": f"{counts['touched'] / counts['done']:.3f}",
+                    "successes": counts["successes"]}
+
+        evaluate_in_chunks(config.execution, EvaluateTask(config.robot, manifest,
+                                                          config.fidelity),
+                           genomes, done=counts["done"], size=BATCH, after=count,
+                           desc="difficulty")
         result = _ratios(config, manifest["name"], counts)
         write_json(run.difficulty.result, result)
         progress.clear()

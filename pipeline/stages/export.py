@@ -19,6 +19,7 @@ from pipeline.core.stage import Stage, StageContext
 from pipeline.formats import dataset_folder, destination
 from pipeline.formats.bundle import Source, write_formats
 from pipeline.objects.catalogue import file_sha256
+from pipeline.objects.ingestion import ingested_object
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import (
     SIM_HZ,
@@ -26,7 +27,6 @@ from pipeline.sim.robot_config import (
     load_robot_config,
     robot_name,
 )
-from pipeline.stages.arguments import ingested_object
 from pipeline.util.atomic import write_json, write_text
 from pipeline.util.errors import UserError
 from pipeline.util.provenance import provenance
@@ -129,7 +129,7 @@ def export(config: ExportConfig, context: StageContext) -> dict:
 def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[int, list]:
     """Every format, the scene, the card and its plots into ``staging``; returns (demos,
     cameras)."""
-    manifest = ingested_object(run)
+    manifest = ingested_object(run.ingest.object)
     cfg = load_robot_config(config.robot)
     formats = write_formats(staging, Source(run.replay.grasps, config.robot, manifest,
                                             config.clean_only, config.valid_fraction),

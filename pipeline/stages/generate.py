@@ -3,99 +3,33 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from tqdm import tqdm
-
 from pipeline.core import compat
-from pipeline.core.executors import EvaluateTask, make_executor
+from pipeline.core.chunks import evaluating
+from pipeline.core.executors import EvaluateTask
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
 from pipeline.core.search_resume import checkpoint_digest, may_extend, starting_state
-from pipeline.core.stage import Execution, Stage, StageContext
+from pipeline.core.stage import Stage, StageContext
 from pipeline.objects.catalogue import file_sha256
+from pipeline.objects.ingestion import ingested_object
 from pipeline.qd.archives import success_elites
-from pipeline.qd.generation import (
-    GenerationState,
-    new_state,
-    run_generation,
-)
-from pipeline.qd.methods import METHODS, MethodParams, check_options, make_method
-from pipeline.seeding.genome_tables import InitFrom, write_results
-from pipeline.seeding.options import make_seeding, read_seeding_options, seeding_settings
-from pipeline.sim.evaluation import EVALUATION_VERSION
-from pipeline.sim.fidelity import FULL, Fidelity
+from pipeline.qd.generation import GenerationState, new_state, run_generation
+from pipeline.qd.methods import METHODS, MethodParams, make_method
+from pipeline.seeding.genome_tables import write_results
+from pipeline.seeding.options import make_seeding
+from pipeline.seeding.search_config import GenerateConfig, generate_config, search_settings
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.stages.arguments import (
     add_executor_arguments,
     add_protocol_arguments,
     add_search_arguments,
-    check_count,
-    check_seed,
     execution,
-    fidelity_settings,
-    ingested_object,
     protocol_fidelity,
     search_options,
 )
-from pipeline.util.errors import UserError
-
-
-@dataclass(frozen=True)
-class GenerateConfig:
-    robot: str
-    object: str
-    method: str = "me_scs"  #: registry key (``method_key``)
-    budget: int = 5000
-    seed: int = 0
-    params: MethodParams = MethodParams()
-    checkpoint_every: int = 500
-    extend: bool = False  #: continue a finished run to a larger budget
-    fidelity: Fidelity = FULL  #: of the search's evaluations (the protocol's)
-    execution: Execution = field(default=Execution(), compare=False)
-    #: fresh genomes: uniform (the paper) or object (pipeline.seeding.priors)
-    prior: str = "uniform"
-    #: another run's successes opening the initial population (its hash is in the settings)
-    init_from: InitFrom | None = field(default=None, compare=False)
-
-
-def generate_config(robot: str, object_spec: str, method: str, budget: int, seed: int,
-                    batch_size: int = MethodParams.batch_size,
-                    initial_population: int = MethodParams.initial_population,
-                    success_sigma: float | None = None, fill: str = "elites",
-                    init_from: str | None = None, **options) -> GenerateConfig:
-    """A validated config (``init_from``: a run directory or genome table, read here).
-
-    Raises:
-        UserError: unknown method, a negative seed, or a budget, batch size, initial population
-            or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
-            unknown prior, an option the method has no use for, or an unusable --init-from.
-    """
-    check_count("--budget", budget)
-    check_seed(seed)
-    if options.get("checkpoint_every", 1) <= 0:
-        raise UserError(f"--checkpoint-every must be positive, got {options['checkpoint_every']}")
-    for flag, value in (("batch-size", batch_size), ("initial-population", initial_population)):
-        if value <= 0:
-            raise UserError(f"--{flag} must be positive, got {value}")
-    params = MethodParams(batch_size=batch_size, initial_population=initial_population,
-                          success_sigma=success_sigma, fill=fill)
-    prior = options.get("prior", "uniform")
-    seeds = read_seeding_options(prior, init_from, load_robot_config(robot))
-    # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
-    key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)
-    return GenerateConfig(robot, object_spec, key, budget, seed, params, init_from=seeds,
-                          **options)
-
-
-def _settings(config: GenerateConfig) -> dict:
-    """What the manifest records: the search's settings, not how or where it ran."""
-    return {"robot": config.robot, "object": config.object, "method": config.method,
-            "budget": config.budget, "seed": config.seed, "params": vars(config.params),
-            **seeding_settings(config.prior, config.init_from, load_robot_config(config.robot)),
-            "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
 
 
 class Generate(Stage):
@@ -139,7 +73,7 @@ class Generate(Stage):
     def settings(self, config: GenerateConfig, run: RunDir) -> dict:
         # The robot's content is an input: checkpoints are keyed by the search's settings
         # and carry it in their upstream hash (``pipeline.core.search_resume``).
-        return {**_settings(config), **robot_identity(config.robot)}
+        return {**search_settings(config), **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
         return compat.generate_settings(settings)
@@ -156,7 +90,7 @@ class Generate(Stage):
 
     def _state(self, config: GenerateConfig, context: StageContext, method) -> GenerationState:
         """The checkpointed state to go on from under this config, or a new one."""
-        ours = _settings(config)
+        ours = search_settings(config)
         stages_hash = upstream_sha256(context.run, self.requires, context.stages)
         # What the search ran on: the object (ingest) and the robot's content.
         upstream = config_hash({"stages": stages_hash, **robot_identity(config.robot)})
@@ -168,30 +102,23 @@ class Generate(Stage):
 
     def run(self, config: GenerateConfig, context: StageContext) -> dict:
         cfg, files = load_robot_config(config.robot), context.run.generate
-        manifest = ingested_object(context.run)
+        manifest = ingested_object(context.run.ingest.object)
         seeding = make_seeding(config.prior, config.init_from, cfg, manifest,
                                config.params.initial_population, config.seed, context.log)
         method = make_method(config.method, cfg, config.seed, config.params, seeding)
         state = self._state(config, context, method)
-        ex = config.execution
-        executor = make_executor(ex.executor, EvaluateTask(config.robot, manifest, config.fidelity),
-                                 ex.workers,
-                                 ex.scheduler)
-        bar = tqdm(total=config.budget, initial=state.evaluations, unit="eval",
-                   desc=config.method, dynamic_ncols=True)
+        task = EvaluateTask(config.robot, manifest, config.fidelity)
+        with evaluating(config.execution, task, total=config.budget, done=state.evaluations,
+                        desc=config.method) as (executor, bar):
+            def progress(s, rate: float) -> None:
+                row = s.rows[-1]
+                bar.update(s.evaluations - bar.n)
+                bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
+                                cvg_As=f"{row['cvg_success']:.4f}")
 
-        def progress(s, rate: float) -> None:
-            row = s.rows[-1]
-            bar.update(s.evaluations - bar.n)
-            bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
-                            cvg_As=f"{row['cvg_success']:.4f}")
-
-        try:
+            # The search's generations are the chunks, checkpointed between them.
             state = run_generation(state, executor, config.budget, files.path,
                                    checkpoint_every=config.checkpoint_every, progress=progress)
-        finally:
-            bar.close()
-            executor.close()
         summary = write_results(state, config, files, executor.workers, cfg.genome_size)
         context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
                     f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "

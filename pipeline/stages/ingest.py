@@ -3,64 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
-import os
-import shutil
-from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.core.rundir import RunDir
 from pipeline.core.stage import Stage, StageContext
-from pipeline.objects.assets import FORMAT, ingest_object
+from pipeline.objects.assets import FORMAT
 from pipeline.objects.catalogue import file_sha256
-from pipeline.objects.mesh import DecompositionParams
+from pipeline.objects.ingestion import IngestConfig, asset_identity, ingest
 from pipeline.sim.robot_check import robot_identity
-from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.atomic import write_json
-from pipeline.util.disk import writing
 from pipeline.util.errors import UserError
-from pipeline.util.paths import cache_dir
 
-# What the asset is made of (the cache key's fields) and where it came to rest: not timings or
-# paths, which change when a deleted cache is rebuilt.
-IDENTITY_FIELDS = ("format", "source", "scale", "mass", "density", "decomposition",
-                   "resting_pose")
 VHACD_RESOLUTION = (10_000, 64_000_000)  #: V-HACD's voxel resolution range
-
-
-@dataclass(frozen=True)
-class IngestConfig:
-    robot: str
-    object: str  #: catalogue name or mesh file
-    scale: float = 1.0
-    mass: float | None = None
-    density: float | None = None
-    vhacd_resolution: int = DecompositionParams.resolution
-
-
-def ingest(config: IngestConfig, *, force: bool = False, log=print) -> dict:
-    """The object as ``config`` describes it (cached; ``force`` rebuilds it); its manifest.
-
-    Raises:
-        DiskError: the asset cache's disk refused a write (names the file, else the cache).
-    """
-    objects = cache_dir() / "objects"
-    try:
-        # The mesh writers (trimesh, V-HACD) name no file when a write fails: name the cache.
-        with writing(objects):
-            return ingest_object(config.object, scale=config.scale, mass=config.mass,
-                                 density=config.density,
-                                 decomposition=DecompositionParams(
-                                     resolution=config.vhacd_resolution),
-                                 robot=load_robot_config(config.robot), force=force, log=log)
-    except BaseException:
-        # A build happens in <asset>.partial-<our pid>: a failed one (a full disk) must not
-        # stay behind, taking the space a rerun needs.
-        for staging in objects.glob(f"*.partial-{os.getpid()}"):
-            shutil.rmtree(staging, ignore_errors=True)
-        raise
 
 
 class Ingest(Stage):
@@ -77,7 +33,7 @@ class Ingest(Stage):
         group.add_argument("--density", type=float, default=None,
                            help="density in kg/m^3 when the mass is unknown (default 600)")
         group.add_argument("--vhacd-resolution", type=int,
-                           default=DecompositionParams.resolution,
+                           default=IngestConfig.vhacd_resolution,
                            help="V-HACD voxel resolution (default %(default)s; 1000000 "
                                 "reproduces the paper's decompositions, slower to ingest and "
                                 "to simulate)")
@@ -119,12 +75,9 @@ class Ingest(Stage):
     def identity(self, run: RunDir) -> str | None:
         """Hash of the ingested object's contents (what downstream stages were made from)."""
         try:
-            manifest = json.loads(run.ingest.object.read_text())
-            fields = {k: manifest.get(k) for k in IDENTITY_FIELDS}
+            return asset_identity(json.loads(run.ingest.object.read_text()))
         except (OSError, ValueError, AttributeError):
             return None
-        fields["source"] = {k: (fields["source"] or {}).get(k) for k in ("sha256", "ycb_id")}
-        return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
     def run(self, config: IngestConfig, context: StageContext) -> dict:
         manifest = ingest(config, force=context.forced(self.name), log=context.log)

@@ -9,37 +9,28 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-from tqdm import tqdm
-
 from pipeline.core import compat
-from pipeline.core.executors import make_executor
+from pipeline.core.chunks import evaluate_in_chunks
+from pipeline.core.protocols import PROTOCOLS
 from pipeline.core.resume import Progress
 from pipeline.core.rundir import RunDir
-from pipeline.core.runner import config_hash, read_manifest, upstream_sha256
+from pipeline.core.runner import config_hash, upstream_sha256
 from pipeline.core.stage import Execution, Stage, StageContext
 from pipeline.objects.catalogue import file_sha256
-from pipeline.sim.cameras import check_cameras
+from pipeline.objects.ingestion import ingested_object
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.robot_check import robot_identity
 from pipeline.stages.arguments import (
-    PROTOCOLS,
     add_executor_arguments,
     add_protocol_arguments,
     execution,
-    ingested_object,
     protocol_option,
 )
 from pipeline.util.atomic import write_json
-from pipeline.util.errors import UserError
-from pipeline.validation.grasps_file import (
-    append_chunk,
-    merge_chunks,
-    open_partial,
-)
-from pipeline.validation.poses import DEFAULT_REGION, PoseOptions, PoseRegion
-from pipeline.validation.validate import ReplayTask, RobustnessOptions
+from pipeline.validation.candidates import GRASPS, replay_candidates, screen_verdict
+from pipeline.validation.grasps_file import append_chunk, merge_chunks, open_partial
+from pipeline.validation.poses import DEFAULT_REGION, PoseOptions, pose_options
+from pipeline.validation.validate import ReplayTask, RobustnessOptions, robustness_options
 
 CHUNK = 20  #: grasps between two commits of the partial file
 
@@ -52,89 +43,6 @@ class ReplayConfig:
     grasps: str = "all"  #: every distinct success the search found, or only the archive elites
     execution: Execution = Execution()
     poses: PoseOptions = PoseOptions()  #: pose-diverse demos of every kept grasp (count 0: none)
-
-
-def _options(args: argparse.Namespace) -> RobustnessOptions:
-    trials = protocol_option(args, "robustness_trials")
-    if trials < 0:
-        raise UserError(f"--robustness-trials must be ≥ 0, got {trials}")
-    names = tuple(n for n in args.cameras.split(",") if n)
-    try:
-        cameras = check_cameras(names)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-    if not 16 <= args.image_size <= 1024:
-        raise UserError(f"--image-size must be between 16 and 1024, got {args.image_size}")
-    return RobustnessOptions(trials=trials, cameras=cameras,
-                             image_size=args.image_size)
-
-
-GRASPS = ("all", "elites")
-MAX_POSES = 1000  #: --poses: each pose is one more full evaluation of every kept grasp
-
-
-def _poses(args: argparse.Namespace) -> PoseOptions:
-    if not 0 <= args.poses <= MAX_POSES:
-        raise UserError(f"--poses must be between 0 and {MAX_POSES}, got {args.poses}")
-    if args.pose_seed < 0:
-        raise UserError(f"--pose-seed must be ≥ 0, got {args.pose_seed}")
-    try:
-        region = PoseRegion.parse(args.pose_region)
-    except ValueError as exc:
-        raise UserError(f"--pose-region: {exc}") from None
-    return PoseOptions(args.poses, region, args.pose_seed)
-
-
-def _checked_csv(path: Path, recorded: str | None, rows: int | None) -> pd.DataFrame:
-    """A CSV generate wrote, once checked against its recorded hash and row count.
-
-    Raises:
-        UserError: it is missing, or not the file generate wrote (edited, truncated, damaged).
-    """
-    if not path.exists():
-        raise UserError(f"no {path.name} at {path.parent}; run the generate stage first")
-    damaged = UserError(f"{path} is not the file generate wrote (edited or damaged); delete "
-                        f"it and rerun to have generate rewrite it from its checkpoint, or "
-                        f"pass --force generate to search again")
-    if recorded is not None and file_sha256(path) != recorded:
-        raise damaged
-    try:
-        frame = pd.read_csv(path)
-    except (ValueError, pd.errors.ParserError):
-        raise damaged from None
-    genes = [c for c in frame.columns if c.startswith("gene_")]
-    if "cell" not in frame or not genes or frame[genes].isna().any().any():
-        raise damaged
-    if rows is not None and rows != len(frame):
-        raise damaged
-    return frame
-
-
-def _candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarray]]:
-    """(key, cell, genome) of every grasp to replay: each success-archive elite (key: its
-    cell), or every distinct successful genome the search found (key: its evaluation).
-
-    Raises:
-        UserError: the archive or the successes file is missing or damaged.
-    """
-    outputs = (read_manifest(run, "generate") or {}).get("outputs", {})
-    if grasps == "elites":
-        frame = _checked_csv(run.generate.success_archive,
-                             compat.recorded_archive_hash(outputs), outputs.get("success_cells"))
-        keys = frame["cell"]
-    else:
-        frame = _checked_csv(run.generate.successes, outputs.get("successes_sha256"),
-                             outputs.get("successes"))
-        keys = frame["evaluation"]
-    genes = frame[[c for c in frame.columns if c.startswith("gene_")]].to_numpy()
-    items, seen = [], set()
-    for key, cell, genome in zip(keys.astype(int), frame["cell"].astype(int), genes,
-                                 strict=True):
-        # The same genome found twice is one demonstration (elites are one per cell already).
-        if grasps == "elites" or genome.tobytes() not in seen:
-            seen.add(genome.tobytes())
-            items.append((int(key), int(cell), genome))
-    return items
 
 
 class Replay(Stage):
@@ -170,8 +78,11 @@ class Replay(Stage):
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> ReplayConfig:
-        return ReplayConfig(args.robot, args.object, _options(args), grasps=args.grasps,
-                            execution=execution(args), poses=_poses(args))
+        robustness = robustness_options(protocol_option(args, "robustness_trials"),
+                                        args.cameras, args.image_size)
+        return ReplayConfig(args.robot, args.object, robustness, grasps=args.grasps,
+                            execution=execution(args),
+                            poses=pose_options(args.poses, args.pose_region, args.pose_seed))
 
     def settings(self, config: ReplayConfig, run: RunDir) -> dict:
         source = (run.generate.success_archive if config.grasps == "elites"
@@ -194,8 +105,8 @@ class Replay(Stage):
 
     def run(self, config: ReplayConfig, context: StageContext) -> dict:
         run, options, log = context.run, config.robustness, context.log
-        manifest = ingested_object(run)
-        items = _candidates(run, config.grasps)
+        manifest = ingested_object(run.ingest.object)
+        items = replay_candidates(run, config.grasps)
         # The upstream stages too: a partial file made on another object must not be resumed.
         digest = config_hash({**self.settings(config, run),
                               "upstream": upstream_sha256(run, self.requires, context.stages)})
@@ -214,14 +125,9 @@ class Replay(Stage):
         log(f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
             + (f" ({rate:.1%})" if rate is not None else "")
             + (f", mean robustness {robust:.2f}" if robust is not None else ""))
-        screen = ((read_manifest(run, "generate") or {}).get("config", {})
-                  .get("fidelity") or {}).get("name", "full")
-        if screen != "full" and summary["candidates"] > summary["reproduced"]:
-            log(f"replay: {summary['candidates'] - summary['reproduced']} successes of the "
-                f"search's {screen} screen did not hold at full fidelity and were dropped")
-        elif rate is not None and rate < 0.99:
-            log("replay: WARNING reproduction below 99 % — evaluation is meant to be "
-                "deterministic")
+        verdict = screen_verdict(run, summary)
+        if verdict is not None:
+            log(verdict)
         return {"grasps": str(run.replay.grasps), **summary}
 
 
@@ -229,21 +135,15 @@ def _replay(folder: Path, state: dict, progress: Progress, items: list, config: 
             manifest: dict, log) -> dict:
     """Replay the items not yet in ``folder``'s chunk files, chunk by chunk, each committed as
     it comes; returns the final progress."""
-    done = state["done"]
-    if done:
-        log(f"replay: resuming at {done}/{len(items)} grasps")
-    ex = config.execution
+    if state["done"]:
+        log(f"replay: resuming at {state['done']}/{len(items)} grasps")
     task = ReplayTask(config.robot, manifest, config.robustness, config.poses)
-    executor = make_executor(ex.executor, task, ex.workers, ex.scheduler)
-    try:
-        with tqdm(total=len(items), initial=done, unit="grasp", desc="replay",
-                  dynamic_ncols=True) as bar:
-            for start in range(done, len(items), CHUNK):
-                chunk = executor.map(items[start:start + CHUNK])
-                # Written, then forgotten: memory stays one chunk.
-                state = append_chunk(folder, chunk, state)
-                progress.save(state)
-                bar.update(len(chunk))
-    finally:
-        executor.close()
+
+    def commit(_, records) -> None:
+        nonlocal state
+        state = append_chunk(folder, records, state)  # written, then forgotten: one chunk
+        progress.save(state)
+
+    evaluate_in_chunks(config.execution, task, items, done=state["done"], size=CHUNK,
+                       after=commit, unit="grasp", desc="replay")
     return state

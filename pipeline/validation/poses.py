@@ -23,6 +23,7 @@ from pipeline.sim.controller import encode as controller_encode
 from pipeline.sim.evaluation import EvalResult, evaluate
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.sim.scene import Perturbation, World
+from pipeline.util.errors import UserError
 from pipeline.util.stats import wilson_interval
 
 CLIP_TOLERANCE = 1e-9  #: genes beyond ±(1 + this) count as clipped
@@ -88,6 +89,27 @@ class PoseOptions:
 
     def poses(self) -> list[Perturbation]:
         return sample_poses(self.region, self.count, self.seed)
+
+
+MAX_POSES = 1000  #: --poses: each pose is one more full evaluation of every kept grasp
+
+
+def pose_options(count: int, region: str, seed: int) -> PoseOptions:
+    """Replay's pose options as its flags give them (``region``: ``PoseRegion.parse``'s text),
+    checked.
+
+    Raises:
+        UserError: a count outside 0–``MAX_POSES``, a negative seed, a malformed region.
+    """
+    if not 0 <= count <= MAX_POSES:
+        raise UserError(f"--poses must be between 0 and {MAX_POSES}, got {count}")
+    if seed < 0:
+        raise UserError(f"--pose-seed must be ≥ 0, got {seed}")
+    try:
+        parsed = PoseRegion.parse(region)
+    except ValueError as exc:
+        raise UserError(f"--pose-region: {exc}") from None
+    return PoseOptions(count, parsed, seed)
 
 
 def sample_poses(region: PoseRegion, n: int, seed: int) -> list[Perturbation]:

@@ -17,9 +17,11 @@ import numpy as np
 from pipeline.core.executors import WorldTask
 from pipeline.sim import checks, motors
 from pipeline.sim.bullet import pb
+from pipeline.sim.cameras import check_cameras
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import Perturbation
+from pipeline.util.errors import UserError
 from pipeline.validation.poses import PoseOptions, Transferred, transfer
 
 # Thresholds of a "clean" grasp: the object barely moved before the gripper closed (SPEC §10:
@@ -39,6 +41,23 @@ class RobustnessOptions:
     seed: int = 0
     cameras: tuple[str, ...] = ()  #: images recorded with each kept trajectory
     image_size: int = 128
+
+
+def robustness_options(trials: int, cameras: str, image_size: int) -> RobustnessOptions:
+    """Replay's options as its flags give them (``cameras``: comma-separated names), checked.
+
+    Raises:
+        UserError: negative trials, an unknown camera, an image size outside 16–1024.
+    """
+    if trials < 0:
+        raise UserError(f"--robustness-trials must be ≥ 0, got {trials}")
+    try:
+        names = check_cameras(tuple(n for n in cameras.split(",") if n))
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if not 16 <= image_size <= 1024:
+        raise UserError(f"--image-size must be between 16 and 1024, got {image_size}")
+    return RobustnessOptions(trials=trials, cameras=names, image_size=image_size)
 
 
 def perturbations(options: RobustnessOptions, key: int) -> list[Perturbation]:

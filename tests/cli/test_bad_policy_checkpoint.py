@@ -119,14 +119,14 @@ def _one_error_line(capsys) -> str:
 @pytest.mark.parametrize("case", CASES)
 def test_a_damaged_checkpoint_is_one_line_naming_the_file(case, tiny_act, tmp_path, capsys,
                                                           monkeypatch):
-    import pipeline.stages.ingest
+    import pipeline.objects.ingestion
 
     damage, message = CASES[case]
     folder = tmp_path / "checkpoint"
     shutil.copytree(tiny_act, folder)
     damage(folder)
     before = sorted(p.name for p in folder.iterdir())
-    monkeypatch.setattr(pipeline.stages.ingest, "ingest", _fail_if_ingested)
+    monkeypatch.setattr(pipeline.objects.ingestion, "ingest", _fail_if_ingested)
     capsys.readouterr()
     status = main(["policy-eval", "--object", "power_drill", "--policy", str(folder),
                    "--out", str(tmp_path / "eval")])

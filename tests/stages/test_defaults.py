@@ -9,12 +9,12 @@ import pytest
 
 from pipeline.cli import build_parser
 from pipeline.core.stage import Execution
+from pipeline.objects.ingestion import IngestConfig
 from pipeline.objects.mesh import DecompositionParams
 from pipeline.qd.methods import MethodParams
+from pipeline.seeding.search_config import GenerateConfig
 from pipeline.stages.difficulty import DifficultyConfig
 from pipeline.stages.export import ExportConfig
-from pipeline.stages.generate import GenerateConfig
-from pipeline.stages.ingest import IngestConfig
 from pipeline.stages.replay import ReplayConfig
 from pipeline.validation.poses import PoseOptions, PoseRegion
 from pipeline.validation.validate import RobustnessOptions

@@ -14,6 +14,7 @@ SMALL = ["--robot", "kuka_wsg50", "--object", "power_drill"]
 
 def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_path, capsys,
                                                                            monkeypatch):
+    import pipeline.core.chunks as chunked
     import pipeline.stages.difficulty as stage
     from pipeline.core.executors import make_executor
 
@@ -35,9 +36,9 @@ def test_an_interrupted_difficulty_count_resumes_and_ignores_a_damaged_one(tmp_p
         inner.map = map_
         return inner
 
-    monkeypatch.setattr(stage, "make_executor", interrupted_on_second_batch)
+    monkeypatch.setattr(chunked, "make_executor", interrupted_on_second_batch)
     assert main([*base, "--run-dir", str(run_dir)]) == 130
-    monkeypatch.setattr(stage, "make_executor", make_executor)
+    monkeypatch.setattr(chunked, "make_executor", make_executor)
     partial = run_dir / "difficulty" / "difficulty.partial.json"
     saved = partial.read_text()
     capsys.readouterr()

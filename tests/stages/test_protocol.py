@@ -58,7 +58,7 @@ def test_search_options_follow_the_protocol_where_the_method_uses_them(tmp_path)
 
 
 def test_compare_configs_use_the_papers_fidelity():
-    from pipeline.stages.generate import generate_config
+    from pipeline.seeding.search_config import generate_config
 
     assert generate_config("kuka_wsg50", "power_drill", "me_scs", 100, 0).fidelity == FULL
 
@@ -99,8 +99,8 @@ def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_pa
 
 
 def test_an_unknown_fast_protocol_setting_is_a_clear_error(monkeypatch):
+    from pipeline.core.protocols import protocol_settings
     from pipeline.sim import robot_config
-    from pipeline.stages.arguments import protocol_settings
     from pipeline.util.errors import UserError
 
     real = robot_config.load_robot_config

@@ -48,8 +48,9 @@ def _contents(path) -> dict:
 
 def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monkeypatch,
                                                                   make_run_dir, run_replay):
+    import pipeline.core.chunks as chunked
     import pipeline.stages.replay as stage
-    from pipeline.core.executors import make_executor
+    from pipeline.core.executors import Executor, make_executor
 
     grasp = GRASPS[("kuka_wsg50", "power_drill")]
     genomes = [grasp, NEVER_TOUCHES, grasp]
@@ -58,7 +59,7 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     (reference / "replay").mkdir()
     expected = run_replay(reference, trials=1)
 
-    class InterruptedOnSecondChunk:
+    class InterruptedOnSecondChunk(Executor):
         def __init__(self, *a):
             self.inner, self.calls = make_executor(*a), 0
 
@@ -75,7 +76,7 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     folder = run_dir / "replay"
     folder.mkdir()
     chunks = RunDir(run_dir).replay.chunks
-    monkeypatch.setattr(stage, "make_executor", InterruptedOnSecondChunk)
+    monkeypatch.setattr(chunked, "make_executor", InterruptedOnSecondChunk)
     with pytest.raises(KeyboardInterrupt):
         run_replay(run_dir, trials=1)
     assert not (folder / "grasps.h5").exists()  # nothing that looks finished
@@ -85,7 +86,7 @@ def test_an_interrupted_replay_resumes_and_writes_the_same_grasps(tmp_path, monk
     with h5py.File(chunks / "00001.h5", "w") as h5:
         h5.create_group("grasp_00001").create_dataset("joint_positions", data=[0.0])
     (chunks / ".00001.h5.x1y2.tmp").write_bytes(b"half an HDF5 file")
-    monkeypatch.setattr(stage, "make_executor", make_executor)
+    monkeypatch.setattr(chunked, "make_executor", make_executor)
     lines = []
     out = run_replay(run_dir, log=lines.append, trials=1)
     assert "replay: resuming at 1/3 grasps" in lines

@@ -1,0 +1,69 @@
+"""The run protocols: what ``--protocol paper`` and ``--protocol fast`` set where a flag is not
+given (the search's fidelity, its seeding, replay's robustness trials), per robot; what a
+manifest records of the fidelity they chose; and the bounds of every run's counts and seeds."""
+
+from __future__ import annotations
+
+from pipeline.sim import robot_config
+from pipeline.sim.fidelity import FULL, Fidelity
+from pipeline.util.errors import UserError
+
+#: What each protocol sets when its flags are not given. ``paper`` is the paper's protocol
+#: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
+#: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
+#: at full fidelity before it ships.
+PROTOCOLS = {
+    "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
+              "success_sigma": None, "fill": "elites"},
+    "fast": {"fidelity": "fast", "robustness_trials": 3, "prior": "object",
+             "success_sigma": 0.1, "fill": "fresh"},
+}
+DEFAULT_PROTOCOL = "fast"
+MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
+
+
+def protocol_settings(protocol: str, robot: str | None) -> dict:
+    """What ``protocol`` sets for ``robot``: the ``fast`` protocol takes the overrides of the
+    robot YAML's ``fast_protocol:`` block (measured per robot, see configs/robots/).
+
+    Raises:
+        UserError: the block names a setting no protocol has.
+    """
+    settings = dict(PROTOCOLS[protocol])
+    if protocol != "fast" or robot is None:
+        return settings
+    try:
+        cfg = robot_config.load_robot_config(robot)
+    except UserError:
+        return settings  # the stage reports the unknown robot itself
+    overrides = cfg.raw.get("fast_protocol") or {}
+    unknown = sorted(set(overrides) - set(settings))
+    if unknown:
+        raise UserError(f"robot {cfg.name}: unknown fast_protocol setting(s) "
+                        f"{', '.join(unknown)} (known: {', '.join(settings)})")
+    return {**settings, **overrides}
+
+
+def fidelity_settings(value: Fidelity) -> dict:
+    """What a manifest records of the fidelity: nothing at full fidelity, so runs of the
+    paper's protocol keep the settings (and config hashes) they had before fidelity existed."""
+    return {} if value == FULL else {"fidelity": value.to_dict()}
+
+
+def check_count(flag: str, value: int) -> int:
+    """``value`` if it is a positive count of evaluations within ``MAX_COUNT``.
+
+    Raises:
+        UserError: otherwise.
+    """
+    if value <= 0:
+        raise UserError(f"{flag} must be positive, got {value}")
+    if value > MAX_COUNT:
+        raise UserError(f"{flag} must be at most {MAX_COUNT:,}, got {value:,}")
+    return value
+
+
+def check_seed(value: int, flag: str = "--seed") -> int:
+    if value < 0:
+        raise UserError(f"{flag} must be ≥ 0, got {value}")
+    return value

@@ -8,8 +8,10 @@ overhead ratio is meaningful on a noisy machine. Reset strategies: ``rebuild`` (
 ``restoreState``, with their cost and whether re-evaluating the genomes gives identical results.
 
 Usage: python -m benchmarks.bench_eval [--n 20] [--robots kuka_wsg50,kuka_allegro]
-       [--objects power_drill,mug,...] [--seed 0]
-Output: one JSON object per domain on stdout, then a summary object.
+       [--objects power_drill,mug,...] [--seed 0] [--out DIR]
+Output: ``<robot>__<object>.json`` per domain, written as each domain finishes, and
+``summary.json`` (the command's options, the evaluation version, the medians) in DIR (default
+benchmarks/results/bench_eval/); the same objects are printed as JSON lines.
 """
 
 from __future__ import annotations
@@ -17,15 +19,19 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
 from pipeline.objects.assets import asset_from_manifest, ingest_object
-from pipeline.sim.evaluation import evaluate
+from pipeline.sim.evaluation import EVALUATION_VERSION, evaluate
 from pipeline.sim.robot_config import SIM_STEPS_PER_CONTROL, load_robot_config
 from pipeline.sim.scene import World
+from pipeline.util.atomic import write_json
+from pipeline.util.paths import REPO_ROOT
 from pipeline.validation.validate import play_actions
 
+OUT = REPO_ROOT / "benchmarks" / "results" / "bench_eval"
 PAPER_OBJECTS = ("power_drill", "chips_can", "cracker_box", "mug", "bowl")
 
 
@@ -51,7 +57,8 @@ def bench_domain(robot: str, obj: str, n: int, seed: int) -> dict:
     cfg = load_robot_config(robot)
     asset = asset_from_manifest(ingest_object(obj, robot=cfg, log=lambda *a: None))
     genomes = np.random.default_rng(seed).uniform(-1, 1, (n, cfg.genome_size))
-    out: dict = {"robot": robot, "object": obj, "n": n}
+    out: dict = {"robot": robot, "object": obj, "n": n, "seed": seed,
+                 "evaluation_version": EVALUATION_VERSION}
     with World(cfg, asset) as world:
         started = time.perf_counter()
         results = [evaluate(world, g) for g in genomes]
@@ -88,25 +95,32 @@ def bench_domain(robot: str, obj: str, n: int, seed: int) -> dict:
     return out
 
 
+def summary(rows: list[dict], args: argparse.Namespace) -> dict:
+    return {"summary": True, "n": args.n, "seed": args.seed, "robots": args.robots,
+            "objects": args.objects, "evaluation_version": EVALUATION_VERSION,
+            "median_overhead": float(np.median([r["overhead_vs_bare_stepping"] for r in rows])),
+            "median_overhead_excluding_reset": float(np.median(
+                [r["overhead_excluding_reset"] for r in rows])),
+            "rebuild_mismatches": sum(r["rebuild_mismatches"] for r in rows),
+            "restore_mismatches": sum(r["restore_mismatches"] for r in rows)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=20)
     parser.add_argument("--robots", default="kuka_wsg50,kuka_allegro")
     parser.add_argument("--objects", default=",".join(PAPER_OBJECTS))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=OUT, help="results folder (trial runs)")
     args = parser.parse_args()
     rows = []
     for robot in args.robots.split(","):
         for obj in args.objects.split(","):
             rows.append(bench_domain(robot, obj, args.n, args.seed))
+            write_json(args.out / f"{robot}__{obj}.json", rows[-1])
             print(json.dumps(rows[-1]), flush=True)
-    print(json.dumps({"summary": True,
-                      "median_overhead": float(np.median([r["overhead_vs_bare_stepping"]
-                                                          for r in rows])),
-                      "median_overhead_excluding_reset": float(np.median(
-                          [r["overhead_excluding_reset"] for r in rows])),
-                      "rebuild_mismatches": sum(r["rebuild_mismatches"] for r in rows),
-                      "restore_mismatches": sum(r["restore_mismatches"] for r in rows)}))
+    write_json(args.out / "summary.json", summary(rows, args))
+    print(json.dumps(summary(rows, args)))
 
 
 if __name__ == "__main__":

@@ -4,8 +4,10 @@ Question: for one domain at the default budget, how many evaluations and how muc
 does each stage take, how many grasps are validated, how many reproduce, how robust are they,
 and what share of the total is export?
 
-Usage: python -m benchmarks.dataset_cost runs/kuka_wsg50/power_drill [more run dirs]
-Output: one JSON object per run directory, then a Markdown table.
+Usage: python -m benchmarks.dataset_cost runs/kuka_wsg50/power_drill [more run dirs] [--out DIR]
+Output: ``<robot>__<object>.json`` per run directory and ``table.md`` (the Markdown table of
+every run directory given) in DIR (default benchmarks/results/dataset_cost/); both are printed
+too.
 """
 
 from __future__ import annotations
@@ -14,8 +16,12 @@ import argparse
 import json
 from pathlib import Path
 
+from pipeline.core import compat
 from pipeline.core.rundir import RunDir
+from pipeline.util.atomic import write_json, write_text
+from pipeline.util.paths import REPO_ROOT
 
+OUT = REPO_ROOT / "benchmarks" / "results" / "dataset_cost"
 STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 
 
@@ -37,6 +43,8 @@ def cost(run_dir: Path) -> dict:
     return {"run_dir": str(run_dir), "robot": manifests["generate"]["config"]["robot"],
             "object": manifests["generate"]["config"]["object"],
             "method": manifests["generate"]["config"]["method"],
+            "evaluation_version": compat.evaluation_settings(
+                manifests["generate"]["config"])["evaluation_version"],
             "evaluations": evaluations, "evaluations_total": sum(evaluations.values()),
             "wall_seconds": wall, "wall_seconds_total": total,
             "validated_grasps": manifests["export"]["outputs"]["demos"],
@@ -45,22 +53,30 @@ def cost(run_dir: Path) -> dict:
             "robustness_trials": trials, "export_share": wall["export"] / total}
 
 
+def table(rows: list[dict]) -> str:
+    lines = ["| domain | evaluations (difficulty + generate + replay) | wall | validated grasps | "
+             "reproduction | mean robustness | export share |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e = r["evaluations"]
+        lines.append(f"| {r['robot']} / {r['object']} | {r['evaluations_total']} "
+                     f"({e['difficulty']} + {e['generate']} + {e['replay']}) | "
+                     f"{r['wall_seconds_total'] / 60:.1f} min | {r['validated_grasps']} | "
+                     f"{r['reproduction_rate']:.1%} | {r['mean_robustness']:.2f} "
+                     f"({r['robustness_trials']} trials) | {r['export_share']:.2%} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", type=Path, nargs="+")
-    rows = [cost(d) for d in parser.parse_args().run_dirs]
+    parser.add_argument("--out", type=Path, default=OUT, help="results folder")
+    args = parser.parse_args()
+    rows = [cost(d) for d in args.run_dirs]
     for row in rows:
+        write_json(args.out / f"{row['robot']}__{row['object']}.json", row)
         print(json.dumps(row))
-    print("\n| domain | evaluations (difficulty + generate + replay) | wall | validated grasps | "
-          "reproduction | mean robustness | export share |")
-    print("|---|---|---|---|---|---|---|")
-    for r in rows:
-        e = r["evaluations"]
-        print(f"| {r['robot']} / {r['object']} | {r['evaluations_total']} ({e['difficulty']} + "
-              f"{e['generate']} + {e['replay']}) | {r['wall_seconds_total'] / 60:.1f} min | "
-              f"{r['validated_grasps']} | {r['reproduction_rate']:.1%} | "
-              f"{r['mean_robustness']:.2f} ({r['robustness_trials']} trials) | "
-              f"{r['export_share']:.2%} |")
+    write_text(args.out / "table.md", table(rows))
+    print("\n" + table(rows), end="")
 
 
 if __name__ == "__main__":

@@ -10,14 +10,20 @@ from pipeline.util.errors import UserError
 
 #: What each protocol sets when its flags are not given. ``paper`` is the paper's protocol
 #: exactly (compare and the paper study use it); ``fast`` is the dataset default, measured in
-#: benchmarks/throughput.py: search screens at reduced fidelity, replay validates every grasp
-#: at full fidelity before it ships.
+#: benchmarks/throughput.py and benchmarks/heldout.py: the paper's physics with outcome stops
+#: in search (the 20-iteration screen kept 9 of the banana's 23 grasps), the grasp prior and
+#: the hand closing at waypoint 2 when untouched (``pipeline.seeding.antipodal``), replay
+#: validating every grasp at full fidelity before it ships.
 PROTOCOLS = {
     "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
-              "success_sigma": None, "fill": "elites"},
-    "fast": {"fidelity": "fast", "robustness_trials": 3, "prior": "object",
-             "success_sigma": 0.1, "fill": "fresh"},
+              "success_sigma": None, "fill": "elites", "closing": "touch"},
+    "fast": {"fidelity": "outcome", "robustness_trials": 3, "prior": "grasp",
+             "success_sigma": 0.1, "fill": "fresh", "closing": "waypoint"},
 }
+#: The fast protocol for a robot whose YAML describes no parallel gripper (no ``grasp:``
+#: block, e.g. kuka_allegro): the object prior and the palmar reflex alone, as measured on
+#: both Kukas before the grasp prior existed.
+UNDESCRIBED_GRIPPER = {"prior": "object", "closing": "touch"}
 DEFAULT_PROTOCOL = "fast"
 MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
 
@@ -36,6 +42,8 @@ def protocol_settings(protocol: str, robot: str | None) -> dict:
         cfg = robot_config.load_robot_config(robot)
     except UserError:
         return settings  # the stage reports the unknown robot itself
+    if not cfg.raw.get("grasp"):
+        settings.update(UNDESCRIBED_GRIPPER)
     overrides = cfg.raw.get("fast_protocol") or {}
     unknown = sorted(set(overrides) - set(settings))
     if unknown:
@@ -48,6 +56,12 @@ def fidelity_settings(value: Fidelity) -> dict:
     """What a manifest records of the fidelity: nothing at full fidelity, so runs of the
     paper's protocol keep the settings (and config hashes) they had before fidelity existed."""
     return {} if value == FULL else {"fidelity": value.to_dict()}
+
+
+def closing_settings(closing: str) -> dict:
+    """What a manifest records of the closing rule: nothing for the paper's (the palmar reflex
+    alone), so older runs keep their settings and config hashes."""
+    return {} if closing == "touch" else {"closing": closing}
 
 
 def check_count(flag: str, value: int) -> int:

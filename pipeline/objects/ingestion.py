@@ -33,6 +33,9 @@ class IngestConfig:
     mass: float | None = None
     density: float | None = None
     vhacd_resolution: int = DecompositionParams.resolution
+    #: search even when the robot's hand cannot hold the object (not a setting: it changes
+    #: nothing ingest writes)
+    force_search: bool = False
 
 
 def ingest(config: IngestConfig, *, force: bool = False, log=print) -> dict:

@@ -1,5 +1,6 @@
-"""The search's fresh genomes beyond the paper, as generate configures them: ``--prior`` (uniform
-or the object prior of ``pipeline.seeding.priors``) and ``--init-from`` (another run's successes,
+"""The search's fresh genomes beyond the paper, as generate configures them: ``--prior`` (uniform,
+the object prior of ``pipeline.seeding.priors`` or the grasp prior of
+``pipeline.seeding.antipodal``) and ``--init-from`` (another run's successes,
 ``pipeline.seeding.genome_tables``), turned into the ``Seeding`` a method draws from."""
 
 from __future__ import annotations
@@ -7,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from pipeline.qd.variation import Seeding
+from pipeline.seeding.antipodal import grasp_prior, grasp_prior_settings
 from pipeline.seeding.genome_tables import InitFrom, read_init_from
 from pipeline.seeding.priors import (
     PRIORS,
@@ -35,8 +37,13 @@ def seeding_settings(prior: str, init_from: InitFrom | None,
                      cfg: RobotConfig | None = None) -> dict:
     """What generate records of them (``uniform`` and None: the paper's); the object prior's
     layout is ``cfg``'s (``pipeline.seeding.priors.approach_params``; None: the default layout)."""
-    layout = ApproachParams() if cfg is None else approach_params(cfg)
-    return {"prior": "uniform" if prior == "uniform" else prior_settings(layout),
+    if prior == "grasp":
+        recorded = grasp_prior_settings()
+    elif prior == "object":
+        recorded = prior_settings(ApproachParams() if cfg is None else approach_params(cfg))
+    else:
+        recorded = "uniform"
+    return {"prior": recorded,
             "init_from": None if init_from is None else init_from.settings()}
 
 
@@ -49,7 +56,8 @@ def make_seeding(prior: str, init_from: InitFrom | None, cfg: RobotConfig, manif
     Raises:
         UserError: the object prior cannot be built for this robot and object.
     """
-    sampler = object_prior(manifest, cfg) if prior == "object" else None
+    sampler = {"object": object_prior, "grasp": grasp_prior}.get(prior)
+    sampler = None if sampler is None else sampler(manifest, cfg)
     initial = None
     if init_from is not None:
         initial = init_from.initial(initial_population, seed)

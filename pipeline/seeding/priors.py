@@ -45,7 +45,8 @@ from pipeline.sim.robot_config import RobotConfig
 from pipeline.sim.scene import object_rest_position
 from pipeline.util.errors import UserError
 
-PRIORS = ("uniform", "object")  #: uniform: the paper's genomes; object: this module's
+#: uniform: the paper's genomes; object: this module's; grasp: ``pipeline.seeding.antipodal``
+PRIORS = ("uniform", "object", "grasp")
 CANDIDATES = 4000  #: surface points sampled once per object (area-weighted, seed 0)
 CLEARANCES = (0.005, 0.02, 0.05, 0.1)  #: m along the normal that must be outside the object
 

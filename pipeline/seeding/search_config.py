@@ -7,7 +7,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from pipeline.core.protocols import check_count, check_seed, fidelity_settings
+from pipeline.core.protocols import (
+    check_count,
+    check_seed,
+    closing_settings,
+    fidelity_settings,
+)
 from pipeline.core.stage import Execution
 from pipeline.qd.methods import MethodParams, check_options
 from pipeline.seeding.genome_tables import InitFrom
@@ -30,8 +35,10 @@ class GenerateConfig:
     extend: bool = False  #: continue a finished run to a larger budget
     fidelity: Fidelity = FULL  #: of the search's evaluations (the protocol's)
     execution: Execution = field(default=Execution(), compare=False)
-    #: fresh genomes: uniform (the paper) or object (pipeline.seeding.priors)
+    #: fresh genomes: uniform (the paper), object (pipeline.seeding.priors) or grasp
+    #: (pipeline.seeding.antipodal)
     prior: str = "uniform"
+    closing: str = "touch"  #: what closes the hand (``pipeline.sim.evaluation.CLOSINGS``)
     #: another run's successes opening the initial population (its hash is in the settings)
     init_from: InitFrom | None = field(default=None, compare=False)
 
@@ -70,4 +77,5 @@ def search_settings(config: GenerateConfig) -> dict:
     return {"robot": config.robot, "object": config.object, "method": config.method,
             "budget": config.budget, "seed": config.seed, "params": vars(config.params),
             **seeding_settings(config.prior, config.init_from, load_robot_config(config.robot)),
-            "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity)}
+            "evaluation_version": EVALUATION_VERSION, **fidelity_settings(config.fidelity),
+            **closing_settings(config.closing)}

@@ -12,6 +12,7 @@ from urllib.parse import urlsplit
 from pipeline.core.executors import EXECUTORS
 from pipeline.core.protocols import DEFAULT_PROTOCOL, PROTOCOLS, protocol_settings
 from pipeline.core.stage import Execution
+from pipeline.sim.evaluation import CLOSINGS
 from pipeline.sim.fidelity import FIDELITIES, Fidelity, fidelity
 from pipeline.util.errors import UserError
 
@@ -39,6 +40,12 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                             "that change no result), outcome (touched rollouts also end once "
                             "success is impossible) or fast (outcome with 20 solver iterations "
                             "instead of 50); default: the protocol's")
+    group.add_argument("--closing", choices=CLOSINGS, default=None,
+                       help="what closes the hand: touch (the palmar reflex alone, the paper) "
+                            "or waypoint (also, untouched, when the plan reaches waypoint 2: "
+                            "open fingers that straddle a low object pinch it); default: the "
+                            "protocol's, waypoint for fast where the robot YAML has a grasp: "
+                            "block")
 
 
 def protocol_option(args: argparse.Namespace, name: str):
@@ -48,6 +55,11 @@ def protocol_option(args: argparse.Namespace, name: str):
     if value is not None:
         return value
     return protocol_settings(args.protocol, getattr(args, "robot", None))[name]
+
+
+def protocol_closing(args: argparse.Namespace) -> str:
+    """What closes the hand: ``--closing``, else the protocol's for the robot."""
+    return protocol_option(args, "closing")
 
 
 def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
@@ -61,8 +73,11 @@ def add_search_arguments(group) -> None:
     from pipeline.seeding.priors import PRIORS
 
     group.add_argument("--prior", choices=PRIORS, default=None,
-                       help="fresh genomes: uniform (the paper) or object, approaches to the "
-                            "object's surface (default: the protocol's, object for fast)")
+                       help="fresh genomes: uniform (the paper), object (approaches along the "
+                            "surface normal) or grasp (antipodal pinches that fit the "
+                            "gripper's opening, from the robot YAML's grasp: block); default: "
+                            "the protocol's, for fast grasp where the robot has that block, "
+                            "else object")
     group.add_argument("--init-from", default=None, metavar="RUN_DIR_OR_CSV",
                        help="open the initial population with another run's successes (its "
                             "generate/successes.csv), same robot")

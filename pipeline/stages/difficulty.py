@@ -11,7 +11,12 @@ import numpy as np
 from pipeline.core import compat
 from pipeline.core.chunks import evaluate_in_chunks
 from pipeline.core.executors import EvaluateTask
-from pipeline.core.protocols import check_count, check_seed, fidelity_settings
+from pipeline.core.protocols import (
+    check_count,
+    check_seed,
+    closing_settings,
+    fidelity_settings,
+)
 from pipeline.core.resume import Progress
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
@@ -26,6 +31,7 @@ from pipeline.stages.arguments import (
     add_executor_arguments,
     add_protocol_arguments,
     execution,
+    protocol_closing,
     protocol_fidelity,
 )
 from pipeline.util.atomic import write_json
@@ -42,6 +48,7 @@ class DifficultyConfig:
     seed: int = 0
     execution: Execution = Execution()
     fidelity: Fidelity = FULL  #: of the evaluations (the protocol's)
+    closing: str = "touch"  #: what closes the hand (the protocol's)
 
 
 class Difficulty(Stage):
@@ -61,12 +68,14 @@ class Difficulty(Stage):
 
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
         return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
-                                check_seed(args.seed), execution(args), protocol_fidelity(args))
+                                check_seed(args.seed), execution(args), protocol_fidelity(args),
+                                protocol_closing(args))
 
     def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
         return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
                 "seed": config.seed, "evaluation_version": EVALUATION_VERSION,
-                **fidelity_settings(config.fidelity), **robot_identity(config.robot)}
+                **fidelity_settings(config.fidelity), **closing_settings(config.closing),
+                **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
         return compat.evaluation_settings(settings)
@@ -102,7 +111,7 @@ class Difficulty(Stage):
                     "successes": counts["successes"]}
 
         evaluate_in_chunks(config.execution, EvaluateTask(config.robot, manifest,
-                                                          config.fidelity),
+                                                          config.fidelity, config.closing),
                            genomes, done=counts["done"], size=BATCH, after=count,
                            desc="difficulty")
         result = _ratios(config, manifest["name"], counts)

@@ -27,6 +27,7 @@ from pipeline.stages.arguments import (
     add_protocol_arguments,
     add_search_arguments,
     execution,
+    protocol_closing,
     protocol_fidelity,
     search_options,
 )
@@ -68,7 +69,8 @@ class Generate(Stage):
                                search["success_sigma"], search["fill"], args.init_from,
                                prior=search["prior"],
                                checkpoint_every=args.checkpoint_every, extend=args.extend,
-                               execution=execution(args), fidelity=protocol_fidelity(args))
+                               execution=execution(args), fidelity=protocol_fidelity(args),
+                               closing=protocol_closing(args))
 
     def settings(self, config: GenerateConfig, run: RunDir) -> dict:
         # The robot's content is an input: checkpoints are keyed by the search's settings
@@ -107,7 +109,7 @@ class Generate(Stage):
                                config.params.initial_population, config.seed, context.log)
         method = make_method(config.method, cfg, config.seed, config.params, seeding)
         state = self._state(config, context, method)
-        task = EvaluateTask(config.robot, manifest, config.fidelity)
+        task = EvaluateTask(config.robot, manifest, config.fidelity, config.closing)
         with evaluating(config.execution, task, total=config.budget, done=state.evaluations,
                         desc=config.method) as (executor, bar):
             def progress(s, rate: float) -> None:

@@ -12,7 +12,9 @@ from pipeline.core.stage import Stage, StageContext
 from pipeline.objects.assets import FORMAT
 from pipeline.objects.catalogue import file_sha256
 from pipeline.objects.ingestion import IngestConfig, asset_identity, ingest
+from pipeline.seeding.graspability import why_ungraspable
 from pipeline.sim.robot_check import robot_identity
+from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.atomic import write_json
 from pipeline.util.errors import UserError
 
@@ -37,6 +39,10 @@ class Ingest(Stage):
                            help="V-HACD voxel resolution (default %(default)s; 1000000 "
                                 "reproduces the paper's decompositions, slower to ingest and "
                                 "to simulate)")
+        group.add_argument("--force-search", action="store_true",
+                           help="go on to search even when the object is too heavy, too wide "
+                                "or out of reach for the robot's hand (ingest refuses it "
+                                "otherwise, before any search, with the measured numbers)")
 
     def configure(self, args: argparse.Namespace) -> IngestConfig:
         for flag, value in (("--scale", args.scale), ("--mass", args.mass),
@@ -49,7 +55,7 @@ class Ingest(Stage):
             raise UserError(f"--vhacd-resolution must be between {low:,} and {high:,} (V-HACD's "
                             f"range), got {args.vhacd_resolution:,}")
         return IngestConfig(args.robot, args.object, args.scale, args.mass, args.density,
-                            args.vhacd_resolution)
+                            args.vhacd_resolution, args.force_search)
 
     def settings(self, config: IngestConfig, run: RunDir) -> dict:
         source = Path(config.object)
@@ -81,6 +87,11 @@ class Ingest(Stage):
 
     def run(self, config: IngestConfig, context: StageContext) -> dict:
         manifest = ingest(config, force=context.forced(self.name), log=context.log)
+        reason = why_ungraspable(manifest, load_robot_config(config.robot))
+        if reason is not None and not config.force_search:
+            raise UserError(f"{reason}; nothing was searched (--force-search searches anyway)")
+        if reason is not None:
+            context.log(f"ingest: {reason}; searching anyway (--force-search)")
         path = context.run.ingest.object
         write_json(path, manifest)
         return {"object": str(path), "name": manifest["name"],

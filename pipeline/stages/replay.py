@@ -11,7 +11,7 @@ from pathlib import Path
 
 from pipeline.core import compat
 from pipeline.core.chunks import evaluate_in_chunks
-from pipeline.core.protocols import PROTOCOLS
+from pipeline.core.protocols import PROTOCOLS, closing_settings
 from pipeline.core.resume import Progress
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
@@ -27,7 +27,7 @@ from pipeline.stages.arguments import (
     protocol_option,
 )
 from pipeline.util.atomic import write_json
-from pipeline.validation.candidates import GRASPS, replay_candidates, screen_verdict
+from pipeline.validation.candidates import GRASPS, replay_candidates, screen_verdict, search_closing
 from pipeline.validation.grasps_file import append_chunk, merge_chunks, open_partial
 from pipeline.validation.poses import DEFAULT_REGION, PoseOptions, pose_options
 from pipeline.validation.validate import ReplayTask, RobustnessOptions, robustness_options
@@ -90,7 +90,8 @@ class Replay(Stage):
         ours = {"robot": config.robot, "object": config.object,
                 "robustness": vars(config.robustness),
                 "success_archive_sha256": file_sha256(source) if source.exists() else None,
-                "evaluation_version": EVALUATION_VERSION, **robot_identity(config.robot)}
+                "evaluation_version": EVALUATION_VERSION, **robot_identity(config.robot),
+                **closing_settings(search_closing(run))}
         if config.poses.count:  # without poses, the settings read as before they existed
             ours["poses"] = {"count": config.poses.count, "seed": config.poses.seed,
                              "region": vars(config.poses.region)}
@@ -113,7 +114,7 @@ class Replay(Stage):
         progress = Progress(run.replay.progress, digest)
         folder = run.replay.chunks
         state = open_partial(folder, progress, context.forced(self.name), log, run.replay.partial)
-        state = _replay(folder, state, progress, items, config, manifest, log)
+        state = _replay(folder, state, progress, items, config, manifest, search_closing(run), log)
         attrs = {"robot": config.robot, "object": manifest["name"],
                  "cameras": ",".join(options.cameras)}
         summary = merge_chunks(folder, state, run.replay.grasps, attrs, config)
@@ -132,12 +133,12 @@ class Replay(Stage):
 
 
 def _replay(folder: Path, state: dict, progress: Progress, items: list, config: ReplayConfig,
-            manifest: dict, log) -> dict:
-    """Replay the items not yet in ``folder``'s chunk files, chunk by chunk, each committed as
-    it comes; returns the final progress."""
+            manifest: dict, closing: str, log) -> dict:
+    """Replay the items not yet in ``folder``'s chunk files under the search's ``closing``
+    rule, chunk by chunk, each committed as it comes; returns the final progress."""
     if state["done"]:
         log(f"replay: resuming at {state['done']}/{len(items)} grasps")
-    task = ReplayTask(config.robot, manifest, config.robustness, config.poses)
+    task = ReplayTask(config.robot, manifest, config.robustness, config.poses, closing)
 
     def commit(_, records) -> None:
         nonlocal state

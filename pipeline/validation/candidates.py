@@ -71,6 +71,13 @@ def replay_candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarr
     return items
 
 
+def search_closing(run: RunDir) -> str:
+    """What closed the hand in the search's evaluations (``pipeline.sim.evaluation.CLOSINGS``):
+    replay validates every grasp under the same rule."""
+    return ((read_manifest(run, "generate") or {}).get("config", {}).get("closing")
+            or "touch")
+
+
 def screen_verdict(run: RunDir, summary: dict) -> str | None:
     """What the replay's ``summary`` says of the search: how many successes of a reduced-fidelity
     screen did not hold at full fidelity, or a warning that a full-fidelity search's successes

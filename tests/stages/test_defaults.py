@@ -22,7 +22,7 @@ from pipeline.validation.validate import RobustnessOptions
 #: flag dest → the config default it must equal
 CONFIG_DEFAULTS = {
     "scale": IngestConfig.scale, "mass": IngestConfig.mass, "density": IngestConfig.density,
-    "vhacd_resolution": IngestConfig.vhacd_resolution,
+    "vhacd_resolution": IngestConfig.vhacd_resolution, "force_search": IngestConfig.force_search,
     "n_ed": DifficultyConfig.n_ed, "seed": GenerateConfig.seed,
     "method": GenerateConfig.method, "budget": GenerateConfig.budget,
     "checkpoint_every": GenerateConfig.checkpoint_every, "extend": GenerateConfig.extend,
@@ -36,6 +36,7 @@ CONFIG_DEFAULTS = {
 #: flags whose default is the protocol's (None: decided per protocol and robot) or a choice
 #: that no config holds as such (a path, a camera list, the protocol's name)
 NOT_CONFIG = {"help", "robot", "object", "run_dir", "force", "protocol", "fidelity", "prior",
+              "closing",
               "success_sigma", "fill", "robustness_trials", "init_from", "cameras",
               "pose_region", "dataset_dir"}
 STAGE_COMMANDS = ("ingest", "difficulty", "generate", "replay", "export", "dataset")

@@ -18,9 +18,10 @@ def _settings(stage, argv: list[str], tmp_path) -> dict:
 
 @pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
 def test_paper_protocol_records_what_runs_before_fidelity_recorded(stage, tmp_path):
-    # Runs of the paper's protocol keep their settings (and config hashes): no fidelity key.
+    # Runs of the paper's protocol keep their settings (and config hashes): no fidelity key,
+    # no closing key (the palmar reflex alone).
     paper = _settings(stage, ["--protocol", "paper"], tmp_path)
-    assert "fidelity" not in paper
+    assert "fidelity" not in paper and "closing" not in paper
     assert "fidelity" not in _settings(stage, ["--protocol", "fast", "--fidelity", "full"],
                                        tmp_path)
 
@@ -29,8 +30,20 @@ def test_paper_protocol_records_what_runs_before_fidelity_recorded(stage, tmp_pa
 def test_fast_protocol_is_the_default_and_records_its_fidelity(stage, tmp_path):
     default = _settings(stage, [], tmp_path)
     assert default == _settings(stage, ["--protocol", "fast"], tmp_path)
-    assert default["fidelity"] == fidelity("fast").to_dict()
-    assert default["fidelity"]["solver_iterations"] < FULL_SOLVER_ITERATIONS
+    # the paper's physics, outcome stops, and the hand closing at waypoint 2 when untouched
+    assert default["fidelity"] == fidelity("outcome").to_dict()
+    assert default["fidelity"]["solver_iterations"] == FULL_SOLVER_ITERATIONS
+    assert default["closing"] == "waypoint"
+    screen = _settings(stage, ["--fidelity", "fast", "--closing", "touch"], tmp_path)
+    assert screen["fidelity"]["solver_iterations"] < FULL_SOLVER_ITERATIONS
+    assert "closing" not in screen
+
+
+@pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
+def test_a_robot_without_a_described_gripper_keeps_the_touch_rule(stage, tmp_path):
+    allegro = _settings(stage, ["--robot", "kuka_allegro"], tmp_path)
+    assert "closing" not in allegro
+    assert allegro["fidelity"] == fidelity("outcome").to_dict()
 
 
 def test_robustness_trials_follow_the_protocol_unless_given():
@@ -48,7 +61,9 @@ def test_robustness_trials_follow_the_protocol_unless_given():
 def test_search_options_follow_the_protocol_where_the_method_uses_them(tmp_path):
     paper = _settings(Generate(), ["--protocol", "paper"], tmp_path)
     fast = _settings(Generate(), [], tmp_path)
-    assert paper.get("prior", "uniform") == "uniform" and fast["prior"]["kind"] == "object"
+    assert paper.get("prior", "uniform") == "uniform" and fast["prior"]["kind"] == "grasp"
+    allegro = _settings(Generate(), ["--robot", "kuka_allegro"], tmp_path)
+    assert allegro["prior"]["kind"] == "object"  # no grasp: block in its YAML
     assert fast["params"]["fill"] == "fresh" and fast["params"]["success_sigma"] == 0.1
     # A CMA method keeps its own start and fills no batch: the fast protocol asks for neither.
     cma = _settings(Generate(), ["--method", "cma_me"], tmp_path)
@@ -85,16 +100,24 @@ def test_a_world_simulates_at_its_fidelity_after_every_reset(name, ingested):
             world.reset()
 
 
-def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_path):
-    # kuka_allegro's fast_protocol block: the search at the paper's physics (outcome stops).
-    allegro = _settings(Generate(), ["--robot", "kuka_allegro"], tmp_path)
-    assert allegro["fidelity"] == fidelity("outcome").to_dict()
-    assert allegro["prior"]["kind"] == "object"  # the rest of the fast protocol stays
+def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_path,
+                                                                          monkeypatch):
+    from pipeline.sim import robot_config
+
+    real = robot_config.load_robot_config
+
+    def screened(name):  # a robot whose YAML measured the 20-iteration screen to pay
+        cfg = real(name)
+        cfg.raw["fast_protocol"] = {"fidelity": "fast"}
+        return cfg
+
+    monkeypatch.setattr(robot_config, "load_robot_config", screened)
     wsg50 = _settings(Generate(), ["--robot", "kuka_wsg50"], tmp_path)
     assert wsg50["fidelity"] == fidelity("fast").to_dict()
-    given = _settings(Generate(), ["--robot", "kuka_allegro", "--fidelity", "fast"], tmp_path)
-    assert given["fidelity"] == fidelity("fast").to_dict()
-    paper = _settings(Difficulty(), ["--robot", "kuka_allegro", "--protocol", "paper"], tmp_path)
+    assert wsg50["prior"]["kind"] == "grasp"  # the rest of the fast protocol stays
+    given = _settings(Generate(), ["--robot", "kuka_wsg50", "--fidelity", "outcome"], tmp_path)
+    assert given["fidelity"] == fidelity("outcome").to_dict()
+    paper = _settings(Difficulty(), ["--robot", "kuka_wsg50", "--protocol", "paper"], tmp_path)
     assert "fidelity" not in paper
 
 

@@ -40,9 +40,9 @@ from pipeline.util.paths import REPO_ROOT
 #: flat fruit, flat tool, small box, tall bottle, the paper's drill
 TUNING = ("banana", "hammer", "rubiks_cube", "mustard_bottle", "power_drill")
 #: never looked at before this benchmark: flat, long, round, small, boxy, with handles
-HELDOUT = ("knife", "large_marker", "scissors", "medium_clamp", "sponge", "tuna_fish_can",
-           "apple", "lemon", "foam_brick", "tomato_soup_can", "bleach_cleanser",
-           "windex_bottle")
+#: (in this order: the first few already span the classes)
+HELDOUT = ("knife", "tuna_fish_can", "apple", "foam_brick", "large_marker", "tomato_soup_can",
+           "sponge", "scissors", "medium_clamp", "lemon", "bleach_cleanser", "windex_bottle")
 OUT = REPO_ROOT / "benchmarks" / "results" / "heldout"
 WORK = REPO_ROOT / "runs" / "heldout"
 REFUSED = 2  #: the command's exit code for a refusal (one ``error:`` line)

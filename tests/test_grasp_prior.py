@@ -103,8 +103,14 @@ def test_a_holdable_object_has_no_reason(banana):
 
 def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
     wide = why_ungraspable(_box(tmp_path, (0.25, 0.25, 0.25)), WSG50)
-    assert "wider than kuka_wsg50's opening in every direction" in wide
-    assert "its narrowest pinch (two opposite faces) is 25.0 cm" in wide
+    assert "is wider than the opening in every direction: its narrowest pinch (two opposite " \
+           "faces) is 25.0 cm, the fingers take 2.5-18.0 cm (kuka_wsg50)" in wide
+    thin = why_ungraspable(_box(tmp_path, (0.015, 0.015, 0.015)), WSG50)
+    assert "is too thin to pinch: its widest pinch (two opposite faces) is 1.5 cm, the " \
+           "closed fingers stay 2.5 cm apart (kuka_wsg50)" in thin
+    long = why_ungraspable(_box(tmp_path, (0.3, 0.01, 0.01)), WSG50)
+    assert "has no pinch between 2.5 and 18.0 cm: its pinches are 1.0 cm or less and 30.0 cm " \
+           "or more (kuka_wsg50)" in long
     heavy = ingest_object(str(meshes.box(tmp_path, (0.05, 0.05, 0.06), name="heavy.stl")),
                           mass=40.0, robot=WSG50, log=lambda *a: None)
     assert "weighs 40.00 kg" in why_ungraspable(heavy, WSG50)

@@ -44,10 +44,7 @@ def why_ungraspable(manifest: dict, cfg: RobotConfig,
     low, high = gripper.min_opening, gripper.max_opening - params.margin
     fit = (widths >= low) & (widths <= high)
     if not fit.any():
-        narrowest = f"{widths.min() * 100:.1f} cm" if len(widths) else "none found"
-        return (f"{name} is wider than {cfg.name}'s opening in every direction: its narrowest "
-                f"pinch (two opposite faces) is {narrowest}, the fingers take "
-                f"{low * 100:.1f}-{high * 100:.1f} cm")
+        return f"{name} {_misfit(widths, low, high)} ({cfg.name})"
     prior = GraspPrior(cfg, gripper, mids[fit], axes[fit], params)
     rng = np.random.default_rng(0)
     laid_out = 0
@@ -65,3 +62,19 @@ def why_ungraspable(manifest: dict, cfg: RobotConfig,
                 f"{np.round(cfg.workspace.high, 2).tolist()} m)")
     return (f"{name} is out of {cfg.name}'s reach: the arm arrives at none of {laid_out} "
             f"pinches of it (within 2 cm, pipeline.sim.reach)")
+
+
+def _misfit(widths: np.ndarray, low: float, high: float) -> str:
+    """Why no antipodal pair of these ``widths`` (m) fits between ``low`` and ``high``."""
+    take = f"the fingers take {low * 100:.1f}-{high * 100:.1f} cm"
+    if not len(widths):
+        return f"has no two opposite faces to pinch ({take})"
+    if widths.max() < low:
+        return (f"is too thin to pinch: its widest pinch (two opposite faces) is "
+                f"{widths.max() * 100:.1f} cm, the closed fingers stay {low * 100:.1f} cm apart")
+    if widths.min() > high:
+        return (f"is wider than the opening in every direction: its narrowest pinch (two "
+                f"opposite faces) is {widths.min() * 100:.1f} cm, {take}")
+    thin, wide = widths[widths < low].max(), widths[widths > high].min()
+    return (f"has no pinch between {low * 100:.1f} and {high * 100:.1f} cm: its pinches are "
+            f"{thin * 100:.1f} cm or less and {wide * 100:.1f} cm or more")

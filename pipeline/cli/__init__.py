@@ -12,6 +12,7 @@ import sys
 import threading
 from pathlib import Path
 
+from pipeline.sim.fidelity import CLOSINGS
 from pipeline.util.errors import UserError
 
 INTERRUPTED = 130  #: exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shells report it)
@@ -85,6 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
                                "first gene is negative")
     evaluate.add_argument("--schedule", choices=("interpolate", "piecewise"),
                           default="interpolate", help="waypoint schedule (default %(default)s)")
+    evaluate.add_argument("--closing", choices=CLOSINGS, default="touch",
+                          help="what closes the hand: touch (the palmar reflex alone, the "
+                               "paper's; default) or waypoint (the fast protocol's: also at "
+                               "waypoint 2 untouched); a run's genome replays under its own "
+                               "(generate's manifest records closing when not touch)")
     add_compare_parser(sub, _common)
     add_policy_parser(sub, _common)
     sub.add_parser("objects", help="list the object catalogue",
@@ -204,7 +210,7 @@ def cmd_evaluate(args) -> None:
     config = _registry()[1]["ingest"].configure(args)
     asset = asset_from_manifest(ingest(config, log=lambda *a: None))
     with World(cfg, asset) as world:
-        result = evaluate(world, genome, schedule=args.schedule)
+        result = evaluate(world, genome, schedule=args.schedule, closing=args.closing)
     print(json.dumps(result.to_dict(), indent=2))
 
 

@@ -12,7 +12,7 @@ workspace box. The layout: waypoint 1 backed off ``far`` along the approach, way
 robot's pinch point (``grasp.centre`` of its YAML, where closing fingers meet) on the pair's
 midpoint (give or take ``depth_spread`` along the approach), waypoint 3 that lifted ``lift``.
 
-It is meant for the ``waypoint`` closing rule (``pipeline.sim.evaluation.CLOSINGS``): the V of
+It is meant for the ``waypoint`` closing rule (``pipeline.sim.fidelity.CLOSINGS``): the V of
 open fingers straddles a low object without touching it, and the hand closes at waypoint 2.
 
 The robot's YAML describes the gripper in its IK link's frame (``grasp:`` block): ``centre``,

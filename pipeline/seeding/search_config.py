@@ -38,7 +38,7 @@ class GenerateConfig:
     #: fresh genomes: uniform (the paper), object (pipeline.seeding.priors) or grasp
     #: (pipeline.seeding.antipodal)
     prior: str = "uniform"
-    closing: str = "touch"  #: what closes the hand (``pipeline.sim.evaluation.CLOSINGS``)
+    closing: str = "touch"  #: what closes the hand (``pipeline.sim.fidelity.CLOSINGS``)
     #: another run's successes opening the initial population (its hash is in the settings)
     init_from: InitFrom | None = field(default=None, compare=False)
 

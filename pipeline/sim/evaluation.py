@@ -18,13 +18,14 @@ from pipeline.sim import checks, motors
 from pipeline.sim.bullet import pb
 from pipeline.sim.checks import PlausibilityLimits
 from pipeline.sim.controller import Plan, decode
+from pipeline.sim.fidelity import CLOSINGS
 from pipeline.sim.fitness import GraspStability, energy_score, fitness
 from pipeline.sim.recording import Recorder
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 from pipeline.sim.scene import Perturbation, World
 from pipeline.sim.stopping import STOPPING, NoTouch, success_impossible
 
-__all__ = ["EvalResult", "PlausibilityLimits", "Rollout", "evaluate"]
+__all__ = ["CLOSINGS", "EvalResult", "PlausibilityLimits", "Rollout", "evaluate"]
 
 SUCCESS_WINDOW = 10  #: N_g: control steps at the end of the episode that must all hold the grasp
 HOLD_CONTROL_STEPS = int(SIM_HZ / SIM_STEPS_PER_CONTROL)  #: 1 s extra hold, arm still (ref 24)
@@ -34,12 +35,6 @@ CLOSE_TOUCH_FACTOR = 2  #: (ref) contact must come back within 2× the hold afte
 #: 24 Hz actions replay it exactly), or at the very simulation step of the touch (the rule before
 #: 2026-12; ``benchmarks/reflex_timing.py`` compares the two).
 REFLEX_TIMINGS = ("control_step", "sim_step")
-#: What closes the hand: ``touch``, the palmar reflex alone (the paper: a rollout that never
-#: touches never closes); ``waypoint``, the reflex or, untouched, the plan reaching waypoint 2
-#: (the hand closes there and the arm holds as after a touch). A gripper whose open fingers
-#: straddle a low object without touching it (the WSG50's V over a banana) can grasp it only
-#: so: ``benchmarks/closing.py`` measures both.
-CLOSINGS = ("touch", "waypoint")
 #: Raised whenever a change gives some genome another result. Every stage that evaluates records
 #: it, so a run folder (or a kept study run) made by an older evaluation is never mixed with new
 #: results: 1 = the reflex at the touch's simulation step; 2 = on the next control step; 3 = the

@@ -14,6 +14,13 @@ from dataclasses import asdict, dataclass
 #: and the reference code's setting: neither changes it).
 FULL_SOLVER_ITERATIONS = 50
 STOPPING = ("exact", "outcome", "never")  #: the early-stop modes of ``pipeline.sim.stopping``
+#: What closes the hand in ``pipeline.sim.evaluation``'s rollouts: ``touch``, the palmar reflex
+#: alone (the paper: a rollout that never touches never closes); ``waypoint``, the reflex or,
+#: untouched, the plan reaching waypoint 2 (the hand closes there and the arm holds as after a
+#: touch). A gripper whose open fingers straddle a low object without touching it (the WSG50's
+#: V over a banana) can grasp it only so (``benchmarks/grasp_prior.py`` measures both). Here,
+#: with the other evaluation modes, so that the flags are built without importing pybullet.
+CLOSINGS = ("touch", "waypoint")
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,7 @@ from urllib.parse import urlsplit
 from pipeline.core.executors import EXECUTORS
 from pipeline.core.protocols import DEFAULT_PROTOCOL, PROTOCOLS, protocol_settings
 from pipeline.core.stage import Execution
-from pipeline.sim.evaluation import CLOSINGS
-from pipeline.sim.fidelity import FIDELITIES, Fidelity, fidelity
+from pipeline.sim.fidelity import CLOSINGS, FIDELITIES, Fidelity, fidelity
 from pipeline.util.errors import UserError
 
 

@@ -72,7 +72,7 @@ def replay_candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarr
 
 
 def search_closing(run: RunDir) -> str:
-    """What closed the hand in the search's evaluations (``pipeline.sim.evaluation.CLOSINGS``):
+    """What closed the hand in the search's evaluations (``pipeline.sim.fidelity.CLOSINGS``):
     replay validates every grasp under the same rule."""
     return ((read_manifest(run, "generate") or {}).get("config", {}).get("closing")
             or "touch")

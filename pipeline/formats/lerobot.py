@@ -95,6 +95,22 @@ def _write_splits(root: Path, parts: list[str]) -> None:
         {part: [i for i, p in enumerate(parts) if p == part] for part in ("train", "valid")}))
 
 
+def _order_stats(root: Path) -> None:
+    """Rewrite ``meta/stats.json`` with its features in ``info.json``'s order. lerobot merges
+    each episode's stats over a set of feature names, so with two episodes or more the file's
+    key order (its bytes, not its numbers) changed with each process's string hashing: two
+    identical exports differed (``tests/cli/test_kill_every_stage.py``)."""
+    from lerobot.datasets.utils import STATS_PATH, load_info, write_json
+
+    path = root / STATS_PATH
+    if not path.exists():
+        return
+    stats = json.loads(path.read_text())
+    rank = {name: i for i, name in enumerate(load_info(root)["features"])}
+    write_json({k: stats[k] for k in sorted(stats, key=lambda k: (rank.get(k, len(rank)), k))},
+               path)
+
+
 def _discard(dataset) -> None:
     """Forget what a failed dataset still holds. A full disk fails ``finalize`` with episode
     metadata unwritten, and lerobot's ``__del__`` writes it later, when the object is collected:
@@ -131,6 +147,7 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
         except BaseException:
             _discard(dataset)
             raise
+    _order_stats(root)
     pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)
     _write_splits(root, [r["split"] for r in rows])
     return len(rows)

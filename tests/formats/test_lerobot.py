@@ -67,3 +67,11 @@ def test_robomimic_frames_loader(episodes, tmp_path):
     loader = torch.utils.data.DataLoader(train, batch_size=16, shuffle=False)
     batch = next(iter(loader))
     assert batch["observation"].shape == (16, 1, 25) and batch["action"].dtype == torch.float32
+
+
+def test_stats_follow_the_features_order(lerobot_root):
+    # lerobot merges episode stats over a set: without this the bytes of stats.json changed
+    # with the process's string hashing, and two identical exports differed.
+    stats = json.loads((lerobot_root / "meta" / "stats.json").read_text())
+    features = json.loads((lerobot_root / "meta" / "info.json").read_text())["features"]
+    assert list(stats) == [k for k in features if k in stats]

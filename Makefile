@@ -34,7 +34,7 @@ $(STAMP): pyproject.toml requirements-nodeps.txt
 # Two pytest workers (pytest-xdist), one test file each at a time: the machine's 2 cores.
 TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=15
 
 # The inner loop: everything but the real-physics end-to-end tests (marked slow), about a minute.
 test-fast: $(STAMP)

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pipeline.seeding.priors import oriented_surface, outside
+from pipeline.seeding.priors import first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
 from pipeline.sim.reach import ArmReach
 from pipeline.sim.robot_config import RobotConfig
@@ -155,22 +155,16 @@ class GraspPrior:
                                                                    np.ndarray]:
         """(IK-link positions (n, 3, 3), quaternions (n, 3, 4), pair index (n,)) of ``n``
         pinches whose approach passes the table and box checks (drawn again until it does)."""
-        positions, quaternions, chosen = [], [], []
-        for _ in range(200):
+        def draw() -> tuple:
             k = rng.integers(0, len(self.midpoints), size=2 * n + 8)
             links, rot, fits = self.layout(rng, k)
             if self.params.reach:
                 fits &= self.reached(links, rot, fits)
-            positions.append(links[fits])
-            quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
-            chosen.append(k[fits])
-            if sum(len(c) for c in chosen) >= n:
-                break
-        else:
-            raise UserError(f"{self.cfg.name}: no pinch of the object fits its workspace box "
-                            f"above the table; use --prior object or uniform")
-        return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
-                np.concatenate(chosen)[:n])
+            return links, rot, fits, k
+
+        return first_fitting(n, 200, draw, f"{self.cfg.name}: no pinch of the object fits its "
+                                           f"workspace box above the table; use --prior "
+                                           f"object or uniform")
 
     def layout(self, rng: np.random.Generator, k: np.ndarray) -> tuple[np.ndarray, Rotation,
                                                                          np.ndarray]:

@@ -31,6 +31,7 @@ generator only picks among them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -168,6 +169,27 @@ def surface_candidates(manifest: dict, cfg: RobotConfig,
     return points[keep], normals[keep]
 
 
+def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
+                  refusal: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(IK-link positions (n, 3, 3), quaternions (n, 3, 4), candidate index (n,)) of the first
+    ``n`` laid-out grasps that fit, by rejection: each ``draw()`` gives (positions, rotations,
+    which fit, candidate indices) of a batch.
+
+    Raises:
+        UserError: ``refusal``, when ``rounds`` draws do not give ``n``.
+    """
+    positions, quaternions, chosen = [], [], []
+    for _ in range(rounds):
+        links, rot, fits, k = draw()
+        positions.append(links[fits])
+        quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
+        chosen.append(k[fits])
+        if sum(len(c) for c in chosen) >= n:
+            return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
+                    np.concatenate(chosen)[:n])
+    raise UserError(refusal)
+
+
 class ObjectPrior:
     """Genomes approaching the object's surface; call it as ``prior(rng, n)``.
 
@@ -194,23 +216,15 @@ class ObjectPrior:
         """(positions (n, 3, 3), quaternions (n, 3, 4), surface point index (n,)) of ``n``
         grasps, each inside the workspace box (candidates outside are drawn again; the lift
         stops at the box's top)."""
-        positions, quaternions, chosen = [], [], []
-        for _ in range(100):  # rejection rounds; almost every approach fits the box
+        def draw() -> tuple:
             k = rng.integers(0, len(self.points), size=2 * n + 8)
             n_out = self.normals[k]
             align = np.stack([Rotation.align_vectors([-v], [self.axis])[0].as_matrix()
                               for v in n_out])
-            links, rot, fits = self._layout(rng, k, n_out, Rotation.from_matrix(align))
-            positions.append(links[fits])
-            quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
-            chosen.append(k[fits])
-            if sum(len(c) for c in chosen) >= n:
-                break
-        else:
-            raise UserError(f"{self.cfg.name}: the object's approaches do not fit its "
-                            f"workspace box; use --prior uniform")
-        return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
-                np.concatenate(chosen)[:n])
+            return (*self._layout(rng, k, n_out, Rotation.from_matrix(align)), k)
+
+        return first_fitting(n, 100, draw, f"{self.cfg.name}: the object's approaches do not "
+                                           f"fit its workspace box; use --prior uniform")
 
     def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
                 align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:

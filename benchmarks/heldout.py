@@ -10,7 +10,8 @@ apart with that line, never counted in the median.
 
 Each object runs the real command in its own run folder (``runs/heldout/…``), one after the
 other, with the configuration's flags (``--config NAME="FLAGS"``; ``default``: none, the
-product's defaults). A rerun resumes: finished objects are not run again.
+product's defaults). A rerun resumes: finished objects are not run again, an unfinished one
+starts over (its CPU time must be the whole run's).
 
 Usage: python -m benchmarks.heldout [--robot kuka_wsg50] [--set heldout|tuning|all]
            [--objects a,b,…] [--budget 1500] [--n-ed 200] [--workers 2]
@@ -25,6 +26,7 @@ import argparse
 import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -51,6 +53,9 @@ REFUSED = 2  #: the command's exit code for a refusal (one ``error:`` line)
 def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:
     """``dataset`` on one object: what it shipped and what it cost, or why it refused."""
     folder = WORK / f"{args.robot}__{args.config_name}__budget{args.budget}" / obj
+    # A run cut short earlier would resume from its checkpoints and count only the CPU time
+    # of its end: start the object over.
+    shutil.rmtree(folder, ignore_errors=True)
     command = [sys.executable, "-m", "pipeline", "dataset", "--robot", args.robot,
                "--object", obj, "--budget", str(args.budget), "--n-ed", str(args.n_ed),
                "--workers", str(args.workers), "--run-dir", str(folder / "run"),

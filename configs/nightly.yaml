@@ -17,6 +17,9 @@ domains:
   - {robot: kuka_wsg50, object: cracker_box, min_validated_grasps: 0}   # η_s ≈ 1e-5 (paper)
   - {robot: kuka_wsg50, object: mug}
   - {robot: kuka_wsg50, object: bowl, min_validated_grasps: 0}
+  # A low object outside the paper's five (issue 31): the old default shipped 2 grasps at budget
+  # 1500, the grasp prior with the waypoint closing 44 at budget 200.
+  - {robot: kuka_wsg50, object: banana, min_validated_grasps: 50}
   - {robot: kuka_allegro, object: power_drill}
   - {robot: kuka_allegro, object: chips_can}
   - {robot: kuka_allegro, object: cracker_box, min_validated_grasps: 0}

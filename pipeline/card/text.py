@@ -35,6 +35,7 @@ def card_text(info: dict, manifest: dict) -> str:
     gen = (stages.get("generate") or {}).get("outputs", {}).get("summary", {})
     rep = (stages.get("replay") or {}).get("outputs", {})
     diff = (stages.get("difficulty") or {}).get("outputs", {})
+    search = (stages.get("generate") or {}).get("config", {})
     lines = [
         f"# Grasp demonstrations: {info['robot']} × {info['object']}",
         "",
@@ -42,13 +43,13 @@ def card_text(info: dict, manifest: dict) -> str:
         "each re-simulated from its genome and kept only if it grasps again.",
         "",
         *_contents(info, rep),
-        *_timing(),
+        *_timing(search.get("closing") or "touch"),
         *_gallery(info.get("pictures", [])),
         *_poses(rep),
         "## Plots",
         *[f"![{name[:-4]}]({name})" for name in PLOTS],
         "",
-        *_how_it_was_made(info, gen, rep, diff),
+        *_how_it_was_made(info, gen, rep, diff, search),
         *_rebuild(),
         *_loading(info),
         *_licences(manifest),
@@ -94,26 +95,39 @@ def _contents(info: dict, rep: dict) -> list[str]:
     ]
 
 
-def _timing() -> list[str]:
-    """How observations, actions and rewards line up in time."""
+def _timing(closing: str) -> list[str]:
+    """How observations, actions and rewards line up in time, under the search's ``closing``
+    rule (``pipeline.sim.fidelity.CLOSINGS``)."""
+    closes = ("The palmar reflex closes the gripper at the control step after the first touch"
+              if closing == "touch" else
+              "The gripper closes at the control step after the first touch (the palmar "
+              "reflex) or, untouched, when the plan reaches its second waypoint (two thirds "
+              "of the episode)")
     return [
         "## Timing of observations and actions",
         "Frame t holds the observation *before* action t, that action, and the reward and done "
         "flag it earned; frame 0 is the freshly reset scene. robomimic's `next_obs` is the "
         "observation after the action (the next frame's observation; for the last frame the "
         "final state). One frame is one control step (10 simulation steps at 240 Hz); the "
-        "gripper command is the one given at the start of the step. The palmar reflex closes "
-        "the gripper at the control step after the first touch, so every motor command falls "
-        "on a control step and the actions, replayed open-loop from the reset scene, reproduce "
-        "the demonstration exactly.",
+        f"gripper command is the one given at the start of the step. {closes}, so every motor "
+        "command falls on a control step and the actions, replayed open-loop from the reset "
+        "scene, reproduce the demonstration exactly.",
         "",
     ]
 
 
-def _how_it_was_made(info: dict, gen: dict, rep: dict, diff: dict) -> list[str]:
+def _how_it_was_made(info: dict, gen: dict, rep: dict, diff: dict,
+                     search: dict) -> list[str]:
     """Search, replay and difficulty figures, and the code and packages that made them."""
+    prior = search.get("prior") or "uniform"  # the settings of generate's manifest
+    prior = prior.get("kind", "?") if isinstance(prior, dict) else prior
+    closes = "touch" if (search.get("closing") or "touch") == "touch" else "touch or waypoint 2"
+    fidelity = search.get("fidelity") or {"name": "full", "solver_iterations": 50}
     return [
         "## How it was made",
+        f"- Search: {prior} prior, the hand closing on {closes}, {fidelity.get('name')} "
+        f"fidelity ({fidelity.get('solver_iterations')} solver iterations); every grasp "
+        f"validated at full fidelity.",
         f"- Method {gen.get('method', '?')}, {gen.get('evaluations', '?')} evaluations, seed "
         f"{gen.get('seed', '?')}: {gen.get('successes', '?')} successes, cvg(A_s) = "
         f"{gen.get('cvg_success', float('nan')):.4f}, cvg(A_o) = "

@@ -42,9 +42,9 @@ def protocol_settings(protocol: str, robot: str | None) -> dict:
         cfg = robot_config.load_robot_config(robot)
     except UserError:
         return settings  # the stage reports the unknown robot itself
-    if not cfg.raw.get("grasp"):
+    if cfg.grasp is None:
         settings.update(UNDESCRIBED_GRIPPER)
-    overrides = cfg.raw.get("fast_protocol") or {}
+    overrides = cfg.fast_protocol
     unknown = sorted(set(overrides) - set(settings))
     if unknown:
         raise UserError(f"robot {cfg.name}: unknown fast_protocol setting(s) "

@@ -4,7 +4,7 @@ Same as the exported datasets, by construction:
 
 * **scene** — ``pipeline.sim.scene.World`` (rebuilt at every reset, so an episode is
   deterministic), the object at its resting pose or moved by a ``Perturbation`` pose;
-* **actions** — LeRobot's ``action``: 7 arm joint targets (rad) and the gripper command
+* **actions** — LeRobot's ``action``: one target per arm joint (rad), then the gripper command
   (> 0.5 closes the hand with the episode's grasp primitive), applied through
   ``pipeline.sim.motors`` for one control step (10 simulation steps at 240 Hz, 24 Hz), exactly
   as ``pipeline.validation.validate.play_actions`` plays a demonstration; not clipped, as the
@@ -80,7 +80,8 @@ class GraspEnv(gym.Env):
         robot_model, c = self.world.robot, self.world.client
         joints = [pb.getJointInfo(robot_model.body, j, physicsClientId=c)[1].decode()
                   for j in robot_model.movable_joints]
-        specs = features(joints, list(self.cameras), self.image_size)
+        specs = features(joints, list(self.cameras), self.image_size,
+                         arm_joints=len(robot_model.arm_joints))
         self.observation_space = gym.spaces.Dict(
             {k: _space(v) for k, v in specs.items() if k.startswith("observation.")})
         from pipeline.formats.hdf5 import action_limits
@@ -118,15 +119,15 @@ class GraspEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         world, judge, step = self.world, self._judge, self._step
         action = np.asarray(action, dtype=float)
-        closed = bool(action[7] > 0.5)
-        motors.command_arm(world, action[:7])
+        arm, closed = action[:-1], bool(action[-1] > 0.5)  # the gripper command is last
+        motors.command_arm(world, arm)
         motors.command_hand(world, world.robot.close_targets[self.primitive] if closed
                             else world.robot.open_targets)
         for _ in range(SIM_STEPS_PER_CONTROL):
             pb.stepSimulation(physicsClientId=world.client)
             judge.watch_touch()
         ok, touch = judge.judge(step)
-        self.recorder.record_step(world, step, action[:7], closed, ok, touch)
+        self.recorder.record_step(world, step, arm, closed, ok, touch)
         self._step += 1
         terminated = judge.failed(step)
         truncated = not terminated and self._step >= self.horizon

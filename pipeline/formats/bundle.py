@@ -89,13 +89,15 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
             write_lerobot(folder / LEROBOT_NAME, episodes(), repo_id=repo_id,
                           fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
                           task=f"grasp the {name.replace('_', ' ')} and lift it",
-                          joint_names=joint_names, cameras=cameras, image_size=image_size)
+                          joint_names=joint_names, arm_joints=len(robot.arm_joints),
+                          cameras=cameras, image_size=image_size)
         pictures = _pictures(folder, world, source, [name for name, _ in order])
         with writing(folder / SCENE_DIR):
             write_scene(folder, world, source.manifest)
     return {"demos": demos, "valid_demos": sum(part == "valid" for _, part in order),
             "mcap_messages": messages, "cameras": cameras, "lerobot_repo_id": repo_id,
-            "ee_link": ee_link, "pictures": pictures, "scene": SCENE_DIR}
+            "ee_link": ee_link, "arm_joints": len(robot.arm_joints), "pictures": pictures,
+            "scene": SCENE_DIR}
 
 
 def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:

@@ -30,7 +30,7 @@ SPLITS = ("train", "valid")
 @dataclass
 class Episode:
     name: str
-    actions: np.ndarray  #: (T, 8): 7 arm joint targets + gripper command (0 open, 1 closed)
+    actions: np.ndarray  #: (T, A + 1): A arm joint targets + gripper command (0 open, 1 closed)
     rewards: np.ndarray  #: (T,): 1 where the grasp conditions hold after action t
     dones: np.ndarray  #: (T,): 1 on the last step
     states: np.ndarray  #: (T, J + 7): joint positions and object pose before action t

@@ -37,7 +37,7 @@ def env_args(robot: str, object_name: str, env_kwargs: dict) -> dict:
 
 
 def action_limits(world) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of the 8 action dimensions: arm joint limits and the gripper's [0, 1]."""
+    """(low, high) of the action dimensions: arm joint limits and the gripper's [0, 1]."""
     robot = world.robot
     index = [robot.movable_joints.index(j) for j in robot.arm_joints]
     low = [robot.ik_lower[i] for i in index] + [0.0]

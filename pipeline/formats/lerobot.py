@@ -44,9 +44,10 @@ def observation(row: dict[str, np.ndarray], cameras: list[str] = ()) -> dict[str
             **{f"observation.images.{name}": row[f"image_{name}"] for name in cameras}}
 
 
-def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None
-             ) -> dict:
-    """LeRobot's feature dict of our episodes."""
+def features(joint_names: list[str], cameras: list[str] = (), image_size: int | None = None,
+             *, arm_joints: int) -> dict:
+    """LeRobot's feature dict of our episodes (``arm_joints``: how many arm joints the action
+    targets before the gripper command)."""
     images = {f"observation.images.{name}": {"dtype": "image",
                                               "shape": (image_size, image_size, 3),
                                               "names": ["height", "width", "channels"]}
@@ -58,8 +59,9 @@ def features(joint_names: list[str], cameras: list[str] = (), image_size: int | 
                                           "names": [f"object_{k}" for k in POSE]},
         "observation.ee_pose": {"dtype": "float32", "shape": (7,),
                                 "names": [f"flange_{k}" for k in POSE]},
-        "action": {"dtype": "float32", "shape": (8,),
-                   "names": [f"arm_joint_{i}_target" for i in range(7)] + ["gripper_closed"]},
+        "action": {"dtype": "float32", "shape": (arm_joints + 1,),
+                   "names": [f"arm_joint_{i}_target" for i in range(arm_joints)]
+                   + ["gripper_closed"]},
         "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
     }
@@ -121,7 +123,7 @@ def _discard(dataset) -> None:
 
 
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
-                  robot_type: str, task: str, joint_names: list[str],
+                  robot_type: str, task: str, joint_names: list[str], arm_joints: int,
                   cameras: list[str] = (), image_size: int | None = None) -> int:
     """Write the episodes as a LeRobot dataset at ``root`` (which must not exist).
 
@@ -133,7 +135,8 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
     rows = []
     with quiet_third_party():
         dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
-                                        features=features(joint_names, cameras, image_size),
+                                        features=features(joint_names, cameras, image_size,
+                                                          arm_joints=arm_joints),
                                         root=root, robot_type=robot_type, use_videos=False)
         try:
             try:

@@ -29,10 +29,11 @@ def _windows(lengths: list[int], seq_len: int) -> list[tuple[int, int]]:
 class RobomimicFrames(Dataset):
     """Frames (``seq_len=1``) or sequences of one split of a robomimic-layout HDF5 file.
 
-    Items are ``{"observation": (seq_len, D) float32, "action": (seq_len, 8) float32}``; the
-    observation concatenates joint positions, end-effector pose and object pose. Actions are
-    the file's, normalised to [-1, 1]; ``raw_actions=True`` undoes the scaling (joint targets in
-    rad, gripper 0/1), as in the LeRobot dataset.
+    Items are ``{"observation": (seq_len, D) float32, "action": (seq_len, A + 1) float32}``
+    (A arm joint targets, then the gripper command); the observation concatenates joint
+    positions, end-effector pose and object pose. Actions are the file's, normalised to
+    [-1, 1]; ``raw_actions=True`` undoes the scaling (joint targets in rad, gripper 0/1), as in
+    the LeRobot dataset.
     """
 
     def __init__(self, path: Path, split: str = "train", seq_len: int = 1,

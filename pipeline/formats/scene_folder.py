@@ -23,7 +23,6 @@ import numpy as np
 
 SCENE_DIR = "scene"
 FORMAT = "qd-grasp-scene-v1"
-WSG50_FINGER_DAMPING = 0.5  #: as pipeline/sim/robots.py load_robot sets on the WSG50 fingers
 _MESH_REFS = (re.compile(r"<uri>([^<]+)</uri>"), re.compile(r'filename="([^"]+)"'))
 #: folder of copied robot files → (distribution, its licence file): shipped with the copies
 LICENCES = {"pybullet_data": ("pybullet", "LICENSE.txt"),
@@ -73,21 +72,11 @@ def copy_robot_model(model: Path, robot_dir: Path) -> Path:
     return target
 
 
-def _robot_model(cfg) -> Path:
-    from pipeline.sim.robots import allegro_model_file, wsg50_model_file
-
-    return wsg50_model_file(cfg) if cfg.kind == "wsg50" else allegro_model_file(cfg)
-
-
 def _dynamics_calls(world) -> list[dict]:
-    """The ``changeDynamics`` calls the robot gets after loading, in order."""
+    """The ``changeDynamics`` calls the robot gets after loading, in order (as
+    ``pipeline.sim.robots.load_robot`` makes them: the hand's, the arm's, the fingers')."""
     robot, cfg = world.robot, world.robot_config
-    calls = []
-    if cfg.kind == "wsg50":
-        for j, a, b in zip(robot.hand_joints, robot.open_targets, robot.close_targets[0],
-                           strict=True):
-            calls.append({"link": j, "jointLowerLimit": min(a, b), "jointUpperLimit": max(a, b),
-                          "jointDamping": WSG50_FINGER_DAMPING})
+    calls = [dict(call) for call in robot.hand_dynamics]
     for j, force in zip(robot.arm_joints, cfg.arm_forces, strict=True):
         calls.append({"link": j, "maxJointVelocity": cfg.arm_max_velocity,
                       "jointLimitForce": force})
@@ -135,8 +124,8 @@ def scene_description(world, manifest: dict, model_name: str) -> dict:
                    "orientation": _floats(world.asset.rest_orientation),
                    "useMaximalCoordinates": True, "dynamics": dict(OBJECT_FRICTION),
                    "mass": manifest["mass"], "inertia": manifest.get("inertia")},
-        "robot": {"model": f"robot/{model_name}", "loader": "loadSDF" if cfg.kind == "wsg50"
-                  else "loadURDF", "useFixedBase": cfg.kind != "wsg50",
+        "robot": {"model": f"robot/{model_name}", "loader": cfg.family.loader,
+                  "useFixedBase": cfg.family.fixed_base,
                   "base_position": _floats(cfg.base_position),
                   "base_orientation": _floats(cfg.base_orientation),
                   "arm_joints": list(robot.arm_joints), "hand_joints": list(robot.hand_joints),
@@ -166,7 +155,8 @@ def write_scene(folder: Path, world, manifest: dict) -> Path:
     (scene / "object").mkdir(parents=True)
     for name in ("object.urdf", "visual.obj", "collision.obj"):
         shutil.copyfile(urdf.with_name(name), scene / "object" / name)
-    model = copy_robot_model(_robot_model(world.robot_config), scene / "robot")
+    cfg = world.robot_config
+    model = copy_robot_model(cfg.family.model_file(cfg), scene / "robot")
     description = scene_description(world, manifest, model.name)
     (scene / "scene.json").write_text(json.dumps(description, indent=2) + "\n")
     shutil.copyfile(Path(__file__).with_name("outsider_replay.py"), scene / "replay.py")

@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, Slerp
 
 from pipeline.sim.bullet import pb
-from pipeline.sim.robot_config import RobotConfig
+from pipeline.sim.robot_config import WAYPOINT_GENES, RobotConfig
 
 EULER_BOUND = 6.28  #: (ref) Euler genes span [-6.28, 6.28] rad
 SCHEDULES = ("interpolate", "piecewise")
@@ -38,15 +38,11 @@ def decode(genome: np.ndarray, cfg: RobotConfig) -> Waypoints:
     if genes.shape != (cfg.genome_size,):
         raise ValueError(f"genome must have shape ({cfg.genome_size},) for {cfg.name}, "
                          f"got {genes.shape}")
-    blocks = genes[:18].reshape(3, 6)
+    blocks = genes[:WAYPOINT_GENES].reshape(3, 6)
     positions = cfg.workspace.denormalise(blocks[:, :3])
     eulers = blocks[:, 3:] * EULER_BOUND
     quats = np.array([pb.getQuaternionFromEuler(e.tolist()) for e in eulers])
-    primitive = 0
-    if cfg.kind == "allegro":
-        n = len(cfg.primitives)
-        primitive = min(int((genes[18] + 1.0) / 2.0 * n), n - 1)  # [-1, 1] cut in n equal parts
-    return Waypoints(positions, quats, primitive)
+    return Waypoints(positions, quats, cfg.family.primitive(cfg, genes[WAYPOINT_GENES:]))
 
 
 def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
@@ -59,7 +55,8 @@ def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
         positions: (..., 3, 3) world positions of the three waypoints.
         quaternions: (..., 3, 4) xyzw orientations of the IK link at each waypoint.
         cfg: the robot whose workspace box and genome size apply.
-        primitive_gene: the Allegro grasp-primitive gene(s) in [-1, 1] (ignored for wsg50).
+        primitive_gene: the grasp-primitive gene(s) in [-1, 1], for a hand family with one
+            (ignored otherwise).
 
     Returns:
         (..., genome_size) genomes.
@@ -72,10 +69,9 @@ def encode(positions: np.ndarray, quaternions: np.ndarray, cfg: RobotConfig,
     shape = quaternions.shape[:-1]
     eulers = Rotation.from_quat(quaternions.reshape(-1, 4)).as_euler("xyz").reshape(*shape, 3)
     blocks = np.concatenate([unit, eulers / EULER_BOUND], axis=-1)
-    genes = blocks.reshape(*blocks.shape[:-2], 18)
-    if cfg.kind == "allegro":
-        extra = np.broadcast_to(np.asarray(primitive_gene, float), genes.shape[:-1])
-        genes = np.concatenate([genes, extra[..., None]], axis=-1)
+    genes = blocks.reshape(*blocks.shape[:-2], WAYPOINT_GENES)
+    extra = cfg.family.extra_genes(cfg, primitive_gene, genes.shape[:-1])
+    genes = np.concatenate([genes, extra], axis=-1)
     return np.clip(genes, -1.0, 1.0) if clip else genes
 
 

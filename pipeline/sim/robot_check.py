@@ -18,6 +18,12 @@ from pathlib import Path
 import pybullet_data
 
 from pipeline.sim.bullet import pb
+from pipeline.sim.hands.family import (
+    JointInfo,
+    example_robot_data_share,
+    link_errors,
+    movable_joint_errors,
+)
 from pipeline.sim.robot_config import RobotConfig, load_robot_config, robot_config_path
 from pipeline.util.errors import UserError
 
@@ -33,12 +39,8 @@ def model_files(cfg: RobotConfig) -> list[Path]:
     Raises:
         UserError: one is missing, or the model is not a file pybullet loads (SDF, URDF).
     """
-    from pipeline.sim.robots import _example_robot_data_share
-
     model = Path(pybullet_data.getDataPath()) / cfg.model
-    files = [model]
-    if "hand_model" in cfg.raw:
-        files.append(_example_robot_data_share() / cfg.raw["hand_model"])
+    files = [model, *cfg.family.hand_files(cfg)]
     for path in files:
         if not path.is_file():
             raise UserError(f"robot {cfg.name}: model file {path} does not exist")
@@ -49,14 +51,12 @@ def model_files(cfg: RobotConfig) -> list[Path]:
 
 
 def _referenced(model: Path) -> list[Path]:
-    """Files a URDF/SDF names (meshes), resolved as the robot builders resolve them."""
-    from pipeline.sim.robots import _example_robot_data_share
-
+    """Files a URDF/SDF names (meshes), resolved as the hand families resolve them."""
     out = []
     for groups in _REFERENCE.findall(model.read_text(errors="replace")):
         name = next(g for g in groups if g)
         if name.startswith(_ERP_PACKAGE):
-            out.append(_example_robot_data_share() / name[len(_ERP_PACKAGE):])
+            out.append(example_robot_data_share() / name[len(_ERP_PACKAGE):])
         else:
             out.append(model.parent / name.lstrip("/"))
     return sorted(set(out))
@@ -107,61 +107,32 @@ def check_model(name: str) -> RobotConfig:
         UserError: the model cannot be loaded, or an index or name is not in it (every problem
             in one line).
     """
-    from pipeline.sim.robots import _load_body
+    from pipeline.sim.robots import joint_table
 
     cfg = load_robot_config(name)
     model_files(cfg)
     client = pb.connect(pb.DIRECT)
     try:
         try:
-            body = _load_body(cfg, client)
+            body = cfg.family.load_body(cfg, client)
         except pb.error as exc:
             raise UserError(f"robot {cfg.name}: pybullet cannot load its model "
                             f"{cfg.model} ({exc})") from None
-        joints = [pb.getJointInfo(body, j, physicsClientId=client)
-                  for j in range(pb.getNumJoints(body, physicsClientId=client))]
+        joints = joint_table(body, client)
     finally:
         pb.disconnect(client)
-    errors = _index_errors(cfg, {j[0]: (j[1].decode(), j[2]) for j in joints})
+    errors = _index_errors(cfg, joints)
     if errors:
         raise UserError(f"robot {cfg.name} does not match its model {cfg.model}: "
                         + "; ".join(errors))
     return cfg
 
 
-def _index_errors(cfg: RobotConfig, joints: dict[int, tuple[str, int]]) -> list[str]:
-    """Indices and names of the description that the model's ``joints`` (index → (name,
-    type)) do not have."""
-    n, errors = len(joints), []
-    movable = {j for j, (_, jtype) in joints.items() if jtype != pb.JOINT_FIXED}
-
-    def movable_joint(key: str, j: int) -> None:
-        if j not in joints:
-            errors.append(f"{key}: joint {j} is not in the model (joints 0-{n - 1})")
-        elif j not in movable:
-            errors.append(f"{key}: joint {j} ({joints[j][0]}) is fixed in the model")
-
-    for j in cfg.arm_joints:
-        movable_joint("arm_joints", j)
-    for a, b in cfg.disabled_collision_pairs:
-        for link in (a, b):
-            if not -1 <= link < n:
-                errors.append(f"disabled_collision_pairs: link {link} is not in the model "
-                              f"(links -1-{n - 1})")
-    # Fingers are given by joint index (index → [open, closed]) or as named joints per finger.
-    for j in (k for k in cfg.fingers if isinstance(k, int)):
-        movable_joint("fingers", j)
-    links = cfg.contact_links if isinstance(cfg.contact_links, list) else []  # or "hand"
-    errors += [f"contact_links: link {link} is not in the model (links 0-{n - 1})"
-               for link in links if not 0 <= link < n]
-    ik_link = cfg.raw.get("ik_link", 0)
-    if not 0 <= ik_link < n:
-        errors.append(f"ik_link: link {ik_link} is not in the model (links 0-{n - 1})")
-    names = {name: j for j, (name, _) in joints.items()}
-    named = [j for js in cfg.fingers.values() if isinstance(js, list)
-             for j in js if isinstance(j, str)]
-    errors += [f"joint {name!r} is not in the hand model" for name in
-               (*named, *cfg.raw.get("hand_fixed", {})) if name not in names]
-    errors += [f"fingers: joint {name!r} is fixed in the model" for name in named
-               if name in names and names[name] not in movable]
-    return errors
+def _index_errors(cfg: RobotConfig, joints: list[JointInfo]) -> list[str]:
+    """Indices and names of the description that the model's ``joints`` do not have: the
+    arm's here, the hand's by its family."""
+    pairs = [link for pair in cfg.disabled_collision_pairs for link in pair]
+    return (movable_joint_errors("arm_joints", cfg.arm_joints, joints)
+            + link_errors("disabled_collision_pairs", pairs, joints, lowest=-1)
+            + link_errors("upper_arm_links", cfg.upper_arm_links, joints, lowest=-1)
+            + cfg.family.model_errors(cfg, joints))

@@ -9,12 +9,16 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.sim.hands import FAMILIES, HandFamily
+from pipeline.sim.hands.parallel import ParallelGripperSpec
+from pipeline.sim.hands.synergy import SynergyHandSpec
 from pipeline.sim.robot_schema import check_robot, read_robot_yaml
 from pipeline.util.errors import UserError
 from pipeline.util.paths import CONFIG_DIR
 
 SIM_STEPS_PER_CONTROL = 10  #: (ref) one control step = 10 pybullet steps at 240 Hz
 SIM_HZ = 240.0
+WAYPOINT_GENES = 18  #: three waypoints × (position, Euler angles); a family may add genes
 
 
 @dataclass(frozen=True)
@@ -28,11 +32,23 @@ class Workspace:
 
 
 @dataclass(frozen=True)
+class GraspBlock:
+    """The ``grasp:`` block: a parallel gripper's pinch, in the IK link's frame."""
+
+    centre: tuple[float, float, float]
+    approach_axis: tuple[float, float, float]
+    closing_axis: tuple[float, float, float]
+    max_opening: float  #: m between the open fingers at the centre
+    min_opening: float = 0.0  #: m: the closed fingers' gap
+    max_payload: float | None = None  #: kg the grip holds (measured); None: unknown
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """Everything that makes a robot domain; see ``configs/robots/*.yaml`` for each value."""
 
     name: str
-    kind: str  #: ``wsg50`` or ``allegro``: which builder assembles the model
+    kind: str  #: the hand family (``pipeline.sim.hands.FAMILIES``)
     model: str
     base_position: tuple[float, float, float]
     base_orientation: tuple[float, float, float, float]
@@ -41,11 +57,13 @@ class RobotConfig:
     arm_forces: tuple[float, ...]
     arm_max_velocity: float
     ik_rest_pose: tuple[float, ...]
-    fingers: dict
+    #: The arm links the hand must never touch (self-collision): the base and every arm link
+    #: but the last two, which touch the hand by construction, unless the YAML says.
+    upper_arm_links: tuple[int, ...]
+    hand: ParallelGripperSpec | SynergyHandSpec  #: the family's own hand keys, typed
     finger_force: float
     finger_max_velocity: float
     finger_lateral_friction: float
-    contact_links: Any
     disabled_collision_pairs: tuple
     episode_sim_steps: int
     hold_control_steps: int
@@ -53,6 +71,13 @@ class RobotConfig:
     energy_bounds: tuple[float, float]
     object_position: tuple[float, float]
     table_top_z: float
+    approach_axis: tuple[float, float, float] | None = None  #: the object prior's, IK link frame
+    grasp_centre: tuple[float, float, float] | None = None
+    prior: dict[str, Any] = field(default_factory=dict)  #: the object prior's layout overrides
+    grasp: GraspBlock | None = None
+    fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
+    #: The YAML as read, recorded with exported datasets (``env_args``). The seeding priors
+    #: still read their blocks from it (``prior``, ``grasp``, ``approach_axis``, ``grasp_centre``).
     raw: dict = field(repr=False, default_factory=dict)
 
     @property
@@ -60,12 +85,13 @@ class RobotConfig:
         return self.episode_sim_steps // SIM_STEPS_PER_CONTROL
 
     @property
-    def genome_size(self) -> int:
-        return 18 + (1 if self.kind == "allegro" else 0)
+    def family(self) -> HandFamily:
+        """The hand family: how the model is loaded and the hand driven."""
+        return FAMILIES[self.kind]
 
     @property
-    def primitives(self) -> list[list[str]]:
-        return self.raw.get("primitives", [])
+    def genome_size(self) -> int:
+        return WAYPOINT_GENES + self.family.primitive_genes
 
 
 def available_robots() -> list[str]:
@@ -116,14 +142,35 @@ def load_robot_config(name: str) -> RobotConfig:
         initial_arm_positions=tuple(raw["initial_arm_positions"]),
         arm_forces=tuple(float(f) for f in raw["arm_forces"]),
         arm_max_velocity=float(raw["arm_max_velocity"]), ik_rest_pose=tuple(raw["ik_rest_pose"]),
-        fingers=raw["fingers"], finger_force=float(raw["finger_force"]),
+        upper_arm_links=_upper_arm_links(raw), hand=FAMILIES[raw["kind"]].describe(raw),
+        finger_force=float(raw["finger_force"]),
         finger_max_velocity=float(raw["finger_max_velocity"]),
         finger_lateral_friction=float(raw["finger_lateral_friction"]),
-        contact_links=raw["contact_links"],
         disabled_collision_pairs=tuple(tuple(p) for p in raw["disabled_collision_pairs"]),
         episode_sim_steps=int(raw["episode_sim_steps"]),
         hold_control_steps=int(raw["hold_control_steps"]),
         workspace=Workspace(np.array(ws["low"], float), np.array(ws["high"], float)),
         energy_bounds=tuple(raw["energy_bounds"]), object_position=tuple(raw["object_position"]),
-        table_top_z=float(raw["table_top_z"]), raw=raw,
+        table_top_z=float(raw["table_top_z"]), **_optional_blocks(raw), raw=raw,
     )
+
+
+def _upper_arm_links(raw: dict) -> tuple[int, ...]:
+    if "upper_arm_links" in raw:
+        return tuple(int(link) for link in raw["upper_arm_links"])
+    return (-1, *(int(j) for j in raw["arm_joints"][:-2]))  # a joint's child link has its index
+
+
+def _optional_blocks(raw: dict) -> dict:
+    """The typed fields of the optional keys (priors, fast protocol) of a checked YAML."""
+    def vec3(values) -> tuple[float, float, float] | None:
+        return None if values is None else tuple(float(x) for x in values)
+
+    block = raw.get("grasp")
+    grasp = None if not block else GraspBlock(
+        vec3(block["centre"]), vec3(block["approach_axis"]), vec3(block["closing_axis"]),
+        float(block["max_opening"]), float(block.get("min_opening", 0.0)),
+        block.get("max_payload"))
+    return {"approach_axis": vec3(raw.get("approach_axis")),
+            "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
+            "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {})}

@@ -140,6 +140,7 @@ def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[in
             "clean_only": config.clean_only, "cameras": cameras,
             "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
             "mcap_messages": formats["mcap_messages"], "ee_link": formats["ee_link"],
+            "arm_joints": formats["arm_joints"],
             "valid_demos": formats["valid_demos"], "pictures": formats["pictures"],
             "run_dir": str(run.root.resolve()),
             "stages": {name: read_manifest(run, name) for name in CARD_STAGES},

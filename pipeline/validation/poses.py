@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from pipeline.sim.controller import Waypoints, decode
 from pipeline.sim.controller import encode as controller_encode
 from pipeline.sim.evaluation import EvalResult, evaluate
-from pipeline.sim.robot_config import RobotConfig
+from pipeline.sim.robot_config import WAYPOINT_GENES, RobotConfig
 from pipeline.sim.scene import Perturbation, World
 from pipeline.util.errors import UserError
 from pipeline.util.stats import wilson_interval
@@ -146,7 +146,8 @@ def retarget(genome: np.ndarray, cfg: RobotConfig, pivot: np.ndarray, pose: Pert
     ``pivot``), and whether re-encoding clipped a gene. The grasp primitive is kept."""
     genome = np.asarray(genome, dtype=float)
     moved = move_waypoints(decode(genome, cfg), np.asarray(pivot, dtype=float), pose)
-    return encode(moved, cfg, float(genome[18]) if cfg.kind == "allegro" else None)
+    extra = genome[WAYPOINT_GENES:]  # the hand family's genes (a grasp primitive), kept
+    return encode(moved, cfg, float(extra[0]) if extra.size else None)
 
 
 def transfer_table(keys: list[int], outcomes: list[list[bool]],

@@ -185,7 +185,7 @@ def play_actions(world, actions: np.ndarray, primitive: int, *, reset: bool = Tr
     if reset:
         world.reset(pose)
     robot = world.robot
-    for arm, closed in zip(actions[:, :7], actions[:, 7], strict=True):
+    for arm, closed in zip(actions[:, :-1], actions[:, -1], strict=True):  # gripper last
         motors.command_arm(world, arm)
         motors.command_hand(world, robot.close_targets[primitive] if closed > 0.5
                             else robot.open_targets)

@@ -31,7 +31,7 @@ def save_tiny_act(folder: Path, state_size: int = len(JOINTS)) -> Path:
 
     from pipeline.formats.lerobot import features
 
-    specs = features([f"j{i}" for i in range(state_size)])
+    specs = features([f"j{i}" for i in range(state_size)], arm_joints=7)
     policy_features = dataset_to_policy_features(specs)
     inputs = {k: v for k, v in policy_features.items() if k.startswith("observation.")}
     config = ACTConfig(dim_model=8, n_heads=2, dim_feedforward=8, n_encoder_layers=1,
@@ -157,7 +157,7 @@ def test_the_undamaged_checkpoint_loads_and_fits_the_environment(tiny_act):
 
     loaded = load_policy(tiny_act.parent)  # the checkpoint folder above pretrained_model/
     assert loaded.path == tiny_act and loaded.config.type == "act"
-    specs = features(JOINTS)
+    specs = features(JOINTS, arm_joints=7)
     spaces = gym.spaces.Dict({k: _space(v) for k, v in specs.items()
                               if k.startswith("observation.")})
     check_features(loaded, spaces, _space(specs["action"]), "kuka_wsg50")

@@ -72,7 +72,7 @@ def lerobot_root(grasps_h5, initial, tmp_path_factory):
     root = tmp_path_factory.mktemp("lr") / "lerobot"
     n = write_lerobot(root, read_replay(grasps_h5, initial, valid_fraction=0.5), repo_id=REPO,
                       fps=24, robot_type="kuka_wsg50", task="grasp the power drill and lift it",
-                      joint_names=JOINTS)
+                      joint_names=JOINTS, arm_joints=7)
     assert n == 2
     return root
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from pipeline.cli import build_parser
@@ -107,9 +109,7 @@ def test_a_robot_yaml_overrides_the_fast_protocol_and_flags_override_both(tmp_pa
     real = robot_config.load_robot_config
 
     def screened(name):  # a robot whose YAML measured the 20-iteration screen to pay
-        cfg = real(name)
-        cfg.raw["fast_protocol"] = {"fidelity": "fast"}
-        return cfg
+        return replace(real(name), fast_protocol={"fidelity": "fast"})
 
     monkeypatch.setattr(robot_config, "load_robot_config", screened)
     wsg50 = _settings(Generate(), ["--robot", "kuka_wsg50"], tmp_path)
@@ -129,9 +129,7 @@ def test_an_unknown_fast_protocol_setting_is_a_clear_error(monkeypatch):
     real = robot_config.load_robot_config
 
     def with_typo(name):
-        cfg = real(name)
-        cfg.raw["fast_protocol"] = {"fidelty": "full"}
-        return cfg
+        return replace(real(name), fast_protocol={"fidelty": "full"})
 
     monkeypatch.setattr(robot_config, "load_robot_config", with_typo)
     with pytest.raises(UserError, match="unknown fast_protocol setting.*fidelty"):

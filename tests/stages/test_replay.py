@@ -131,7 +131,7 @@ def test_replay_records_camera_images_and_export_keeps_them(tmp_path, make_run_d
     root = tmp_path / "lerobot"
     write_lerobot(root, read_replay(grasps, initial), repo_id="t/cam", fps=24,
                   robot_type="kuka_wsg50", task="grasp", joint_names=[f"j{i}" for i in range(11)],
-                  cameras=["front", "wrist"], image_size=32)
+                  arm_joints=7, cameras=["front", "wrist"], image_size=32)
     frame = LeRobotDataset("t/cam", root=root)[0]
     assert frame["observation.images.wrist"].shape == (3, 32, 32)  # LeRobot returns CHW
 

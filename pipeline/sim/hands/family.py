@@ -1,0 +1,141 @@
+"""What a hand family is: the interface every family implements, and what the families share.
+
+A family turns the hand keys of a robot description into a loaded model's hand: how the model
+file is made and loaded, which joints are the hand's, its open and closed targets per grasp
+primitive, its contact links, the genes it adds to the genome, and what its YAML keys must be.
+Nothing outside ``pipeline/sim/hands/`` knows which family a robot has.
+
+The families import pybullet inside the methods that load a model: reading a robot YAML (and
+building the command-line flags) stays free of it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
+
+from pipeline.sim.yaml_checks import Check
+
+if TYPE_CHECKING:
+    from pipeline.sim.robot_config import RobotConfig
+
+MODEL_FORMAT = "robots-v2"  #: bump when generated model files change
+
+
+class JointInfo(NamedTuple):
+    """One joint of a loaded model (``getJointInfo``): the list of them is indexed by joint."""
+
+    name: str
+    type: int
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class HandParts:
+    """The hand of a loaded model, as the controller drives it."""
+
+    joints: list[int]  #: actuated hand joints, in the order of the targets
+    open_targets: np.ndarray
+    close_targets: list[np.ndarray]  #: one row per grasp primitive
+    contact_links: frozenset[int]  #: links whose contact with the object is a touch
+    gripper_links: list[int]  #: links of the hand, checked against the upper arm
+    ik_link: int  #: IK target and behaviour descriptor
+    #: ``changeDynamics`` settings (with their ``link``) the hand needs, applied after loading
+    #: and before the arm's; ``scene.json`` lists them for the shipped replay script.
+    dynamics: tuple[dict, ...] = ()
+
+
+class HandFamily(ABC):
+    """One family of hands; ``pipeline.sim.hands.FAMILIES`` holds one instance per ``kind``."""
+
+    kind: str  #: the robot YAML's ``kind``
+    loader: str = "loadURDF"  #: how ``scene/replay.py`` loads the model file
+    fixed_base: bool = True  #: ``useFixedBase`` of that load
+    primitive_genes: int = 0  #: genes the family adds after the waypoints' 18
+
+    @abstractmethod
+    def schema(self) -> tuple[dict[str, Check], dict[str, Check]]:
+        """(required, optional) YAML keys of the family, with their checks."""
+
+    @abstractmethod
+    def describe(self, raw: dict) -> Any:
+        """The family's typed hand description from a schema-checked YAML mapping."""
+
+    def consistency(self, raw: dict, errors: list[str]) -> None:
+        """What no single hand key can say (appended to ``errors``); nothing by default."""
+        return None
+
+    def hand_files(self, cfg: RobotConfig) -> list[Path]:
+        """Model files the description names besides the arm's ``model``."""
+        return []
+
+    @abstractmethod
+    def model_file(self, cfg: RobotConfig) -> Path:
+        """The file pybullet loads (a generated copy in the cache)."""
+
+    @abstractmethod
+    def load_body(self, cfg: RobotConfig, client: int) -> int:
+        """Load the model at the robot's base pose; its body id."""
+
+    @abstractmethod
+    def parts(self, cfg: RobotConfig, joints: list[JointInfo]) -> HandParts:
+        """The hand of the loaded model whose joints are ``joints``."""
+
+    @abstractmethod
+    def model_errors(self, cfg: RobotConfig, joints: list[JointInfo]) -> list[str]:
+        """Hand indices and names of the description that the model does not have."""
+
+    def primitive(self, cfg: RobotConfig, extra_genes: np.ndarray) -> int:
+        """The grasp primitive that the genes after the waypoints' pick."""
+        return 0
+
+    def extra_genes(self, cfg: RobotConfig, primitive_gene: np.ndarray | float,
+                    batch_shape: tuple[int, ...]) -> np.ndarray:
+        """(*batch_shape, primitive_genes) genes that encode ``primitive_gene``."""
+        return np.zeros((*batch_shape, 0))
+
+
+def model_digest(*parts: str) -> str:
+    """Short hash naming a generated model file after everything it is made from."""
+    return hashlib.sha256("\0".join((MODEL_FORMAT, *parts)).encode()).hexdigest()[:12]
+
+
+def example_robot_data_share() -> Path:
+    """The robot files of the example-robot-data wheel (installed under ``cmeel.prefix``).
+
+    Raises:
+        FileNotFoundError: the wheel is installed without them.
+    """
+    from importlib import metadata
+
+    share = Path(metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data"))
+    if not share.is_dir():
+        raise FileNotFoundError(f"example-robot-data's robot files not found at {share}")
+    return share
+
+
+def movable_joint_errors(key: str, indices, joints: list[JointInfo]) -> list[str]:
+    """``key``'s joint indices that are not in the model, or fixed there."""
+    from pipeline.sim.bullet import pb
+
+    n, errors = len(joints), []
+    for j in indices:
+        if not 0 <= j < n:
+            errors.append(f"{key}: joint {j} is not in the model (joints 0-{n - 1})")
+        elif joints[j].type == pb.JOINT_FIXED:
+            errors.append(f"{key}: joint {j} ({joints[j].name}) is fixed in the model")
+    return errors
+
+
+def link_errors(key: str, links, joints: list[JointInfo], lowest: int = 0) -> list[str]:
+    """``key``'s link indices that are not in the model (``lowest``: -1 admits the base)."""
+    n = len(joints)
+    return [f"{key}: link {link} is not in the model (links {lowest}-{n - 1})"
+            for link in links if not lowest <= link < n]

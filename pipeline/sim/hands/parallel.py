@@ -1,0 +1,120 @@
+"""The parallel gripper (kuka_wsg50): one model file holds arm and gripper, each finger joint
+moves between an open and a closed target, one grasp primitive.
+
+Today the WSG50 of pybullet_data's ``kuka_iiwa/kuka_with_gripper2.sdf``, loaded with
+``loadSDF``; the copy in the cache fixes the free joint between arm and gripper.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pybullet_data
+
+from pipeline.sim.hands.family import (
+    HandFamily,
+    HandParts,
+    JointInfo,
+    link_errors,
+    model_digest,
+    movable_joint_errors,
+)
+from pipeline.sim.yaml_checks import INDEX, Check, table, vector
+from pipeline.util.atomic import write_text
+from pipeline.util.paths import cache_dir
+
+if TYPE_CHECKING:
+    from pipeline.sim.robot_config import RobotConfig
+
+FINGER_DAMPING = 0.5  #: (ref) tuned SDF: the finger joints' damping
+
+
+@dataclass(frozen=True)
+class FingerJoint:
+    """One finger joint and its targets (rad or m, as the joint moves)."""
+
+    joint: int
+    open: float
+    closed: float
+
+
+@dataclass(frozen=True)
+class ParallelGripperSpec:
+    """The hand keys of a parallel-gripper robot (``fingers``, ``contact_links``, ``ik_link``)."""
+
+    fingers: tuple[FingerJoint, ...]  #: in the YAML's order, the order of the targets
+    contact_links: tuple[int, ...]
+    ik_link: int | None  #: None: the link of the last arm joint (the flange)
+
+
+class ParallelGripper(HandFamily):
+    """Arm and gripper in one SDF; ``frozen_joint``, free in the model, is fixed in the copy
+    (a free joint would let the gripper spin under contact, and IK would use it)."""
+
+    loader, fixed_base = "loadSDF", False
+
+    def __init__(self, kind: str, frozen_joint: str) -> None:
+        self.kind, self.frozen_joint = kind, frozen_joint
+
+    def schema(self) -> tuple[dict[str, Check], dict[str, Check]]:
+        return ({"fingers": table(INDEX, vector(2)), "contact_links": vector(item=INDEX)},
+                {"ik_link": INDEX})
+
+    def describe(self, raw: dict) -> ParallelGripperSpec:
+        fingers = tuple(FingerJoint(int(j), float(a), float(b))
+                        for j, (a, b) in raw["fingers"].items())
+        ik_link = raw.get("ik_link")
+        return ParallelGripperSpec(fingers, tuple(int(x) for x in raw["contact_links"]),
+                                   None if ik_link is None else int(ik_link))
+
+    def model_file(self, cfg: RobotConfig) -> Path:
+        """pybullet_data's SDF with ``frozen_joint`` fixed. Mesh paths become absolute, so
+        the copy can live in the cache."""
+        data = Path(pybullet_data.getDataPath())
+        source = (data / cfg.model).read_text()
+        # The copy names the meshes by absolute path: a new pybullet install (another venv)
+        # needs its own copy, not one pointing into a deleted environment.
+        target = cache_dir() / "robots" / f"{cfg.name}-{model_digest(source, str(data))}.sdf"
+        if not target.exists():
+            mesh_dir = (data / cfg.model).parent
+            text = source.replace(f"<joint name='{self.frozen_joint}' type='continuous'>",
+                                  f"<joint name='{self.frozen_joint}' type='fixed'>")
+            text = re.sub(r"<uri>/?meshes/", f"<uri>{mesh_dir}/meshes/", text)
+            write_text(target, text)
+        return target
+
+    def load_body(self, cfg: RobotConfig, client: int) -> int:
+        from pipeline.sim.bullet import pb
+
+        body = pb.loadSDF(str(self.model_file(cfg)), physicsClientId=client)[0]
+        pb.resetBasePositionAndOrientation(body, cfg.base_position, cfg.base_orientation,
+                                           physicsClientId=client)
+        return body
+
+    def parts(self, cfg: RobotConfig, joints: list[JointInfo]) -> HandParts:
+        spec: ParallelGripperSpec = cfg.hand
+        hand = [f.joint for f in spec.fingers]
+        open_t = np.array([f.open for f in spec.fingers], float)
+        closed = np.array([f.closed for f in spec.fingers], float)
+        # (ref) tuned SDF: finger joint limits between the open and closed targets.
+        dynamics = tuple({"link": j, "jointLowerLimit": min(a, b), "jointUpperLimit": max(a, b),
+                          "jointDamping": FINGER_DAMPING}
+                         for j, a, b in zip(hand, open_t, closed, strict=True))
+        # The gripper is what the model holds beyond the arm's last joint.
+        gripper_links = list(range(max(cfg.arm_joints) + 1, len(joints)))
+        return HandParts(hand, open_t, [closed], frozenset(spec.contact_links), gripper_links,
+                         self._ik_link(cfg), dynamics)
+
+    @staticmethod
+    def _ik_link(cfg: RobotConfig) -> int:
+        return max(cfg.arm_joints) if cfg.hand.ik_link is None else cfg.hand.ik_link
+
+    def model_errors(self, cfg: RobotConfig, joints: list[JointInfo]) -> list[str]:
+        spec: ParallelGripperSpec = cfg.hand
+        return (movable_joint_errors("fingers", [f.joint for f in spec.fingers], joints)
+                + link_errors("contact_links", spec.contact_links, joints)
+                + link_errors("ik_link", [self._ik_link(cfg)], joints))

@@ -3,7 +3,7 @@
 A robot YAML is checked here before anything is built from it, so that a misspelt key, a string
 among the forces, a swapped workspace box or a NaN is one clear line naming the key, not a
 traceback an hour into a search. What only the model file can tell (joint and link indices,
-joint names) is checked against the loaded model in ``pipeline.sim.robots.check_model``.
+joint names) is checked against the loaded model in ``pipeline.sim.robot_check.check_model``.
 
 The checks are small composable functions (``pipeline.sim.yaml_checks``) that append
 ``"path: what is wrong"`` to ``errors``; each hand family (``pipeline.sim.hands``) adds its own

@@ -78,6 +78,8 @@ CASES = [
     (_set("ik_link", 40), "ik_link: link 40 is not in the model"),
     (_set("arm_joints", [0, 1, 2, 3, 4, 5, 5]), "arm_joints: a joint is listed twice"),
     (_set("energy_bounds", [-10000.0, -30000.0]), "energy_bounds: the first must be below"),
+    (_set("upper_arm_links", [-1, 0, 99]), "upper_arm_links: link 99 is not in the model"),
+    (_set("upper_arm_links", "arm"), "upper_arm_links: must be a list"),
 ]
 
 

@@ -10,8 +10,6 @@ from typing import Any
 import numpy as np
 
 from pipeline.sim.hands import FAMILIES, HandFamily
-from pipeline.sim.hands.parallel import ParallelGripperSpec
-from pipeline.sim.hands.synergy import SynergyHandSpec
 from pipeline.sim.robot_schema import check_robot, read_robot_yaml
 from pipeline.util.errors import UserError
 from pipeline.util.paths import CONFIG_DIR
@@ -60,7 +58,9 @@ class RobotConfig:
     #: The arm links the hand must never touch (self-collision): the base and every arm link
     #: but the last two, which touch the hand by construction, unless the YAML says.
     upper_arm_links: tuple[int, ...]
-    hand: ParallelGripperSpec | SynergyHandSpec  #: the family's own hand keys, typed
+    #: The hand keys, typed by the family (``describe``): ``ParallelGripperSpec``,
+    #: ``SynergyHandSpec``; read only by the family's own code.
+    hand: Any
     finger_force: float
     finger_max_velocity: float
     finger_lateral_friction: float

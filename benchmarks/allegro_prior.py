@@ -39,8 +39,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=21)
     args = parser.parse_args()
     cfg = load_robot_config("kuka_allegro")
-    raw = {k: v for k, v in cfg.raw.items() if k != "prior"}
-    before = replace(cfg, raw={**raw, "grasp_centre": OLD_GRASP_CENTRE})
+    before = replace(cfg, prior={}, grasp_centre=tuple(OLD_GRASP_CENTRE))
     for obj in args.objects.split(","):
         manifest = ingest_object(obj, robot=cfg, log=lambda *a: None)
         task = EvaluateTask(cfg.name, manifest, fidelity=fidelity("fast"))

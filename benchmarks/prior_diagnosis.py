@@ -467,8 +467,8 @@ def main() -> None:
 def _gripper_facts(gripper: Gripper, cfg) -> dict:
     """The fingers' free width per distance along the approach axis, open and closed, in the
     plane of the grasp centre (IK frame), and how far the tips reach."""
-    y = float(cfg.raw["grasp_centre"][1])
-    facts = {"levels_m": LEVELS.tolist(), "grasp_centre": cfg.raw["grasp_centre"]}
+    y = float(cfg.grasp_centre[1])
+    facts = {"levels_m": LEVELS.tolist(), "grasp_centre": list(cfg.grasp_centre)}
     for state in ("open", "closed"):
         gripper.set_hand(state)
         facts[f"gap_{state}_m"] = gripper.gap_profile(y)

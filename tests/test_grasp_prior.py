@@ -17,7 +17,7 @@ from pipeline.seeding.antipodal import (
     gripper_geometry,
 )
 from pipeline.seeding.graspability import why_ungraspable
-from pipeline.seeding.priors import oriented_surface
+from pipeline.seeding.surface import oriented_surface
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.errors import UserError

@@ -117,14 +117,13 @@ def test_the_allegro_lifts_at_waypoint_2_near_its_start_roll_and_above_the_table
 
 def test_an_unknown_prior_setting_is_one_line():
     cfg = load_robot_config("kuka_allegro")
-    bare = type(cfg)(**{**vars(cfg), "raw": {**cfg.raw, "prior": {"lfit": 0.1}}})
+    bare = replace(cfg, prior={"lfit": 0.1})
     with pytest.raises(UserError, match="unknown prior: setting"):
         approach_params(bare)
 
 
 def test_a_robot_without_its_tool_geometry_is_one_line(domain):
     cfg, manifest = domain
-    raw = {k: v for k, v in cfg.raw.items() if k != "approach_axis"}
-    bare = type(cfg)(**{**vars(cfg), "raw": raw})
+    bare = replace(cfg, approach_axis=None)
     with pytest.raises(UserError, match="approach_axis / grasp_centre"):
         object_prior(manifest, bare)

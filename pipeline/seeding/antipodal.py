@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pipeline.seeding.priors import first_fitting, oriented_surface, outside
+from pipeline.seeding.surface import first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
 from pipeline.sim.reach import ArmReach
 from pipeline.sim.robot_config import RobotConfig
@@ -56,18 +56,17 @@ def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
     Raises:
         UserError: its YAML has no ``grasp:`` block, or the axes are not orthogonal.
     """
-    block = cfg.raw.get("grasp")
-    if not block:
+    block = cfg.grasp
+    if block is None:
         raise UserError(f"robot {cfg.name} has no grasp: block (centre, approach_axis, "
                         f"closing_axis, max_opening) in its YAML; --prior grasp needs it")
-    approach, closing = (np.asarray(block[k], float) for k in ("approach_axis", "closing_axis"))
+    approach, closing = (np.asarray(v, float) for v in (block.approach_axis, block.closing_axis))
     approach, closing = approach / np.linalg.norm(approach), closing / np.linalg.norm(closing)
     if abs(approach @ closing) > 1e-6:
         raise UserError(f"robot {cfg.name}: grasp.approach_axis and grasp.closing_axis must be "
                         f"orthogonal")
-    return GripperGeometry(np.asarray(block["centre"], float), approach, closing,
-                           float(block["max_opening"]), float(block.get("min_opening", 0.0)),
-                           block.get("max_payload"))
+    return GripperGeometry(np.asarray(block.centre, float), approach, closing,
+                           block.max_opening, block.min_opening, block.max_payload)
 
 
 @dataclass(frozen=True)

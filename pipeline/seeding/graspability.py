@@ -19,7 +19,7 @@ from pipeline.seeding.antipodal import (
     antipodal_pairs,
     gripper_geometry,
 )
-from pipeline.seeding.priors import oriented_surface
+from pipeline.seeding.surface import oriented_surface
 from pipeline.sim.robot_config import RobotConfig
 
 REACH_TRIES = 64  #: pinches laid out (table and box checks passed) before "out of reach"
@@ -31,7 +31,7 @@ def why_ungraspable(manifest: dict, cfg: RobotConfig,
     """Why ``cfg``'s hand cannot hold the ingested object (one sentence with the measured
     numbers), or None when it may; ``params``: the grasp prior's (None: its defaults)."""
     params = PinchParams() if params is None else params
-    if not cfg.raw.get("grasp"):
+    if cfg.grasp is None:
         return None
     gripper, name = gripper_geometry(cfg), manifest.get("name", "the object")
     mass = float(manifest["mass"])

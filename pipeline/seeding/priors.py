@@ -31,24 +31,18 @@ generator only picks among them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 
 import numpy as np
-import trimesh
-from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from pipeline.objects.mesh import read_obj_groups
+from pipeline.seeding.surface import CANDIDATES, first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
 from pipeline.sim.robot_config import RobotConfig
-from pipeline.sim.scene import object_rest_position
 from pipeline.util.errors import UserError
 
 #: uniform: the paper's genomes; object: this module's; grasp: ``pipeline.seeding.antipodal``
 PRIORS = ("uniform", "object", "grasp")
-CANDIDATES = 4000  #: surface points sampled once per object (area-weighted, seed 0)
 CLEARANCES = (0.005, 0.02, 0.05, 0.1)  #: m along the normal that must be outside the object
 
 
@@ -85,7 +79,7 @@ def approach_params(cfg: RobotConfig) -> ApproachParams:
     Raises:
         UserError: the block names an unknown field.
     """
-    block = {k: v for k, v in (cfg.raw.get("prior") or {}).items() if k != "clear_points"}
+    block = {k: v for k, v in cfg.prior.items() if k != "clear_points"}
     known = {f.name for f in fields(ApproachParams)}
     unknown = sorted(set(block) - known)
     if unknown:
@@ -100,53 +94,14 @@ def robot_tool(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
     Raises:
         UserError: the robot's YAML does not give them.
     """
-    try:
-        axis = np.asarray(cfg.raw["approach_axis"], float)
-        centre = np.asarray(cfg.raw["grasp_centre"], float)
-    except KeyError:
+    if cfg.approach_axis is None or cfg.grasp_centre is None:
         raise UserError(f"robot {cfg.name} has no approach_axis / grasp_centre in its YAML; "
-                        f"--prior object needs them") from None
+                        f"--prior object needs them")
+    axis, centre = np.asarray(cfg.approach_axis, float), np.asarray(cfg.grasp_centre, float)
     if axis.shape != (3,) or centre.shape != (3,) or not np.linalg.norm(axis) > 0:
         raise UserError(f"robot {cfg.name}: approach_axis and grasp_centre must be 3 numbers "
                         f"(a non-zero axis)")
     return axis / np.linalg.norm(axis), centre
-
-
-def outside(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
-    """Which points lie outside every convex hull (``ConvexHull.equations`` rows)."""
-    inside = np.zeros(len(points), dtype=bool)
-    for eq in planes:
-        inside |= np.all(points @ eq[:, :3].T + eq[:, 3] <= 0.0, axis=1)
-    return ~inside
-
-
-def oriented_surface(manifest: dict, cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray,
-                                                                  list[np.ndarray]]:
-    """(points, outward normals, hull planes), world frame, of the resting object: ``CANDIDATES``
-    points sampled on the visual mesh (seed 0), normals oriented by the collision hulls (each
-    hull's ``ConvexHull.equations``).
-
-    Raises:
-        UserError: the asset's meshes are missing.
-    """
-    folder = Path(manifest["urdf"]).parent
-    try:
-        mesh = trimesh.load(folder / "visual.obj", force="mesh")
-        hulls = read_obj_groups(folder / "collision.obj")
-    except (OSError, ValueError) as exc:
-        raise UserError(f"the ingested object's meshes in {folder} cannot be read ({exc}); "
-                        f"pass --force ingest") from None
-    rotation = Rotation.from_quat(manifest["resting_pose"]["orientation"])
-    origin = object_rest_position(cfg, float(manifest["resting_pose"]["com_height_above_table"]))
-    local, faces = trimesh.sample.sample_surface(mesh, CANDIDATES, seed=0)
-    points = rotation.apply(local) + origin
-    normals = rotation.apply(mesh.face_normals[faces])
-    planes = [ConvexHull(rotation.apply(h.vertices) + origin).equations for h in hulls]
-    # Face winding of scanned meshes is not reliable: an outward normal leaves the hulls.
-    flip = ~outside(points + 0.005 * normals, planes) & outside(points - 0.005 * normals,
-                                                                  planes)
-    normals[flip] *= -1.0
-    return points, normals, planes
 
 
 def surface_candidates(manifest: dict, cfg: RobotConfig,
@@ -169,27 +124,6 @@ def surface_candidates(manifest: dict, cfg: RobotConfig,
     return points[keep], normals[keep]
 
 
-def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
-                  refusal: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(IK-link positions (n, 3, 3), quaternions (n, 3, 4), candidate index (n,)) of the first
-    ``n`` laid-out grasps that fit, by rejection: each ``draw()`` gives (positions, rotations,
-    which fit, candidate indices) of a batch.
-
-    Raises:
-        UserError: ``refusal``, when ``rounds`` draws do not give ``n``.
-    """
-    positions, quaternions, chosen = [], [], []
-    for _ in range(rounds):
-        links, rot, fits, k = draw()
-        positions.append(links[fits])
-        quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
-        chosen.append(k[fits])
-        if sum(len(c) for c in chosen) >= n:
-            return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
-                    np.concatenate(chosen)[:n])
-    raise UserError(refusal)
-
-
 class ObjectPrior:
     """Genomes approaching the object's surface; call it as ``prior(rng, n)``.
 
@@ -206,7 +140,7 @@ class ObjectPrior:
         self.points, self.normals = np.asarray(points, float), np.asarray(normals, float)
         self.axis, self.centre = robot_tool(cfg)
         self.start = start_orientation(cfg) if params.roll_spread is not None else None
-        self.clear_points = np.asarray((cfg.raw.get("prior") or {}).get("clear_points", []),
+        self.clear_points = np.asarray(cfg.prior.get("clear_points", []),
                                        float).reshape(-1, 3)
         if params.table_clearance is not None and not len(self.clear_points):
             raise UserError(f"robot {cfg.name}: prior: table_clearance needs clear_points")

@@ -76,8 +76,8 @@ class RobotConfig:
     prior: dict[str, Any] = field(default_factory=dict)  #: the object prior's layout overrides
     grasp: GraspBlock | None = None
     fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
-    #: The YAML as read, recorded with exported datasets (``env_args``). The seeding priors
-    #: still read their blocks from it (``prior``, ``grasp``, ``approach_axis``, ``grasp_centre``).
+    #: The YAML as read, recorded with exported datasets (``env_args``); the library reads the
+    #: typed fields above, never this.
     raw: dict = field(repr=False, default_factory=dict)
 
     @property

@@ -15,6 +15,7 @@ from pipeline.util.paths import REPO_ROOT
 PIPELINE = REPO_ROOT / "pipeline"
 STAGE_MODULES = ("ingest", "difficulty", "generate", "replay", "export")
 MAX_MODULE_LINES = 300
+MAX_STAGE_LINES = 150  #: a stage reads its inputs, calls one library function per step, writes
 MAX_FUNCTION_LINES = 60
 LIBRARY = {"util", "sim", "qd", "objects", "core", "seeding", "validation", "card", "formats",
            "env", "study"}
@@ -111,6 +112,11 @@ def test_architecture_md_names_every_module():
 def test_no_module_is_longer_than_the_limit():
     lengths = {_name(p): len(p.read_text().splitlines()) for p in _modules(PIPELINE)}
     assert {k: n for k, n in lengths.items() if n > MAX_MODULE_LINES} == {}
+
+
+def test_stages_are_thin():
+    lengths = {p.name: len(p.read_text().splitlines()) for p in _modules(PIPELINE / "stages")}
+    assert {k: n for k, n in lengths.items() if n > MAX_STAGE_LINES} == {}
 
 
 @pytest.mark.parametrize("package", sorted(MAY_IMPORT))

@@ -15,7 +15,7 @@ from pipeline.util.paths import REPO_ROOT
 PIPELINE = REPO_ROOT / "pipeline"
 STAGE_MODULES = ("ingest", "difficulty", "generate", "replay", "export")
 MAX_MODULE_LINES = 300
-MAX_STAGE_LINES = 150  #: a stage reads its inputs, calls one library function per step, writes
+MAX_STAGE_LINES = 150  #: thin: a stage reads, calls one library function per step, writes
 MAX_FUNCTION_LINES = 60
 LIBRARY = {"util", "sim", "qd", "objects", "core", "seeding", "validation", "card", "formats",
            "env", "study"}

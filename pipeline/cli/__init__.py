@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
                               description="Simulate one genome (comma-separated genes in "
                                           "[-1, 1]) and print the evaluation as JSON.")
     _common(evaluate, run_dir=False)
-    by_name["ingest"].add_arguments(evaluate)  # the same asset as the run's
+    by_name["ingest"].add_arguments(evaluate, search=False)  # the same asset as the run's
     evaluate.add_argument("--genome", required=True,
                           help="comma-separated genes; write --genome=-0.1,0.2,... when the "
                                "first gene is negative")

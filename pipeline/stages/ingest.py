@@ -25,7 +25,8 @@ class Ingest(Stage):
     name = "ingest"
     help = "turn a catalogue object or a mesh file into a simulation-ready asset"
 
-    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+    def add_arguments(self, parser: argparse.ArgumentParser, search: bool = True) -> None:
+        """The object's flags; ``search``: also --force-search (not for ``evaluate``)."""
         group = parser.add_argument_group("ingest")
         group.add_argument("--scale", type=float, default=IngestConfig.scale,
                            help="multiply mesh coordinates by this (e.g. 0.001 for a mesh in mm)")
@@ -39,6 +40,8 @@ class Ingest(Stage):
                            help="V-HACD voxel resolution (default %(default)s; 1000000 "
                                 "reproduces the paper's decompositions, slower to ingest and "
                                 "to simulate)")
+        if not search:
+            return
         group.add_argument("--force-search", action="store_true",
                            help="go on to search even when the object is too heavy, too wide "
                                 "or out of reach for the robot's hand (ingest refuses it "
@@ -55,7 +58,7 @@ class Ingest(Stage):
             raise UserError(f"--vhacd-resolution must be between {low:,} and {high:,} (V-HACD's "
                             f"range), got {args.vhacd_resolution:,}")
         return IngestConfig(args.robot, args.object, args.scale, args.mass, args.density,
-                            args.vhacd_resolution, args.force_search)
+                            args.vhacd_resolution, getattr(args, "force_search", False))
 
     def settings(self, config: IngestConfig, run: RunDir) -> dict:
         source = Path(config.object)

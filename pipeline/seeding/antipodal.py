@@ -7,10 +7,12 @@ what ACRONYM, Dex-Net and GPD do for parallel grippers. It samples **antipodal p
 resting object: a surface point, the opposite surface along the inward normal through the
 collision hulls, a width the gripper's opening fits, and an opposite normal inside the friction
 cone. The closing axis runs along the pair. Approaches are sampled around that axis, never from
-below, and kept only where the open fingers stay above the table and the three waypoints fit the
-workspace box. The layout: waypoint 1 backed off ``far`` along the approach, waypoint 2 with the
-robot's pinch point (``grasp.centre`` of its YAML, where closing fingers meet) on the pair's
-midpoint (give or take ``depth_spread`` along the approach), waypoint 3 that lifted ``lift``.
+below, and kept only where the open fingers stay above the table, the three waypoints fit the
+workspace box and the arm, played along the plan on a robot-only copy, arrives at waypoint 2
+(``pipeline.sim.reach``). The layout: waypoint 1 backed off ``far`` along the approach,
+waypoint 2 with the robot's pinch point (``grasp.centre`` of its YAML, where closing fingers
+meet) on the pair's midpoint (give or take ``depth_spread`` along the approach), waypoint 3 that
+lifted ``lift``.
 
 It is meant for the ``waypoint`` closing rule (``pipeline.sim.fidelity.CLOSINGS``): the V of
 open fingers straddles a low object without touching it, and the hand closes at waypoint 2.

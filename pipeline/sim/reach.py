@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.sim import motors
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import Plan, Waypoints
 from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, RobotConfig
-from pipeline.sim.robots import load_robot
+from pipeline.sim.twin import KinematicArm
 
 IK_STRIDE = 4  #: control steps between two IK solutions (as the no-touch look-ahead)
 TOLERANCE = 0.02  #: m between the IK link and waypoint 2 that counts as arrived
@@ -25,16 +24,14 @@ ANGLE = 0.2  #: rad, likewise
 
 
 class ArmReach:
-    """The robot of ``cfg`` alone in its own client; quacks like a ``World`` for
-    :func:`motors.arm_ik` (``robot``, ``client``, ``robot_config``)."""
+    """The robot of ``cfg`` alone (:class:`~pipeline.sim.twin.KinematicArm`), asked whether it
+    arrives at a plan's waypoint 2."""
 
     def __init__(self, cfg: RobotConfig) -> None:
-        self.robot_config = cfg
-        self.client = pb.connect(pb.DIRECT)
-        self.robot = load_robot(cfg, self.client)
-        self._set_arm(cfg.initial_arm_positions)
-        state = pb.getLinkState(self.robot.body, self.robot.ik_link,
-                                computeForwardKinematics=True, physicsClientId=self.client)
+        self.robot_config, self.arm = cfg, KinematicArm(cfg)
+        self.arm.set_arm(cfg.initial_arm_positions)
+        state = pb.getLinkState(self.arm.robot.body, self.arm.robot.ik_link,
+                                computeForwardKinematics=True, physicsClientId=self.arm.client)
         self.start = np.array(state[4]), np.array(state[5])
         self.step = cfg.arm_max_velocity * SIM_STEPS_PER_CONTROL / SIM_HZ  #: rad per step
 
@@ -48,24 +45,11 @@ class ArmReach:
         goal = q
         for s in range(2 * cfg.control_steps // 3):
             if s % IK_STRIDE == 0:
-                self._set_arm(q)
-                goal = np.array(motors.arm_ik(self, *plan.target(s)))
+                self.arm.set_arm(q)
+                goal = self.arm.ik(*plan.target(s))
             q = q + np.clip(goal - q, -self.step, self.step)
-        self._set_arm(q)
-        state = pb.getLinkState(self.robot.body, self.robot.ik_link,
-                                computeForwardKinematics=True, physicsClientId=self.client)
-        if np.linalg.norm(np.subtract(state[4], positions[1])) > TOLERANCE:
-            return False
-        _, turn = pb.getAxisAngleFromQuaternion(pb.getDifferenceQuaternion(
-            state[5], list(quaternions[1])))
-        return abs(turn) <= ANGLE
-
-    def _set_arm(self, q) -> None:
-        pb.resetJointStatesMultiDof(self.robot.body, self.robot.arm_joints,
-                                    [[float(v)] for v in q], [[0.0]] * len(q),
-                                    physicsClientId=self.client)
+        self.arm.set_arm(q)
+        return self.arm.reaches(positions[1], quaternions[1], TOLERANCE, ANGLE)
 
     def close(self) -> None:
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
-        self.client = -1
+        self.arm.close()

@@ -17,16 +17,52 @@ from pipeline.sim.bullet import pb
 from pipeline.sim.robots import load_robot
 
 
-class Twin:
-    """The robot and object of a world, without dynamics. Quacks like a ``World`` for
-    :func:`motors.arm_ik` (``robot``, ``client``, ``robot_config``)."""
+class KinematicArm:
+    """A robot alone in its own pybullet client, never stepped: set its arm, solve IK, ask
+    where the IK link is. Quacks like a ``World`` for :func:`motors.arm_ik` (``robot``,
+    ``client``, ``robot_config``)."""
+
+    def __init__(self, robot_config) -> None:
+        from pipeline.sim.scene import connect
+
+        self.robot_config = robot_config
+        self.client = connect()
+        self.robot = load_robot(robot_config, self.client)
+
+    def set_arm(self, q: Sequence[float]) -> None:
+        """Put the arm joints at ``q``."""
+        # One call for the whole arm: the kinematics are updated once, not per joint.
+        pb.resetJointStatesMultiDof(self.robot.body, self.robot.arm_joints,
+                                    [[float(v)] for v in q], [[0.0]] * len(q),
+                                    physicsClientId=self.client)
+
+    def ik(self, position, quaternion) -> np.ndarray:
+        """The arm targets the world's IK would give from the current joints."""
+        return np.array(motors.arm_ik(self, position, quaternion))
+
+    def reaches(self, position, quaternion, tolerance: float, angle: float) -> bool:
+        """Whether the IK link is within ``tolerance`` (m) and ``angle`` (rad) of the pose."""
+        state = pb.getLinkState(self.robot.body, self.robot.ik_link,
+                                computeForwardKinematics=True, physicsClientId=self.client)
+        if np.linalg.norm(np.subtract(state[4], position)) > tolerance:
+            return False
+        _, turn = pb.getAxisAngleFromQuaternion(pb.getDifferenceQuaternion(
+            state[5], list(quaternion)))
+        return abs(turn) <= angle
+
+    def close(self) -> None:
+        if self.client >= 0 and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = -1
+
+
+class Twin(KinematicArm):
+    """The robot and object of a world, without dynamics."""
 
     def __init__(self, world) -> None:
-        from pipeline.sim.scene import add_object, connect
+        from pipeline.sim.scene import add_object
 
-        self.robot_config = world.robot_config
-        self.client = connect()
-        self.robot = load_robot(self.robot_config, self.client)
+        super().__init__(world.robot_config)
         position, orientation = pb.getBasePositionAndOrientation(
             world.object, physicsClientId=world.client)
         self.object = add_object(self.client, world.asset, position, orientation)
@@ -43,27 +79,6 @@ class Twin:
         pb.resetBasePositionAndOrientation(self.object, position, orientation,
                                            physicsClientId=self.client)
 
-    def set_arm(self, q: Sequence[float]) -> None:
-        """Put the twin's arm joints at ``q``."""
-        # One call for the whole arm: the twin's kinematics are updated once, not per joint.
-        pb.resetJointStatesMultiDof(self.robot.body, self.robot.arm_joints,
-                                    [[float(v)] for v in q], [[0.0]] * len(q),
-                                    physicsClientId=self.client)
-
-    def ik(self, position, quaternion) -> np.ndarray:
-        """The arm targets the world's IK would give from the twin's current joints."""
-        return np.array(motors.arm_ik(self, position, quaternion))
-
-    def reaches(self, position, quaternion, tolerance: float, angle: float) -> bool:
-        """Whether the IK link is within ``tolerance`` (m) and ``angle`` (rad) of the pose."""
-        state = pb.getLinkState(self.robot.body, self.robot.ik_link,
-                                computeForwardKinematics=True, physicsClientId=self.client)
-        if np.linalg.norm(np.subtract(state[4], position)) > tolerance:
-            return False
-        _, turn = pb.getAxisAngleFromQuaternion(pb.getDifferenceQuaternion(
-            state[5], list(quaternion)))
-        return abs(turn) <= angle
-
     def within(self, distance: float) -> bool:
         """Whether any robot link is closer than ``distance`` to the object."""
         return bool(pb.getClosestPoints(self.robot.body, self.object, distance,
@@ -74,8 +89,3 @@ class Twin:
         points = pb.getClosestPoints(self.robot.body, self.object, cap,
                                      physicsClientId=self.client)
         return min((p[8] for p in points), default=cap)
-
-    def close(self) -> None:
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
-        self.client = -1

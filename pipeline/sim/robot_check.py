@@ -15,31 +15,31 @@ import os
 import re
 from pathlib import Path
 
-import pybullet_data
-
 from pipeline.sim.bullet import pb
 from pipeline.sim.hands.family import (
     JointInfo,
-    example_robot_data_share,
     link_errors,
+    mesh_path,
+    model_source,
     movable_joint_errors,
+    share_or_none,
 )
 from pipeline.sim.robot_config import RobotConfig, load_robot_config, robot_config_path
 from pipeline.util.errors import UserError
 
 MODEL_SUFFIXES = (".sdf", ".urdf")  #: what pybullet loads a robot from
 _REFERENCE = re.compile(r"<uri>\s*([^<\s]+)\s*</uri>|filename\s*=\s*[\"']([^\"']+)[\"']")
-_ERP_PACKAGE = "package://example-robot-data/"
 
 
 def model_files(cfg: RobotConfig) -> list[Path]:
-    """The model files the description names: the arm's (``model``, in pybullet_data), and a
-    hand's kept apart (``hand_model``, in example-robot-data) where there is one.
+    """The model files the description names: the arm's (``model``, found as
+    ``hands.family.model_source`` says), and a hand's kept apart (``hand_model``, in
+    example-robot-data) where there is one.
 
     Raises:
         UserError: one is missing, or the model is not a file pybullet loads (SDF, URDF).
     """
-    model = Path(pybullet_data.getDataPath()) / cfg.model
+    model = model_source(cfg)
     files = [model, *cfg.family.hand_files(cfg)]
     for path in files:
         if not path.is_file():
@@ -55,10 +55,8 @@ def _referenced(model: Path) -> list[Path]:
     out = []
     for groups in _REFERENCE.findall(model.read_text(errors="replace")):
         name = next(g for g in groups if g)
-        if name.startswith(_ERP_PACKAGE):
-            out.append(example_robot_data_share() / name[len(_ERP_PACKAGE):])
-        else:
-            out.append(model.parent / name.lstrip("/"))
+        found = mesh_path(name, model, share_or_none())
+        out.append(Path(found) if found else model.parent / name.lstrip("/"))
     return sorted(set(out))
 
 

@@ -76,6 +76,8 @@ class RobotConfig:
     prior: dict[str, Any] = field(default_factory=dict)  #: the object prior's layout overrides
     grasp: GraspBlock | None = None
     fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
+    #: The robot YAML's folder: a relative ``model`` path may name a file beside it.
+    folder: Path | None = None
     #: The YAML as read, recorded with exported datasets (``env_args``); the library reads the
     #: typed fields above, never this.
     raw: dict = field(repr=False, default_factory=dict)
@@ -151,7 +153,8 @@ def load_robot_config(name: str) -> RobotConfig:
         hold_control_steps=int(raw["hold_control_steps"]),
         workspace=Workspace(np.array(ws["low"], float), np.array(ws["high"], float)),
         energy_bounds=tuple(raw["energy_bounds"]), object_position=tuple(raw["object_position"]),
-        table_top_z=float(raw["table_top_z"]), **_optional_blocks(raw), raw=raw,
+        table_top_z=float(raw["table_top_z"]), **_optional_blocks(raw),
+        folder=path.resolve().parent, raw=raw,
     )
 
 

@@ -121,6 +121,57 @@ def example_robot_data_share() -> Path:
     return share
 
 
+ERD_PACKAGE = "package://example-robot-data/"  #: how example-robot-data's URDFs name its files
+
+
+def model_source(cfg: RobotConfig) -> Path:
+    """The model file the description's ``model`` names, as found on this machine.
+
+    ``model`` is one of: ``package://example-robot-data/<path>`` (the example-robot-data
+    wheel), an absolute path, a path relative to the robot YAML's folder (a user's own URDF
+    beside its YAML), or a path inside pybullet_data (the paper's Kuka models). A name that is
+    none of these resolves into pybullet_data, where ``model_files`` reports it missing.
+    """
+    import pybullet_data
+
+    if cfg.model.startswith(ERD_PACKAGE):
+        return example_robot_data_share() / cfg.model[len(ERD_PACKAGE):]
+    path = Path(cfg.model).expanduser()
+    if path.is_absolute():
+        return path
+    if cfg.folder is not None and (cfg.folder / path).is_file():
+        return cfg.folder / path
+    return Path(pybullet_data.getDataPath()) / path
+
+
+def mesh_path(name: str, model: Path, share: Path | None) -> str | None:
+    """The absolute path of a mesh the URDF ``model`` names, or None where it is not found.
+
+    ``package://example-robot-data/…`` is in the wheel; another ``package://pkg/…`` is looked
+    up as pybullet does (beside the URDF) and as ROS does (``pkg`` a folder above the URDF);
+    a plain relative path is beside the URDF.
+    """
+    if name.startswith(ERD_PACKAGE):
+        return None if share is None else str(share / name[len(ERD_PACKAGE):])
+    if Path(name).is_absolute():
+        return name
+    rest = name.removeprefix("package://")
+    candidates = [model.parent / rest]
+    if rest != name and "/" in rest:
+        package, inside = rest.split("/", 1)
+        candidates += [folder / inside for folder in model.parents if folder.name == package]
+    return next((str(c.resolve()) for c in candidates if c.is_file()), None)
+
+
+def share_or_none() -> Path | None:
+    """example-robot-data's files, or None where the wheel is not installed (a user's URDF
+    does not need it)."""
+    try:
+        return example_robot_data_share()
+    except (FileNotFoundError, ImportError):
+        return None
+
+
 def movable_joint_errors(key: str, indices, joints: list[JointInfo]) -> list[str]:
     """``key``'s joint indices that are not in the model, or fixed there."""
     from pipeline.sim.bullet import pb

@@ -1,8 +1,12 @@
-"""The parallel gripper (kuka_wsg50): one model file holds arm and gripper, each finger joint
-moves between an open and a closed target, one grasp primitive.
+"""The parallel gripper: one model file holds arm and gripper, each finger joint moves between
+an open and a closed target, one grasp primitive.
 
-Today the WSG50 of pybullet_data's ``kuka_iiwa/kuka_with_gripper2.sdf``, loaded with
-``loadSDF``; the copy in the cache fixes the free joint between arm and gripper.
+Two loaders: ``ParallelGripper``, the WSG50 of pybullet_data's
+``kuka_iiwa/kuka_with_gripper2.sdf`` (``loadSDF``; the copy in the cache fixes the free joint
+between arm and gripper), and ``UrdfParallelGripper``, any URDF that holds an arm and its
+gripper (the Franka Panda's two prismatic fingers, the SO-101's one revolute jaw, a user's).
+Coupled fingers (a ``<mimic>`` tag, which pybullet ignores) are each commanded to their own
+target: no gear constraint to tune, and the fingers cannot drift apart.
 """
 
 from __future__ import annotations
@@ -20,10 +24,13 @@ from pipeline.sim.hands.family import (
     HandParts,
     JointInfo,
     link_errors,
+    mesh_path,
     model_digest,
+    model_source,
     movable_joint_errors,
+    share_or_none,
 )
-from pipeline.sim.yaml_checks import INDEX, Check, table, vector
+from pipeline.sim.yaml_checks import INDEX, Check, number, table, vector
 from pipeline.util.atomic import write_text
 from pipeline.util.paths import cache_dir
 
@@ -49,6 +56,7 @@ class ParallelGripperSpec:
     fingers: tuple[FingerJoint, ...]  #: in the YAML's order, the order of the targets
     contact_links: tuple[int, ...]
     ik_link: int | None  #: None: the link of the last arm joint (the flange)
+    damping: float = FINGER_DAMPING  #: the finger joints' damping (``finger_damping``)
 
 
 class ParallelGripper(HandFamily):
@@ -62,14 +70,15 @@ class ParallelGripper(HandFamily):
 
     def schema(self) -> tuple[dict[str, Check], dict[str, Check]]:
         return ({"fingers": table(INDEX, vector(2)), "contact_links": vector(item=INDEX)},
-                {"ik_link": INDEX})
+                {"ik_link": INDEX, "finger_damping": number(ge=0)})
 
     def describe(self, raw: dict) -> ParallelGripperSpec:
         fingers = tuple(FingerJoint(int(j), float(a), float(b))
                         for j, (a, b) in raw["fingers"].items())
         ik_link = raw.get("ik_link")
         return ParallelGripperSpec(fingers, tuple(int(x) for x in raw["contact_links"]),
-                                   None if ik_link is None else int(ik_link))
+                                   None if ik_link is None else int(ik_link),
+                                   float(raw.get("finger_damping", FINGER_DAMPING)))
 
     def model_file(self, cfg: RobotConfig) -> Path:
         """pybullet_data's SDF with ``frozen_joint`` fixed. Mesh paths become absolute, so
@@ -102,7 +111,7 @@ class ParallelGripper(HandFamily):
         closed = np.array([f.closed for f in spec.fingers], float)
         # (ref) tuned SDF: finger joint limits between the open and closed targets.
         dynamics = tuple({"link": j, "jointLowerLimit": min(a, b), "jointUpperLimit": max(a, b),
-                          "jointDamping": FINGER_DAMPING}
+                          "jointDamping": spec.damping}
                          for j, a, b in zip(hand, open_t, closed, strict=True))
         # The gripper is what the model holds beyond the arm's last joint.
         gripper_links = list(range(max(cfg.arm_joints) + 1, len(joints)))
@@ -118,3 +127,38 @@ class ParallelGripper(HandFamily):
         return (movable_joint_errors("fingers", [f.joint for f in spec.fingers], joints)
                 + link_errors("contact_links", spec.contact_links, joints)
                 + link_errors("ik_link", [self._ik_link(cfg)], joints))
+
+
+class UrdfParallelGripper(ParallelGripper):
+    """Arm and gripper in one URDF (``model``: see ``hands.family.model_source``), loaded with
+    a fixed base. The copy in the cache names every mesh by absolute path (relative paths and
+    ``package://example-robot-data/`` ones), so that it loads from anywhere and the dataset's
+    ``scene/`` can ship it."""
+
+    loader, fixed_base = "loadURDF", True
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def model_file(self, cfg: RobotConfig) -> Path:
+        source = model_source(cfg)
+        text = source.read_text()
+        share = share_or_none()
+        target = cache_dir() / "robots" / (
+            f"{cfg.name}-{model_digest(text, str(source), str(share))}.urdf")
+        if not target.exists():
+            def absolute(match: re.Match) -> str:
+                found = mesh_path(match.group(2), source, share)
+                return f"{match.group(1)}{found or match.group(2)}{match.group(3)}"
+
+            write_text(target, _FILENAME.sub(absolute, text))
+        return target
+
+    def load_body(self, cfg: RobotConfig, client: int) -> int:
+        from pipeline.sim.bullet import pb
+
+        return pb.loadURDF(str(self.model_file(cfg)), cfg.base_position, cfg.base_orientation,
+                           useFixedBase=True, physicsClientId=client)
+
+
+_FILENAME = re.compile(r"""(filename\s*=\s*["'])([^"']+)(["'])""")

@@ -17,6 +17,7 @@ import numpy as np
 import pybullet_data
 
 from pipeline.sim.hands.family import (
+    ERD_PACKAGE,
     HandFamily,
     HandParts,
     JointInfo,
@@ -116,8 +117,7 @@ class SynergyHand(HandFamily):
                     share: Path) -> None:
         """The hand's links and joints appended to the arm's, non-actuated joints frozen."""
         for mesh in hand.iter("mesh"):
-            mesh.set("filename", mesh.get("filename").replace("package://example-robot-data/",
-                                                              f"{share}/"))
+            mesh.set("filename", mesh.get("filename").replace(ERD_PACKAGE, f"{share}/"))
         for link in hand.findall("link"):
             if link.get("name") == self.root_link and self.root_com is not None:
                 # The wheel's palm inertial sits on the wrong side of the palm (placeholder

@@ -1,0 +1,57 @@
+# LeRobot's SO-101 follower arm (TheRobotStudio SO-ARM100 project, Apache-2.0): 5 arm joints and
+# one revolute jaw, Feetech STS3215 servos. Model: the example-robot-data wheel's
+# so_arm_description/urdf/so101.urdf. Values marked (urdf) are the model file's, (servo) the
+# STS3215 datasheet's, (kuka) kept from the paper's kuka_wsg50 so that search behaves as there,
+# (measured) measured in pybullet with the model (each note says how).
+name: so101
+kind: parallel
+model: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf
+# On the table, 22 cm behind the object, turned to face +y (at zero joints the arm points
+# along its base's +x): top-down pinches are reachable from 0.5 to 5 cm above the table there
+# (IK with the joint limits; higher, the wrist_flex limit tilts the jaw).
+base_position: [0.0, -0.1, -0.23375]
+base_orientation: [0.0, 0.0, 0.7071067811865476, 0.7071067811865476]
+arm_joints: [0, 1, 2, 3, 4]                 # shoulder_pan … wrist_roll (joint 5 is the fixed TCP)
+# The jaw 10 cm above the object, pointing down (IK, wrist_flex just inside its 1.658 limit).
+initial_arm_positions: [0.0, -0.26, 0.17, 1.6, 1.57]
+ik_rest_pose: [0.0, -0.26, 0.17, 1.6, 1.57]
+# The URDF's effort 10 and velocity 10 are placeholders: 2.9 N·m is the STS3215's stall torque
+# at 12 V (servo); the velocity limit is the Kukas' (kuka), the servo does about 4.7 rad/s.
+arm_forces: [2.9, 2.9, 2.9, 2.9, 2.9]
+arm_max_velocity: 0.5
+# The TCP: link 5, gripper_frame_link (at the jaw tips, (urdf)): the jaw points along +z of its
+# frame; the moving jaw (joint 6) swings away along -x, the fixed jaw is part of link 4.
+ik_link: 5
+# The jaw: 1.0 rad open (a 4-8 cm gap along the jaw, measured), -0.1745 closed (its lower
+# limit, (urdf): the jaws meet at 0).
+fingers:
+  6: [1.0, -0.1745]
+finger_force: 2.9                           # N·m (servo)
+finger_max_velocity: 2.0                    # rad/s: closes in about half a second
+finger_damping: 0.5                         # (kuka)
+finger_lateral_friction: 1.0                # (kuka)
+contact_links: [4, 6]                       # gripper_link (with the fixed jaw), the moving jaw
+disabled_collision_pairs: []
+# The object prior (--prior object), TCP frame.
+approach_axis: [0.0, 0.0, 1.0]
+grasp_centre: [0.0, 0.0, -0.025]
+# The grasp prior (--prior grasp), TCP frame (measured with rays between the jaws, open and
+# closed, as `python -m pipeline robot-check so101` does): the fixed jaw's inner face runs from
+# x -0.003 at the tip (z 0) to x -0.019 at z -0.04; 2.5 cm behind the tips the open gap is
+# 6.7 cm. The pinch point sits 2 cm off the fixed jaw: a 4 cm object between the jaws.
+grasp:
+  centre: [-0.033, 0.0, -0.025]
+  approach_axis: [0.0, 0.0, 1.0]
+  closing_axis: [1.0, 0.0, 0.0]
+  max_opening: 0.067                        # m (measured)
+  min_opening: 0.0                          # the jaws meet (measured)
+episode_sim_steps: 2000                     # (kuka)
+hold_control_steps: 25                      # (kuka)
+# The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
+# the object.
+workspace:
+  low: [-0.15, 0.0, -0.22875]
+  high: [0.15, 0.27, -0.03375]
+energy_bounds: [-3000.0, -500.0]            # summed |torque| per control step, negated
+object_position: [0.0, 0.12]
+table_top_z: -0.23375                       # (kuka)

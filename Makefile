@@ -19,7 +19,7 @@ ifneq ($(wildcard ../shared/assets),)
 export QDGRASP_ASSETS ?= $(abspath ../shared/assets)
 endif
 
-.PHONY: setup test test-fast lint dataset nightly nightly-tiny bench difficulty-sanity clean
+.PHONY: setup test test-fast lint dataset robot-check nightly nightly-tiny bench difficulty-sanity clean
 
 setup: $(STAMP)
 
@@ -46,6 +46,12 @@ lint: $(STAMP)
 dataset: $(STAMP)
 	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
 		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR) $(ARGS)
+
+# A robot description measured in simulation before a search (ROBOT: a name or a .yaml path);
+# exits 1 when a check fails. Writes runs/robot-check/<robot>/robot_check.png and .json
+# (ARGS="--out DIR" elsewhere).
+robot-check: $(STAMP)
+	$(PY) -m pipeline robot-check $(ROBOT) $(ARGS)
 
 # Small-budget regeneration of every domain; fails on a regression (configs/nightly.yaml).
 nightly: $(STAMP)

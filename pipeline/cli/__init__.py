@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate, compare and objects."""
     from pipeline.cli.compare import add_compare_parser
     from pipeline.cli.policy import add_policy_parser
+    from pipeline.cli.probe import add_robot_check_parser
 
     all_stages, by_name = _registry()
     parser = argparse.ArgumentParser(
@@ -93,6 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
                                "(generate's manifest records closing when not touch)")
     add_compare_parser(sub, _common)
     add_policy_parser(sub, _common)
+    add_robot_check_parser(sub)
     sub.add_parser("objects", help="list the object catalogue",
                    description="List every catalogue name and the YCB id it resolves to.")
     return parser
@@ -228,16 +230,18 @@ def _interrupt(_signum, _frame) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; returns the exit status (0, 2 for a UserError, 130 when
-    interrupted)."""
+    """Run one command; returns the exit status (0; what the command returns, robot-check's
+    1 when a check failed; 2 for a UserError, 130 when interrupted)."""
     from pipeline.cli.compare import cmd_compare
     from pipeline.cli.policy import cmd_policy_eval
+    from pipeline.cli.probe import cmd_robot_check
     from pipeline.util.provenance import code_version
 
     code_version()  # pinned now: manifests written hours later name the code that ran
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
-                "compare": cmd_compare, "policy-eval": cmd_policy_eval}
+                "compare": cmd_compare, "policy-eval": cmd_policy_eval,
+                "robot-check": cmd_robot_check}
     # SIGTERM (kill, CI timeouts, schedulers) stops a run the way Ctrl-C does: the last
     # completed generation is saved, so a rerun resumes from there.
     in_main_thread = threading.current_thread() is threading.main_thread()
@@ -246,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     # line like a full disk, instead of SIGXFSZ killing the process in mid-write.
     size_limit = signal.signal(signal.SIGXFSZ, signal.SIG_IGN) if in_main_thread else None
     try:
-        handlers.get(args.command, cmd_stage)(args)
+        status = handlers.get(args.command, cmd_stage)(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -267,4 +271,4 @@ def main(argv: list[str] | None = None) -> int:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
             signal.signal(signal.SIGXFSZ, size_limit)
-    return 0
+    return status or 0

@@ -115,3 +115,25 @@ def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
                           mass=40.0, robot=WSG50, log=lambda *a: None)
     assert "weighs 40.00 kg" in why_ungraspable(heavy, WSG50)
     assert why_ungraspable(banana, load_robot_config("kuka_allegro")) is None  # not described
+
+
+def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
+    """One jaw moving onto a fixed one: the fixed face goes JAW_CLEARANCE beside the pair's
+    near side, so the midpoint moves with the pair's width."""
+    from pipeline.seeding.antipodal import JAW_CLEARANCE
+
+    block = replace(WSG50.grasp, fixed_jaw=True)
+    cfg = replace(WSG50, grasp=block)
+    prior = grasp_prior(banana, cfg, EXACT)
+    gripper = gripper_geometry(cfg)
+    assert gripper.fixed_jaw
+    genomes = prior(np.random.default_rng(0), 20)
+    _, _, picked = prior.waypoints(np.random.default_rng(0), 20)
+    for genome, k in zip(genomes, picked, strict=True):
+        w = decode(genome, cfg)
+        rotation = Rotation.from_quat(w.quaternions[1])
+        face = w.positions[1] + rotation.apply(gripper.centre)
+        closing = rotation.apply(gripper.closing)
+        # the face is ahead of the midpoint along the closing direction, by w/2 + clearance
+        offset = 0.5 * prior.widths[k] + JAW_CLEARANCE
+        np.testing.assert_allclose(face - prior.midpoints[k], offset * closing, atol=1e-6)

@@ -3,6 +3,10 @@
 # so_arm_description/urdf/so101.urdf. Values marked (urdf) are the model file's, (servo) the
 # STS3215 datasheet's, (kuka) kept from the paper's kuka_wsg50 so that search behaves as there,
 # (measured) measured in pybullet with the model (each note says how).
+# NOT YET GRASPING: with this description the default path finds no grasp of the foam brick
+# (budget 300: 0 successes; 20 grasp-prior pinches touch it, none lifts it). Pictures of the
+# touches show the swinging jaw coming down on the object rather than closing from its side:
+# the pinch depth and the open angle still need measuring along the jaw's arc.
 name: so101
 kind: parallel
 model: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf
@@ -16,9 +20,11 @@ arm_joints: [0, 1, 2, 3, 4]                 # shoulder_pan … wrist_roll (joint
 initial_arm_positions: [0.0, -0.26, 0.17, 1.6, 1.57]
 ik_rest_pose: [0.0, -0.26, 0.17, 1.6, 1.57]
 # The URDF's effort 10 and velocity 10 are placeholders: 2.9 N·m is the STS3215's stall torque
-# at 12 V (servo); the velocity limit is the Kukas' (kuka), the servo does about 4.7 rad/s.
+# at 12 V (servo); the servo turns at about 4.7 rad/s.
 arm_forces: [2.9, 2.9, 2.9, 2.9, 2.9]
-arm_max_velocity: 0.5
+# pybullet's maxJointVelocity caps every joint of the body, the jaw's too: 1.0 rad/s lets it
+# close its 1.2 rad in about 1.2 s (robot-check measures it).
+arm_max_velocity: 1.0
 # The TCP: link 5, gripper_frame_link (at the jaw tips, (urdf)): the jaw points along +z of its
 # frame; the moving jaw (joint 6) swings away along -x, the fixed jaw is part of link 4.
 ik_link: 5
@@ -38,15 +44,17 @@ grasp_centre: [0.0, 0.0, -0.025]
 # The grasp prior (--prior grasp), TCP frame (measured with rays between the jaws, open and
 # closed, as `python -m pipeline robot-check so101` does): the fixed jaw's inner face runs from
 # x -0.003 at the tip (z 0) to x -0.019 at z -0.04; 2.5 cm behind the tips the open gap is
-# 6.7 cm. The pinch point sits 2 cm off the fixed jaw: a 4 cm object between the jaws.
+# 6.7 cm. The moving jaw closes onto the fixed one (fixed_jaw): each pinch puts the object's
+# near side 5 mm in front of the fixed face, at the centre below.
 grasp:
-  centre: [-0.033, 0.0, -0.025]
+  centre: [-0.013, 0.0, -0.025]             # on the fixed jaw's inner face
   approach_axis: [0.0, 0.0, 1.0]
-  closing_axis: [1.0, 0.0, 0.0]
+  closing_axis: [1.0, 0.0, 0.0]             # the moving jaw's way, towards the fixed one
+  fixed_jaw: true
   max_opening: 0.067                        # m (measured)
   min_opening: 0.0                          # the jaws meet (measured)
 episode_sim_steps: 2000                     # (kuka)
-hold_control_steps: 25                      # (kuka)
+hold_control_steps: 40                      # 1.7 s: the jaw's closing time and a margin
 # The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
 # the object.
 workspace:

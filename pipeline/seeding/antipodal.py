@@ -19,7 +19,11 @@ open fingers straddles a low object without touching it, and the hand closes at 
 
 The robot's YAML describes the gripper in its IK link's frame (``grasp:`` block): ``centre``,
 ``approach_axis`` (where the fingers point), ``closing_axis`` (along which they close) and
-``max_opening`` (m between the open fingers at the centre). Pairs are fixed per object (seeded
+``max_opening`` (m between the open fingers at the centre). A gripper with one moving jaw that
+closes onto a fixed one (the SO-101's) says ``fixed_jaw: true``; its ``centre`` is then a
+point on the fixed jaw's inner face, and each pinch puts the pair's near side
+``JAW_CLEARANCE`` in front of it: the object's midpoint moves with its width, the fixed jaw
+never lands on it. Pairs are fixed per object (seeded
 sampling); a generator only picks among them, so searches stay deterministic and checkpoints
 exact.
 """
@@ -38,6 +42,7 @@ from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError
 
 UP = np.array([0.0, 0.0, 1.0])
+JAW_CLEARANCE = 0.005  #: m between a fixed jaw's face and the pair's near side
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,15 @@ class GripperGeometry:
     max_opening: float  #: m between the open fingers at ``centre``
     min_opening: float = 0.0  #: m: a pair thinner than this is not pinched (closed fingers' gap)
     max_payload: float | None = None  #: kg the grip and arm hold (measured); None: unknown
+    fixed_jaw: bool = False  #: one jaw moves onto a fixed one; ``centre`` is on the fixed face
+
+    def pinch_points(self, widths: np.ndarray) -> np.ndarray:
+        """(m, 3) IK-link points that go on the midpoints of pairs ``widths`` wide."""
+        centre = np.broadcast_to(self.centre, (len(widths), 3))
+        if not self.fixed_jaw:
+            return centre
+        # The object lies on the side the moving jaw closes from (-closing of the face).
+        return centre - (0.5 * np.asarray(widths) + JAW_CLEARANCE)[:, None] * self.closing
 
 
 def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
@@ -68,7 +82,8 @@ def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
         raise UserError(f"robot {cfg.name}: grasp.approach_axis and grasp.closing_axis must be "
                         f"orthogonal")
     return GripperGeometry(np.asarray(block.centre, float), approach, closing,
-                           block.max_opening, block.min_opening, block.max_payload)
+                           block.max_opening, block.min_opening, block.max_payload,
+                           block.fixed_jaw)
 
 
 @dataclass(frozen=True)
@@ -140,13 +155,17 @@ class GraspPrior:
         gripper: its geometry.
         midpoints: (m, 3) world midpoints of the pairs.
         axes: (m, 3) their unit closing axes.
+        widths: (m,) their widths (where the pinch goes for a fixed jaw).
         params: which approaches are kept, the layout and the noise.
     """
 
     def __init__(self, cfg: RobotConfig, gripper: GripperGeometry, midpoints: np.ndarray,
-                 axes: np.ndarray, params: PinchParams = PinchParams()) -> None:
+                 axes: np.ndarray, widths: np.ndarray,
+                 params: PinchParams = PinchParams()) -> None:
         self.cfg, self.gripper, self.params = cfg, gripper, params
         self.midpoints, self.axes = np.asarray(midpoints, float), np.asarray(axes, float)
+        self.widths = np.asarray(widths, float)
+        self._pinch_points = gripper.pinch_points(self.widths)
         link = np.stack([gripper.approach, gripper.closing,
                          np.cross(gripper.approach, gripper.closing)], axis=1)
         self._link_inv = link.T  #: the link triad's inverse (orthonormal)
@@ -184,7 +203,7 @@ class GraspPrior:
         rot = Rotation.from_matrix(world @ self._link_inv)
         pinch = self.midpoints[k] + rng.uniform(-p.depth_spread, p.depth_spread,
                                                 len(k))[:, None] * approach
-        second = pinch - rot.apply(g.centre)
+        second = pinch - rot.apply(self._pinch_points[k] if g.fixed_jaw else g.centre)
         low, high = cfg.workspace.low, cfg.workspace.high
         links = np.stack([second - p.far * approach, second,
                           np.minimum(second + p.lift * UP, high)], axis=1)
@@ -224,12 +243,13 @@ def grasp_prior(manifest: dict, cfg: RobotConfig,
     gripper = gripper_geometry(cfg)  # before the meshes: the cheaper error first
     points, normals, planes = oriented_surface(manifest, cfg)
     widths = (gripper.min_opening, gripper.max_opening - params.margin)
-    midpoints, axes, _ = antipodal_pairs(points, normals, planes, widths, params.friction_deg)
+    midpoints, axes, pair_widths = antipodal_pairs(points, normals, planes, widths,
+                                                   params.friction_deg)
     if not len(midpoints):
         raise UserError(f"{manifest.get('name', 'the object')}: no antipodal pair of its surface "
                         f"fits {cfg.name}'s opening ({gripper.max_opening * 100:.1f} cm); use "
                         f"--prior object or uniform")
-    return GraspPrior(cfg, gripper, midpoints, axes, params)
+    return GraspPrior(cfg, gripper, midpoints, axes, pair_widths, params)
 
 
 def grasp_prior_settings(params: PinchParams = PinchParams()) -> dict:

@@ -45,7 +45,7 @@ def why_ungraspable(manifest: dict, cfg: RobotConfig,
     fit = (widths >= low) & (widths <= high)
     if not fit.any():
         return f"{name} {_misfit(widths, low, high)} ({cfg.name})"
-    prior = GraspPrior(cfg, gripper, mids[fit], axes[fit], params)
+    prior = GraspPrior(cfg, gripper, mids[fit], axes[fit], widths[fit], params)
     rng = np.random.default_rng(0)
     laid_out = 0
     for _ in range(ROUNDS):

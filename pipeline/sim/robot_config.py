@@ -39,6 +39,7 @@ class GraspBlock:
     max_opening: float  #: m between the open fingers at the centre
     min_opening: float = 0.0  #: m: the closed fingers' gap
     max_payload: float | None = None  #: kg the grip holds (measured); None: unknown
+    fixed_jaw: bool = False  #: one jaw closes onto a fixed one (``centre`` on its face)
 
 
 @dataclass(frozen=True)
@@ -173,7 +174,7 @@ def _optional_blocks(raw: dict) -> dict:
     grasp = None if not block else GraspBlock(
         vec3(block["centre"]), vec3(block["approach_axis"]), vec3(block["closing_axis"]),
         float(block["max_opening"]), float(block.get("min_opening", 0.0)),
-        block.get("max_payload"))
+        block.get("max_payload"), bool(block.get("fixed_jaw", False)))
     return {"approach_axis": vec3(raw.get("approach_axis")),
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
             "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {})}

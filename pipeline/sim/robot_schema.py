@@ -43,7 +43,8 @@ _PRIOR = mapping({}, {
     "table_clearance": nullable(number()), "clear_points": vector(item=VEC3, min_length=0)})
 _GRASP = mapping({"centre": VEC3, "approach_axis": VEC3, "closing_axis": VEC3,
                   "max_opening": number(gt=0)},
-                 {"min_opening": number(ge=0), "max_payload": number(gt=0)})
+                 {"min_opening": number(ge=0), "max_payload": number(gt=0),
+                  "fixed_jaw": boolean})
 _SCALAR = either(number(), text(), boolean, what="a number, a string or true/false")
 
 COMMON = {

@@ -4,6 +4,7 @@ Kuka's seven arm joints (an arm of six, from a YAML alone, loads, searches and p
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,3 +91,33 @@ def test_a_six_joint_arm_searches_and_plays_its_actions(tmp_path):
     assert env.action_space.shape == (7,)
     env.reset()
     env.step(np.zeros(7, dtype=np.float32))
+
+
+@pytest.mark.slow
+def test_a_users_robot_from_a_folder_of_its_own_searches_with_no_code(tmp_path):
+    """Bring your own robot: a URDF with its meshes and a YAML beside it, in a folder of the
+    user's (the model path relative to the YAML, meshes as ``package://meshes/…``), is checked,
+    searched and its successes replayed by the CLI alone."""
+    import json
+    import shutil
+
+    import pybullet_data
+
+    from pipeline.cli import main
+    from tests import meshes
+
+    folder = tmp_path / "my_arm"
+    shutil.copytree(Path(pybullet_data.getDataPath()) / "franka_panda", folder)
+    raw = yaml.safe_load((CONFIG_DIR / "robots" / "franka_panda.yaml").read_text())
+    raw.update(name="my_arm", model="panda.urdf")
+    (folder / "my_arm.yaml").write_text(yaml.safe_dump(raw))
+    robot = str(folder / "my_arm.yaml")
+    assert main(["robot-check", robot, "--out", str(tmp_path / "check")]) == 0
+    box = meshes.box(tmp_path, (0.04, 0.04, 0.08))
+    run = tmp_path / "run"
+    assert main(["generate", "--robot", robot, "--object", str(box), "--budget", "40",
+                 "--initial-population", "20", "--batch-size", "20", "--workers", "1",
+                 "--run-dir", str(run)]) == 0
+    summary = json.loads((run / "generate" / "manifest.json").read_text())["outputs"]["summary"]
+    assert summary["evaluations"] == 40
+    assert summary["successes"] > 0  # the grasp prior's pinches of a 4 cm box hold

@@ -33,7 +33,8 @@ def _registry():
 
 def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
     parser.add_argument("--robot", default="kuka_wsg50",
-                        help="robot domain: kuka_wsg50 or kuka_allegro (default %(default)s)")
+                        help="robot: a name in configs/robots/ (kuka_wsg50, kuka_allegro, "
+                             "franka_panda, so101) or a robot .yaml path (default %(default)s)")
     parser.add_argument("--object", required=True,
                         help="catalogue name (power_drill, mug, 025_mug, banana, …) or a mesh "
                              "file (.obj .stl .ply .glb .off)")

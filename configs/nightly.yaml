@@ -25,3 +25,6 @@ domains:
   - {robot: kuka_allegro, object: cracker_box, min_validated_grasps: 0}
   - {robot: kuka_allegro, object: mug}
   - {robot: kuka_allegro, object: bowl}
+  # Robots beyond the paper's (issue 28): the Panda found 55 grasps of the mug at budget 300
+  # (all 55 reproduced); the SO-101 does not grasp yet and is not a domain until it does.
+  - {robot: franka_panda, object: mug, min_validated_grasps: 50}

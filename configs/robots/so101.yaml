@@ -31,7 +31,7 @@ ik_link: 5
 # The jaw: 1.0 rad open (a 4-8 cm gap along the jaw, measured), -0.1745 closed (its lower
 # limit, (urdf): the jaws meet at 0).
 fingers:
-  6: [1.0, -0.1745]
+  6: [1.5, -0.1745]
 finger_force: 2.9                           # N·m (servo)
 finger_max_velocity: 2.0                    # rad/s: closes in about half a second
 finger_damping: 0.5                         # (kuka)
@@ -47,14 +47,14 @@ grasp_centre: [0.0, 0.0, -0.025]
 # 6.7 cm. The moving jaw closes onto the fixed one (fixed_jaw): each pinch puts the object's
 # near side 5 mm in front of the fixed face, at the centre below.
 grasp:
-  centre: [-0.013, 0.0, -0.025]             # on the fixed jaw's inner face
+  centre: [-0.008, 0.0, -0.012]             # on the fixed jaw's inner face
   approach_axis: [0.0, 0.0, 1.0]
   closing_axis: [1.0, 0.0, 0.0]             # the moving jaw's way, towards the fixed one
   fixed_jaw: true
-  max_opening: 0.067                        # m (measured)
+  max_opening: 0.06                         # m (measured)
   min_opening: 0.0                          # the jaws meet (measured)
 episode_sim_steps: 2000                     # (kuka)
-hold_control_steps: 40                      # 1.7 s: the jaw's closing time and a margin
+hold_control_steps: 50                      # 1.7 s: the jaw's closing time and a margin
 # The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
 # the object.
 workspace:

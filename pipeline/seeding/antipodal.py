@@ -105,12 +105,15 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.nda
                     widths: tuple[float, float], friction_deg: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(midpoints (m, 3), unit closing axes (m, 3), widths (m,)) of the antipodal pairs among
-    the surface ``points``: from each, along its inward normal through the union of convex
+    the surface ``points`` the collision hulls expose: from each, along its inward normal through the union of convex
     hulls to where the ray leaves it; kept where that exit face's outward normal opposes the
     point's within ``friction_deg`` and the width is within ``widths`` (min, max)."""
     inward = -normals
     start = points + 0.002 * inward
-    inside = ~outside(start, planes)
+    # The points come from the visual mesh: a face the collision hulls cover (a hole's wall,
+    # a handle's inside that V-HACD filled) is no surface in the simulation, and a "pair"
+    # from it ends in mid-hull (the foam brick's holes gave 2.4 cm pairs under its top).
+    inside = ~outside(start, planes) & outside(points + 0.002 * normals, planes)
     exit_point, exit_normal = start.copy(), np.full_like(start, np.nan)
     for _ in range(8):  # hull to hull: a concave object is the union of several
         t, m = _leave(exit_point, inward, planes)

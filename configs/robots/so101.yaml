@@ -3,10 +3,8 @@
 # so_arm_description/urdf/so101.urdf. Values marked (urdf) are the model file's, (servo) the
 # STS3215 datasheet's, (kuka) kept from the paper's kuka_wsg50 so that search behaves as there,
 # (measured) measured in pybullet with the model (each note says how).
-# NOT YET GRASPING: with this description the default path finds no grasp of the foam brick
-# (budget 300: 0 successes; 20 grasp-prior pinches touch it, none lifts it). Pictures of the
-# touches show the swinging jaw coming down on the object rather than closing from its side:
-# the pinch depth and the open angle still need measuring along the jaw's arc.
+# Objects: small ones, as SO-101 owners grasp (the open jaw spans 6 cm at the pinch point):
+# 3 of 20 grasp-prior pinches of a golf ball (4.3 cm) hold; a foam brick (5.3 cm) is too wide.
 name: so101
 kind: parallel
 model: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf
@@ -28,8 +26,9 @@ arm_max_velocity: 1.0
 # The TCP: link 5, gripper_frame_link (at the jaw tips, (urdf)): the jaw points along +z of its
 # frame; the moving jaw (joint 6) swings away along -x, the fixed jaw is part of link 4.
 ik_link: 5
-# The jaw: 1.0 rad open (a 4-8 cm gap along the jaw, measured), -0.1745 closed (its lower
-# limit, (urdf): the jaws meet at 0).
+# The jaw: 1.5 rad open (swung clear of the space between the jaws: at 1.0 rad it still
+# reaches 2 cm under the pinch point and lands on the object, measured), -0.1745 closed (its
+# lower limit, (urdf): the jaws meet at 0).
 fingers:
   6: [1.5, -0.1745]
 finger_force: 2.9                           # N·m (servo)
@@ -41,20 +40,21 @@ disabled_collision_pairs: []
 # The object prior (--prior object), TCP frame.
 approach_axis: [0.0, 0.0, 1.0]
 grasp_centre: [0.0, 0.0, -0.025]
-# The grasp prior (--prior grasp), TCP frame (measured with rays between the jaws, open and
-# closed, as `python -m pipeline robot-check so101` does): the fixed jaw's inner face runs from
-# x -0.003 at the tip (z 0) to x -0.019 at z -0.04; 2.5 cm behind the tips the open gap is
-# 6.7 cm. The moving jaw closes onto the fixed one (fixed_jaw): each pinch puts the object's
-# near side 5 mm in front of the fixed face, at the centre below.
+# The grasp prior (--prior grasp), TCP frame (measured with rays between the jaws, as
+# `python -m pipeline robot-check so101` does): the fixed jaw's inner face runs from x -0.003
+# at the tip (z 0) to x -0.019 at z -0.04. The pinch point is 1.2 cm behind the tips: deeper,
+# the tips reach under the table for objects a few cm tall. The moving jaw closes onto the
+# fixed one (fixed_jaw): each pinch puts the object's near side 5 mm in front of the fixed
+# face, at the centre below.
 grasp:
   centre: [-0.008, 0.0, -0.012]             # on the fixed jaw's inner face
   approach_axis: [0.0, 0.0, 1.0]
   closing_axis: [1.0, 0.0, 0.0]             # the moving jaw's way, towards the fixed one
   fixed_jaw: true
-  max_opening: 0.06                         # m (measured)
+  max_opening: 0.06                         # m: the jaw's reach across at the pinch point
   min_opening: 0.0                          # the jaws meet (measured)
 episode_sim_steps: 2000                     # (kuka)
-hold_control_steps: 50                      # 1.7 s: the jaw's closing time and a margin
+hold_control_steps: 50                      # 2.1 s: the jaw closes 1.7 rad at 1 rad/s
 # The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
 # the object.
 workspace:

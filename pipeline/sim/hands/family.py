@@ -24,7 +24,7 @@ from pipeline.sim.yaml_checks import Check
 if TYPE_CHECKING:
     from pipeline.sim.robot_config import RobotConfig
 
-MODEL_FORMAT = "robots-v2"  #: bump when generated model files change
+MODEL_FORMAT = "robots-v3"  #: bump when generated model files change (v3: STL collision hulls)
 
 
 class JointInfo(NamedTuple):

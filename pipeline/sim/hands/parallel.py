@@ -151,7 +151,7 @@ class UrdfParallelGripper(ParallelGripper):
                 found = mesh_path(match.group(2), source, share)
                 return f"{match.group(1)}{found or match.group(2)}{match.group(3)}"
 
-            write_text(target, _FILENAME.sub(absolute, text))
+            write_text(target, _with_stl_hulls(_FILENAME.sub(absolute, text)))
         return target
 
     def load_body(self, cfg: RobotConfig, client: int) -> int:
@@ -161,4 +161,32 @@ class UrdfParallelGripper(ParallelGripper):
                            useFixedBase=True, physicsClientId=client)
 
 
+def _with_stl_hulls(urdf: str) -> str:
+    """``urdf`` with each STL mesh of a ``<collision>`` replaced by its convex hull, written
+    once to the cache as OBJ (visual meshes are kept).
+
+    pybullet gives a moving link's STL mesh the convex hull of all its vertices anyway, but it
+    computes that hull again at every world rebuild: the SO-101's detailed STLs made a reset
+    cost 1.9 s (against 0.07 s for kuka_wsg50). The hull is the same shape, computed once.
+    """
+    import hashlib
+
+    import trimesh
+
+    def hull_of(match: re.Match) -> str:
+        path = Path(match.group(2))
+        if not path.is_file():
+            return match.group(0)  # left for pybullet, and robot-check, to report
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+        hull_path = cache_dir() / "robots" / "hulls" / f"{path.stem}-{digest}.obj"
+        if not hull_path.exists():
+            hull = trimesh.load(path, force="mesh").convex_hull
+            write_text(hull_path, trimesh.exchange.obj.export_obj(hull))
+        return f"{match.group(1)}{hull_path}{match.group(3)}"
+
+    return _COLLISION.sub(lambda block: _STL.sub(hull_of, block.group(0)), urdf)
+
+
+_COLLISION = re.compile(r"<collision\b.*?</collision>", re.DOTALL)
+_STL = re.compile(r"""(filename\s*=\s*["'])([^"']+\.[sS][tT][lL])(["'])""")
 _FILENAME = re.compile(r"""(filename\s*=\s*["'])([^"']+)(["'])""")

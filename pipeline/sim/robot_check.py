@@ -4,7 +4,9 @@
 and joint names the model does not have (otherwise a worker would fail an hour into a search).
 ``robot_sha256`` hashes the description's content and every file it names (model files and
 their meshes), so that an edited YAML or model is a change to every stage that used it, not a
-file path that stayed the same.
+file path that stayed the same. The ``lerobot:`` block says how export lays out the dataset and
+nothing else: the stages that simulate hash the description without it (``robot_identity``), so
+adding or editing it re-exports a dataset without running its search again.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import hashlib
 import os
 import re
 from pathlib import Path
+
+import yaml
 
 from pipeline.sim.bullet import pb
 from pipeline.sim.hands.family import (
@@ -74,15 +78,17 @@ def _digest(path: Path) -> str:
     return _file_digest(str(path), stat.st_size, stat.st_mtime_ns)
 
 
-def robot_sha256(name: str) -> str:
+def robot_sha256(name: str, *, layout: bool = True) -> str:
     """sha256 of the robot description ``name``: its YAML's bytes, and those of every model
-    file and mesh it names (by their names inside the description, not where they sit).
+    file and mesh it names (by their names inside the description, not where they sit);
+    without ``layout``, the YAML's bytes without its ``lerobot:`` block (``_without_layout``).
 
     Raises:
         UserError: the robot is unknown, invalid, or names a model file that is missing.
     """
     cfg = load_robot_config(name)
-    h = hashlib.sha256(robot_config_path(name).read_bytes())
+    data = robot_config_path(name).read_bytes()
+    h = hashlib.sha256(data if layout or cfg.lerobot is None else _without_layout(data))
     for model in model_files(cfg):
         h.update(f"\0{model.name}:{_digest(model)}".encode())
         for path in _referenced(model):
@@ -92,10 +98,34 @@ def robot_sha256(name: str) -> str:
     return h.hexdigest()
 
 
-def robot_identity(name: str) -> dict:
+def _without_layout(data: bytes) -> bytes:
+    """The YAML without its top-level ``lerobot:`` block (the key's line, the comment lines
+    right above it, the indented and blank lines below it): the bytes of the description
+    before the block was added, so its hash is unchanged. ``data`` itself where the cut text
+    does not read back as the same description less the block."""
+    lines = data.decode("utf-8", errors="surrogateescape").splitlines(keepends=True)
+    start = next((i for i, line in enumerate(lines) if re.match(r"lerobot\s*:", line)), None)
+    if start is None:
+        return data
+    end = start + 1
+    while end < len(lines) and (lines[end][:1] in (" ", "\t") or not lines[end].strip()):
+        end += 1
+    while start > 0 and lines[start - 1].startswith("#"):
+        start -= 1
+    cut = "".join(lines[:start] + lines[end:]).encode("utf-8", errors="surrogateescape")
+    full = yaml.safe_load(data)
+    try:
+        same = yaml.safe_load(cut) == {k: v for k, v in full.items() if k != "lerobot"}
+    except yaml.YAMLError:
+        same = False
+    return cut if same else data
+
+
+def robot_identity(name: str, *, layout: bool = False) -> dict:
     """What a stage's settings record of its robot: the content hash (an input, so a changed
-    robot reruns the stage rather than being refused as another config)."""
-    return {"robot_sha256": robot_sha256(name)}
+    robot reruns the stage rather than being refused as another config); with ``layout``
+    (export) the ``lerobot:`` block counts, otherwise not."""
+    return {"robot_sha256": robot_sha256(name, layout=layout)}
 
 
 def check_model(name: str) -> RobotConfig:
@@ -120,6 +150,7 @@ def check_model(name: str) -> RobotConfig:
     finally:
         pb.disconnect(client)
     errors = _index_errors(cfg, joints)
+    errors = errors or _layout_errors(cfg, joints)
     if errors:
         raise UserError(f"robot {cfg.name} does not match its model {cfg.model}: "
                         + "; ".join(errors))
@@ -134,3 +165,13 @@ def _index_errors(cfg: RobotConfig, joints: list[JointInfo]) -> list[str]:
             + link_errors("disabled_collision_pairs", pairs, joints, lowest=-1)
             + link_errors("upper_arm_links", cfg.upper_arm_links, joints, lowest=-1)
             + cfg.family.model_errors(cfg, joints))
+
+
+def _layout_errors(cfg: RobotConfig, joints: list[JointInfo]) -> list[str]:
+    """The ``lerobot:`` block's gripper joint must be one of the hand's."""
+    joint = None if cfg.lerobot is None else cfg.lerobot.gripper_joint
+    hand = cfg.family.parts(cfg, joints).joints if joint is not None else []
+    if joint is None or joint in hand:
+        return []
+    return [f"lerobot.gripper_joint: joint {joint} is not one of the hand's "
+            f"({', '.join(str(j) for j in hand)})"]

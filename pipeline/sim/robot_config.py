@@ -43,6 +43,23 @@ class GraspBlock:
 
 
 @dataclass(frozen=True)
+class LeRobotBlock:
+    """The ``lerobot:`` block: the dataset layout LeRobot's own recorder writes for this robot
+    (``pipeline.formats.robot_layout``): ``observation.state`` and ``action`` named per joint,
+    in the real robot's units, at its frame rate."""
+
+    robot_type: str  #: ``meta/info.json``'s ``robot_type`` (lerobot's robot name)
+    fps: int  #: frames per second; episodes are resampled from the control rate
+    arm_features: tuple[str, ...]  #: one name per arm joint, in ``arm_joints``' order
+    gripper_feature: str
+    arm_unit: str = "degrees"  #: ``degrees`` or ``radians``
+    #: ``percent``: the gripper joint's open target is 100, its closed target 0 (clipped, as
+    #: lerobot's motor bus does); ``raw``: the joint's own value (rad or m)
+    gripper_scale: str = "percent"
+    gripper_joint: int | None = None  #: the hand joint read; None: the hand's first
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """Everything that makes a robot domain; see ``configs/robots/*.yaml`` for each value."""
 
@@ -77,6 +94,7 @@ class RobotConfig:
     prior: dict[str, Any] = field(default_factory=dict)  #: the object prior's layout overrides
     grasp: GraspBlock | None = None
     fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
+    lerobot: LeRobotBlock | None = None  #: LeRobot's own dataset layout for this robot
     #: The robot YAML's folder: a relative ``model`` path may name a file beside it.
     folder: Path | None = None
     #: The YAML as read, recorded with exported datasets (``env_args``); the library reads the
@@ -175,6 +193,18 @@ def _optional_blocks(raw: dict) -> dict:
         vec3(block["centre"]), vec3(block["approach_axis"]), vec3(block["closing_axis"]),
         float(block["max_opening"]), float(block.get("min_opening", 0.0)),
         block.get("max_payload"), bool(block.get("fixed_jaw", False)))
-    return {"approach_axis": vec3(raw.get("approach_axis")),
+    return {"lerobot": _lerobot_block(raw.get("lerobot")),
+            "approach_axis": vec3(raw.get("approach_axis")),
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
             "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {})}
+
+
+def _lerobot_block(block: dict | None) -> LeRobotBlock | None:
+    if not block:
+        return None
+    joint = block.get("gripper_joint")
+    return LeRobotBlock(str(block["robot_type"]), int(block["fps"]),
+                        tuple(str(n) for n in block["arm_features"]),
+                        str(block["gripper_feature"]), str(block.get("arm_unit", "degrees")),
+                        str(block.get("gripper_scale", "percent")),
+                        None if joint is None else int(joint))

@@ -45,6 +45,13 @@ _GRASP = mapping({"centre": VEC3, "approach_axis": VEC3, "closing_axis": VEC3,
                   "max_opening": number(gt=0)},
                  {"min_opening": number(ge=0), "max_payload": number(gt=0),
                   "fixed_jaw": boolean})
+#: The ``lerobot:`` block: the dataset layout LeRobot records for this robot (what its
+#: ``lerobot-record`` writes), so simulated demonstrations merge with real recordings.
+LEROBOT_UNITS, GRIPPER_SCALES = ("degrees", "radians"), ("percent", "raw")
+_LEROBOT = mapping({"robot_type": text(), "fps": number(integer=True, gt=0),
+                    "arm_features": vector(item=text()), "gripper_feature": text()},
+                   {"arm_unit": text(LEROBOT_UNITS), "gripper_scale": text(GRIPPER_SCALES),
+                    "gripper_joint": INDEX})
 _SCALAR = either(number(), text(), boolean, what="a number, a string or true/false")
 
 COMMON = {
@@ -60,6 +67,7 @@ COMMON = {
     "workspace": mapping({"low": VEC3, "high": VEC3}),
     "energy_bounds": vector(2), "object_position": vector(2), "table_top_z": number()}
 OPTIONAL = {"approach_axis": VEC3, "grasp_centre": VEC3, "prior": _PRIOR, "grasp": _GRASP,
+            "lerobot": _LEROBOT,
             "fast_protocol": table(text(), _SCALAR, min_length=0),
             "upper_arm_links": vector(item=LINK, min_length=0)}
 #: What each hand family adds (its fingers, contacts and model parts): the family's schema.
@@ -134,6 +142,8 @@ def _consistency(raw: dict, errors: list[str]) -> None:
     for axis, lo, hi in zip("xyz", low, high, strict=True):
         if not lo < hi:
             errors.append(f"workspace: low.{axis} ({lo}) must be below high.{axis} ({hi})")
+    if "lerobot" in raw:
+        _lerobot_consistency(raw["lerobot"], n, errors)
     if not raw["energy_bounds"][0] < raw["energy_bounds"][1]:
         errors.append("energy_bounds: the first must be below the second")
     if not any(raw["base_orientation"]):
@@ -149,3 +159,13 @@ def _consistency(raw: dict, errors: list[str]) -> None:
         errors.append(f"hold_control_steps: must be below the episode's {control_steps} control "
                       f"steps, got {raw['hold_control_steps']}")
     FAMILIES[raw["kind"]].consistency(raw, errors)
+
+
+def _lerobot_consistency(block: dict, arm_joints: int, errors: list[str]) -> None:
+    """One feature name per arm joint, every name once (the gripper's included)."""
+    names = [*block["arm_features"], block["gripper_feature"]]
+    if len(block["arm_features"]) != arm_joints:
+        errors.append(f"lerobot.arm_features: must have one name per arm joint ({arm_joints}), "
+                      f"got {len(block['arm_features'])}")
+    if len(set(names)) != len(names):
+        errors.append("lerobot: a feature name is used twice (arm_features, gripper_feature)")

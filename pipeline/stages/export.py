@@ -77,9 +77,9 @@ class Export(Stage):
 
     def settings(self, config: ExportConfig, run: RunDir) -> dict:
         grasps = run.replay.grasps
-        return {"robot": config.robot, "object": config.object,
-                "clean_only": config.clean_only, "valid_fraction": config.valid_fraction,
-                "dataset_dir": str(config.dataset_dir), **robot_identity(config.robot),
+        return {"robot": config.robot, "object": config.object, "clean_only": config.clean_only,
+                "valid_fraction": config.valid_fraction, "dataset_dir": str(config.dataset_dir),
+                **robot_identity(config.robot, layout=True),  # the lerobot: block counts
                 "grasps_sha256": file_sha256(grasps) if grasps.exists() else None,
                 # The card describes every earlier stage, so their configs are inputs too.
                 "stages_sha256": config_hash([(read_manifest(run, name) or {})
@@ -140,7 +140,7 @@ def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[in
             "clean_only": config.clean_only, "cameras": cameras,
             "formats": ["lerobot-v3.0", "hdf5-robomimic", "mcap"], "lerobot_repo_id": repo_id,
             "mcap_messages": formats["mcap_messages"], "ee_link": formats["ee_link"],
-            "arm_joints": formats["arm_joints"],
+            "arm_joints": formats["arm_joints"], **formats.get("layout_info", {}),
             "valid_demos": formats["valid_demos"], "pictures": formats["pictures"],
             "run_dir": str(run.root.resolve()),
             "stages": {name: read_manifest(run, name) for name in CARD_STAGES},

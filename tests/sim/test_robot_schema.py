@@ -48,6 +48,13 @@ def _rename(old, new):
     return edit
 
 
+#: A ``lerobot:`` block for kuka_wsg50's seven arm joints.
+LEROBOT = {"robot_type": "kuka_wsg50", "fps": 30, "arm_features": [f"j{i}.pos" for i in range(7)],
+           "gripper_feature": "gripper.pos"}
+LEROBOT_TEXT = ("# LeRobot's layout of this arm\nlerobot:\n  robot_type: kuka_wsg50\n  fps: 30\n"
+                "  arm_features: [j0.pos, j1.pos, j2.pos, j3.pos, j4.pos, j5.pos,\n"
+                "                 j6.pos]\n\n  gripper_feature: gripper.pos\n")
+
 BOMB = ("a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
         "c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b]\n")
 
@@ -80,6 +87,17 @@ CASES = [
     (_set("energy_bounds", [-10000.0, -30000.0]), "energy_bounds: the first must be below"),
     (_set("upper_arm_links", [-1, 0, 99]), "upper_arm_links: link 99 is not in the model"),
     (_set("upper_arm_links", "arm"), "upper_arm_links: must be a list"),
+    (_set("lerobot", {**LEROBOT, "arm_features": ["a.pos"]}),
+     "lerobot.arm_features: must have one name per arm joint (7), got 1"),
+    (_set("lerobot", {**LEROBOT, "arm_unit": "grad"}),
+     "lerobot.arm_unit: must be one of degrees, radians"),
+    (_set("lerobot", {**LEROBOT, "fps": 0}), "lerobot.fps: must be > 0"),
+    (_set("lerobot", {**LEROBOT, "gripper_feature": "j0.pos"}),
+     "lerobot: a feature name is used twice"),
+    (_set("lerobot", {**LEROBOT, "gripper_joint": 3}),
+     "lerobot.gripper_joint: joint 3 is not one of the hand's"),
+    (_set("lerobot", {**LEROBOT, "gripper_scael": "raw"}),
+     "lerobot.gripper_scael: unknown key (did you mean gripper_scale?)"),
 ]
 
 
@@ -138,7 +156,7 @@ def test_a_model_pybullet_cannot_read_is_one_line(tmp_path, capsys):
 def test_the_shipped_robots_pass():
     from pipeline.sim.robot_check import check_model
 
-    for name in ("kuka_wsg50", "kuka_allegro"):
+    for name in ("kuka_wsg50", "kuka_allegro", "so101"):  # so101: with its lerobot: block
         assert check_model(name).name == name
 
 
@@ -165,3 +183,22 @@ def test_an_edited_robot_reruns_the_stages_that_used_it(tmp_path, capsys):
     path.write_text(path.read_text().replace("finger_force: 10.0", "finger_force: 0.5"))
     assert main(run) == 0
     assert "ingest: its inputs changed (robot_sha256), rerunning" in capsys.readouterr().out
+
+
+def test_the_lerobot_block_changes_the_export_not_the_search(tmp_path):
+    from pipeline.sim.robot_check import robot_identity
+
+    text = (CONFIG_DIR / "robots" / "kuka_wsg50.yaml").read_text()
+    path = tmp_path / "my_robot.yaml"
+    path.write_text(text)
+    before = robot_identity(str(path)), robot_identity(str(path), layout=True)
+    assert before[0] == before[1]  # no block: one hash, the bytes' (as before the block)
+    path.write_text(text + LEROBOT_TEXT)
+    assert robot_identity(str(path)) == before[0]  # ingest … replay: not rerun
+    with_block = robot_identity(str(path), layout=True)
+    assert with_block != before[1]  # export: rerun
+    path.write_text(text + LEROBOT_TEXT.replace("fps: 30", "fps: 24"))
+    assert robot_identity(str(path)) == before[0]
+    assert robot_identity(str(path), layout=True) != with_block
+    path.write_text(text.replace("finger_force: 10.0", "finger_force: 0.5") + LEROBOT_TEXT)
+    assert robot_identity(str(path)) != before[0]  # the rest of the description still counts

@@ -63,3 +63,19 @@ workspace:
 energy_bounds: [-3000.0, -500.0]            # summed |torque| per control step, negated
 object_position: [0.0, 0.12]
 table_top_z: -0.23375                       # (kuka)
+# The dataset in LeRobot's own SO-101 layout: what lerobot-record (lerobot 0.4.4, the version
+# installed here; use_degrees) writes for --robot.type=so101_follower, so these demonstrations
+# merge with real SO-101 recordings. One feature per motor, the arm joints 0-4 in degrees, the
+# jaw (joint 6) 100 at its open target (1.0 rad) and 0 at its closed one (-0.1745 rad), 30 fps.
+# robot_type is the recorder's robot.name: so_follower in 0.4.4 (its SO101Follower is
+# SOFollower); earlier releases wrote so101_follower. Merging needs the same robot_type as the
+# real recording's meta/info.json: set it to what yours says. Export only: search ignores it.
+lerobot:
+  robot_type: so_follower
+  fps: 30
+  arm_features: [shoulder_pan.pos, shoulder_lift.pos, elbow_flex.pos, wrist_flex.pos,
+                 wrist_roll.pos]
+  arm_unit: degrees
+  gripper_feature: gripper.pos
+  gripper_joint: 6
+  gripper_scale: percent

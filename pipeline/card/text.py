@@ -61,6 +61,7 @@ def _contents(info: dict, rep: dict) -> list[str]:
     """What the folder holds, format by format."""
     return [
         "## Contents",
+        _layout(info) if info.get("lerobot_layout") else
         f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`, one episode per grasp "
         "at 24 fps: `observation.state` (joint positions, arm then hand), "
         "`observation.environment_state` (object pose: centre-of-mass position and xyzw "
@@ -94,6 +95,26 @@ def _contents(info: dict, rep: dict) -> list[str]:
         f"{rep.get('reproduced', '?')} reproduced grasps are clean.",
         "",
     ]
+
+
+def _layout(info: dict) -> str:
+    """The LeRobot dataset in the robot's own layout (its YAML's ``lerobot:`` block)."""
+    layout = info["lerobot_layout"]
+    gripper = ("0 closed … 100 open" if layout["gripper_scale"] == "percent"
+               else "the joint's own value")
+    return (f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}` in LeRobot's own "
+            f"layout for `{layout['robot_type']}` (what lerobot-record writes, so it merges with "
+            "real recordings), one episode per grasp at "
+            f"{layout['fps']} fps"
+            + (f" (resampled from the {layout['control_fps']} Hz control rate: joint positions "
+               "interpolated in time, commands held)" if layout["fps"] != layout["control_fps"]
+               else "") + ": `observation.state` and "
+            f"`action` named {', '.join(f'`{n}`' for n in layout['names'])} (arm in "
+            f"{layout['arm_unit']}, gripper {gripper})"
+            + (", `observation.images.<camera>` as videos" if info["cameras"] else "") + ". "
+            "Per-episode genome, fitness, cell, robustness and descriptor in "
+            "`lerobot/episodes_qd.parquet`. Split: train episodes first, then valid; "
+            "`meta/info.json` `splits` holds their ranges, `lerobot/splits.json` their indices.")
 
 
 def _timing(closing: str) -> list[str]:

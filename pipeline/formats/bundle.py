@@ -24,6 +24,7 @@ from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
 from pipeline.formats.lerobot import write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.formats.quiet import quiet_third_party
+from pipeline.formats.robot_layout import joint_map, write_robot_layout
 from pipeline.formats.scene_folder import SCENE_DIR, write_scene
 from pipeline.util.disk import writing
 
@@ -56,7 +57,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
     """
     from pipeline.objects.assets import asset_from_manifest
     from pipeline.sim.bullet import pb
-    from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL, load_robot_config
+    from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
 
     cameras, image_size = replay_cameras(source.grasps)
@@ -81,23 +82,48 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
         messages = write_mcap(folder / MCAP_NAME, episodes(), world,
                               Path(source.manifest["urdf"]).with_name("visual.obj"))
         robot, c = world.robot, world.client
-        joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
-                       for j in robot.movable_joints]
         ee_link = pb.getJointInfo(robot.body, robot.ik_link, physicsClientId=c)[12].decode()
         # LeRobot's writers (pyarrow, PIL) name no file when the disk refuses a write.
         with writing(folder / LEROBOT_NAME):
-            write_lerobot(folder / LEROBOT_NAME, episodes(), repo_id=repo_id,
-                          fps=round(SIM_HZ / SIM_STEPS_PER_CONTROL), robot_type=source.robot,
-                          task=f"grasp the {name.replace('_', ' ')} and lift it",
-                          joint_names=joint_names, arm_joints=len(robot.arm_joints),
-                          cameras=cameras, image_size=image_size)
+            layout = _write_lerobot(folder / LEROBOT_NAME, episodes(), world, repo_id=repo_id,
+                                    robot_type=source.robot,
+                                    task=f"grasp the {name.replace('_', ' ')} and lift it",
+                                    cameras=cameras, image_size=image_size)
         pictures = _pictures(folder, world, source, [name for name, _ in order])
         with writing(folder / SCENE_DIR):
             write_scene(folder, world, source.manifest)
     return {"demos": demos, "valid_demos": sum(part == "valid" for _, part in order),
             "mcap_messages": messages, "cameras": cameras, "lerobot_repo_id": repo_id,
             "ee_link": ee_link, "arm_joints": len(robot.arm_joints), "pictures": pictures,
-            "scene": SCENE_DIR}
+            "scene": SCENE_DIR,
+            # Keys dataset_info.json (and so the card) gains: only where the layout is not ours.
+            **({"layout_info": {"lerobot_layout": layout}} if layout else {})}
+
+
+def _write_lerobot(root: Path, episodes: Iterable[Episode], world, *, repo_id: str,
+                   robot_type: str, task: str, cameras: list[str],
+                   image_size: int | None) -> dict | None:
+    """The LeRobot dataset: the robot's own layout where its YAML has a ``lerobot:`` block
+    (returns what the card says of it), ours otherwise (returns None)."""
+    from pipeline.sim.bullet import pb
+    from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
+
+    robot, c = world.robot, world.client
+    control_fps = round(SIM_HZ / SIM_STEPS_PER_CONTROL)
+    block = robot.config.lerobot
+    if block is None:
+        joint_names = [pb.getJointInfo(robot.body, j, physicsClientId=c)[1].decode()
+                       for j in robot.movable_joints]
+        write_lerobot(root, episodes, repo_id=repo_id, fps=control_fps, robot_type=robot_type,
+                      task=task, joint_names=joint_names, arm_joints=len(robot.arm_joints),
+                      cameras=cameras, image_size=image_size)
+        return None
+    write_robot_layout(root, episodes, repo_id=repo_id, task=task, block=block,
+                       joints=joint_map(robot, block), source_fps=control_fps,
+                       cameras=cameras, image_size=image_size)
+    return {"robot_type": block.robot_type, "fps": block.fps,
+            "names": [*block.arm_features, block.gripper_feature], "arm_unit": block.arm_unit,
+            "gripper_scale": block.gripper_scale, "control_fps": control_fps}
 
 
 def _pictures(folder: Path, world, source: Source, names: list[str]) -> list[str]:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -129,20 +129,32 @@ def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps:
 
     Episodes must come train first, then valid (as :func:`read_replay` yields them).
     """
+    return write_episodes(root, episodes,
+                          lambda e: (_frame(e, t, task, cameras) for t in range(len(e))),
+                          repo_id=repo_id, fps=fps, robot_type=robot_type,
+                          features=features(joint_names, cameras, image_size,
+                                            arm_joints=arm_joints))
+
+
+def write_episodes(root: Path, episodes: Iterable[Episode],
+                   frames: Callable[[Episode], Iterable[dict]], *, repo_id: str, fps: int,
+                   robot_type: str, features: dict, use_videos: bool = False) -> int:
+    """Write the episodes at ``root`` (which must not exist) through lerobot's API, each as
+    the LeRobot ``frames`` it gives, with our per-episode metadata and splits beside them
+    (train episodes first, then valid); ``use_videos``: image features of dtype ``video`` are
+    encoded by ``save_episode``. Returns the number of episodes."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root)
     rows = []
     with quiet_third_party():
-        dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps,
-                                        features=features(joint_names, cameras, image_size,
-                                                          arm_joints=arm_joints),
-                                        root=root, robot_type=robot_type, use_videos=False)
+        dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=root,
+                                        robot_type=robot_type, use_videos=use_videos)
         try:
             try:
                 for index, episode in enumerate(episodes):
-                    for t in range(len(episode)):
-                        dataset.add_frame(_frame(episode, t, task, cameras))
+                    for frame in frames(episode):
+                        dataset.add_frame(frame)
                     dataset.save_episode()
                     rows.append(_row(index, episode))
             finally:

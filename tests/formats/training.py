@@ -20,16 +20,18 @@ TINY = {  # a few thousand parameters: the point is that the data loads and a st
 }
 
 
-def lerobot_train(policy: str, root: Path, repo_id: str, out: Path, save: bool) -> str:
-    """The card's and README's command on the train split, 2 steps of a tiny ``policy``, into
-    ``out`` (with its checkpoint when ``save``); returns the log."""
-    train = json.loads((root / SPLITS).read_text())["train"]
+def lerobot_train(policy: str, root: Path, repo_id: str, out: Path, save: bool,
+                  episodes: list[int] | None = None, extra: tuple[str, ...] = ()) -> str:
+    """The card's and README's command on the train split (or ``episodes``), 2 steps of a tiny
+    ``policy`` (and ``extra`` arguments), into ``out`` (with its checkpoint when ``save``);
+    returns the log."""
+    train = episodes if episodes is not None else json.loads((root / SPLITS).read_text())["train"]
     command = [sys.executable, "-m", "lerobot.scripts.lerobot_train",
                f"--dataset.repo_id={repo_id}", f"--dataset.root={root}",
                f"--dataset.episodes={train}", f"--policy.type={policy}", "--policy.device=cpu",
                "--policy.push_to_hub=false", "--steps=2", "--batch_size=4", "--num_workers=0",
                f"--save_checkpoint={str(save).lower()}", "--save_freq=2", "--eval_freq=0",
-               "--log_freq=1", "--wandb.enable=false", f"--output_dir={out}", *TINY[policy]]
+               "--log_freq=1", "--wandb.enable=false", f"--output_dir={out}", *TINY[policy], *extra]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1"}
     done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
     log = done.stdout + done.stderr

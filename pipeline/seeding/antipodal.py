@@ -105,9 +105,10 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.nda
                     widths: tuple[float, float], friction_deg: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(midpoints (m, 3), unit closing axes (m, 3), widths (m,)) of the antipodal pairs among
-    the surface ``points`` the collision hulls expose: from each, along its inward normal through the union of convex
-    hulls to where the ray leaves it; kept where that exit face's outward normal opposes the
-    point's within ``friction_deg`` and the width is within ``widths`` (min, max)."""
+    the surface ``points`` the collision hulls expose: from each, along its inward normal
+    through the union of convex hulls to where the ray leaves it; kept where that exit face's
+    outward normal opposes the point's within ``friction_deg`` and the width is within
+    ``widths`` (min, max)."""
     inward = -normals
     start = points + 0.002 * inward
     # The points come from the visual mesh: a face the collision hulls cover (a hole's wall,

@@ -115,7 +115,7 @@ def _so101_dataset(tmp_path, cameras=("front",)):
     robot = loaded_robot("so101")
     block = robot.config.lerobot
     joints = joint_map(robot, block)
-    assert joints.gripper_open == 1.0 and joints.gripper_closed == pytest.approx(-0.1745)
+    assert joints.gripper_open == 1.5 and joints.gripper_closed == pytest.approx(-0.1745)
     root = tmp_path / "sim"
     write_robot_layout(root, iter([episode(robot, joints, 24, cameras=cameras)]),
                        repo_id="qd-grasp/so101_cube", task="grasp the cube and lift it",

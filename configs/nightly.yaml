@@ -26,5 +26,6 @@ domains:
   - {robot: kuka_allegro, object: mug}
   - {robot: kuka_allegro, object: bowl}
   # Robots beyond the paper's (issue 28): the Panda found 55 grasps of the mug at budget 300
-  # (all 55 reproduced); the SO-101 does not grasp yet and is not a domain until it does.
+  # (all 55 reproduced); the SO-101 93 of a golf ball at budget 1,500.
   - {robot: franka_panda, object: mug, min_validated_grasps: 50}
+  - {robot: so101, object: golf_ball, min_validated_grasps: 50}

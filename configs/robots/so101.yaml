@@ -3,8 +3,10 @@
 # so_arm_description/urdf/so101.urdf. Values marked (urdf) are the model file's, (servo) the
 # STS3215 datasheet's, (kuka) kept from the paper's kuka_wsg50 so that search behaves as there,
 # (measured) measured in pybullet with the model (each note says how).
-# Objects: small ones, as SO-101 owners grasp (the open jaw spans 6 cm at the pinch point):
-# 3 of 20 grasp-prior pinches of a golf ball (4.3 cm) hold; a foam brick (5.3 cm) is too wide.
+# Objects: small ones, as SO-101 owners grasp (the open jaw spans 6 cm at the pinch point). A
+# golf ball (4.3 cm) at budget 1,500: 93 validated grasps in 50 cells, robustness 0.27, 205 per
+# CPU-hour (benchmarks/results/README.md, "Robots beyond the paper's"); a foam brick (5.3 cm)
+# is too wide.
 name: so101
 kind: parallel
 model: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf

@@ -27,6 +27,7 @@ from pipeline.sim.robots import load_robot, reset_robot_state
 CLOSE_SECONDS = 2.0  #: simulated time the hand gets to close (and again to reopen)
 REACHED = 0.05  #: a joint within this share of its travel of the target has reached it
 MOVED = 0.05  #: a finger that moved less than this share of its travel did not move
+FACE_OFFSET = 0.002  #: m in front of a fixed jaw's face where its rays start
 #: m along the approach axis from the grasp centre where the opening is measured
 DEPTHS = tuple(round(0.01 * k, 3) for k in range(-5, 6))
 
@@ -166,14 +167,17 @@ def finger_gaps(bench: Bench) -> list[dict]:
                                  (grasp.centre, grasp.approach_axis, grasp.closing_axis))
     approach, closing = approach / np.linalg.norm(approach), closing / np.linalg.norm(closing)
     length = max(0.3, 2.0 * grasp.max_opening)
+    # A fixed jaw's centre is on its face: start just in front of it, outside its hull (a ray
+    # that starts inside a shape does not meet it).
+    front = -FACE_OFFSET * closing if grasp.fixed_jaw else np.zeros(3)
     starts, ends = [], []
     for depth in DEPTHS:
-        start = position + rotation @ (centre + depth * approach)
+        start = position + rotation @ (centre + front + depth * approach)
         for sign in (1.0, -1.0):
             starts.append(start.tolist())
             ends.append((start + sign * length * (rotation @ closing)).tolist())
     hits = pb.rayTestBatch(starts, ends, physicsClientId=c)
-    hand = set(robot.gripper_links)
+    hand = set(robot.gripper_links) | set(robot.contact_links)  # a fixed jaw is an arm link
     out = []
     for i, depth in enumerate(DEPTHS):
         sides = [h[2] * length if h[0] == robot.body and h[1] in hand else None

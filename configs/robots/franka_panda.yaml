@@ -3,6 +3,8 @@
 # Franka Emika's franka_ros). Values marked (urdf) are the model file's, (datasheet) Franka
 # Emika's Panda datasheet, (kuka) kept from the paper's kuka_wsg50 so that search behaves as
 # there, (measured) measured in pybullet with the model (see each note).
+# The mug at budget 1,500: 471 validated grasps in 121 cells, robustness 0.78, 669 per CPU-hour
+# (benchmarks/results/README.md, "Robots beyond the paper's").
 name: franka_panda
 kind: parallel
 model: franka_panda/panda.urdf

@@ -63,8 +63,9 @@ def test_ingest_stage_writes_manifest_and_skips_when_current(tmp_path, capsys):
 @pytest.mark.slow
 def test_dataset_runs_every_stage_and_reuses_finished_ones(tmp_path, capsys):
     run_dir = tmp_path / "r"
+    # Uniform genomes (about 1 in 2,000 grasps): 8 of them find none, the empty-dataset path.
     tiny = ["--n-ed", "4", "--budget", "8", "--batch-size", "4", "--initial-population", "4",
-            "--executor", "serial", "--robustness-trials", "1",
+            "--executor", "serial", "--robustness-trials", "1", "--prior", "uniform",
             "--dataset-dir", str(tmp_path / "dataset")]
     assert main(["dataset", "--object", "mug", "--run-dir", str(run_dir), *tiny]) == 0
     out, err = capsys.readouterr()

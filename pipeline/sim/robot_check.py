@@ -11,9 +11,7 @@ adding or editing it re-exports a dataset without running its search again.
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import os
 import re
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import yaml
 from pipeline.sim.bullet import pb
 from pipeline.sim.hands.family import (
     JointInfo,
+    file_digest,
     link_errors,
     mesh_path,
     model_source,
@@ -64,20 +63,6 @@ def _referenced(model: Path) -> list[Path]:
     return sorted(set(out))
 
 
-@functools.lru_cache(maxsize=256)
-def _file_digest(path: str, size: int, mtime_ns: int) -> str:
-    with open(path, "rb") as handle:
-        return hashlib.file_digest(handle, "sha256").hexdigest()
-
-
-def _digest(path: Path) -> str:
-    try:
-        stat = os.stat(path)
-    except OSError:
-        return "missing"
-    return _file_digest(str(path), stat.st_size, stat.st_mtime_ns)
-
-
 def robot_sha256(name: str, *, layout: bool = True) -> str:
     """sha256 of the robot description ``name``: its YAML's bytes, and those of every model
     file and mesh it names (by their names inside the description, not where they sit);
@@ -90,11 +75,11 @@ def robot_sha256(name: str, *, layout: bool = True) -> str:
     data = robot_config_path(name).read_bytes()
     h = hashlib.sha256(data if layout or cfg.lerobot is None else _without_layout(data))
     for model in model_files(cfg):
-        h.update(f"\0{model.name}:{_digest(model)}".encode())
+        h.update(f"\0{model.name}:{file_digest(model)}".encode())
         for path in _referenced(model):
             shown = (path.relative_to(model.parent) if path.is_relative_to(model.parent)
                      else path.name)
-            h.update(f"\0{shown}:{_digest(path)}".encode())
+            h.update(f"\0{shown}:{file_digest(path)}".encode())
     return h.hexdigest()
 
 

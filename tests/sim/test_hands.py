@@ -121,3 +121,23 @@ def test_a_users_robot_from_a_folder_of_its_own_searches_with_no_code(tmp_path):
     summary = json.loads((run / "generate" / "manifest.json").read_text())["outputs"]["summary"]
     assert summary["evaluations"] == 40
     assert summary["successes"] > 0  # the grasp prior's pinches of a 4 cm box hold
+
+
+def test_an_edited_mesh_makes_a_new_model_copy(tmp_path):
+    """The cached copy of a user's URDF is named after its meshes' bytes too: an edited mesh
+    is never simulated from the copy (and hulls) of the old one."""
+    import shutil
+
+    import pybullet_data
+
+    folder = tmp_path / "my_arm"
+    shutil.copytree(Path(pybullet_data.getDataPath()) / "franka_panda", folder)
+    raw = yaml.safe_load((CONFIG_DIR / "robots" / "franka_panda.yaml").read_text())
+    raw.update(name="my_arm", model="panda.urdf")
+    (folder / "my_arm.yaml").write_text(yaml.safe_dump(raw))
+    cfg = load_robot_config(str(folder / "my_arm.yaml"))
+    before = cfg.family.model_file(cfg)
+    assert cfg.family.model_file(cfg) == before  # reused while nothing changed
+    mesh = folder / "meshes" / "collision" / "finger.obj"
+    mesh.write_text(mesh.read_text() + "\n# edited\n")
+    assert cfg.family.model_file(cfg) != before

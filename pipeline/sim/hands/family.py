@@ -11,7 +11,9 @@ building the command-line flags) stays free of it.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +101,22 @@ class HandFamily(ABC):
                     batch_shape: tuple[int, ...]) -> np.ndarray:
         """(*batch_shape, primitive_genes) genes that encode ``primitive_gene``."""
         return np.zeros((*batch_shape, 0))
+
+
+@functools.lru_cache(maxsize=1024)
+def _sha256_of(path: str, size: int, mtime_ns: int) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    """sha256 of a file's bytes ("missing" where it is not one), read again only when its
+    size or modification time changed: cheap to ask at every world build."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return "missing"
+    return _sha256_of(str(path), stat.st_size, stat.st_mtime_ns)
 
 
 def model_digest(*parts: str) -> str:

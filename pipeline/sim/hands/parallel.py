@@ -23,6 +23,7 @@ from pipeline.sim.hands.family import (
     HandFamily,
     HandParts,
     JointInfo,
+    file_digest,
     link_errors,
     mesh_path,
     model_digest,
@@ -141,17 +142,19 @@ class UrdfParallelGripper(ParallelGripper):
         self.kind = kind
 
     def model_file(self, cfg: RobotConfig) -> Path:
-        source = model_source(cfg)
-        text = source.read_text()
-        share = share_or_none()
-        target = cache_dir() / "robots" / (
-            f"{cfg.name}-{model_digest(text, str(source), str(share))}.urdf")
-        if not target.exists():
-            def absolute(match: re.Match) -> str:
-                found = mesh_path(match.group(2), source, share)
-                return f"{match.group(1)}{found or match.group(2)}{match.group(3)}"
+        source, share = model_source(cfg), share_or_none()
 
-            write_text(target, _with_stl_hulls(_FILENAME.sub(absolute, text)))
+        def absolute(match: re.Match) -> str:
+            found = mesh_path(match.group(2), source, share)
+            return f"{match.group(1)}{found or match.group(2)}{match.group(3)}"
+
+        text = _FILENAME.sub(absolute, source.read_text())
+        # Named after the meshes' bytes too: an edited mesh is a new copy (and new hulls),
+        # never the cached one of the old mesh.
+        meshes = [file_digest(Path(m.group(2))) for m in _FILENAME.finditer(text)]
+        target = cache_dir() / "robots" / f"{cfg.name}-{model_digest(text, *meshes)}.urdf"
+        if not target.exists():
+            write_text(target, _with_stl_hulls(text))
         return target
 
     def load_body(self, cfg: RobotConfig, client: int) -> int:
@@ -169,15 +172,13 @@ def _with_stl_hulls(urdf: str) -> str:
     computes that hull again at every world rebuild: the SO-101's detailed STLs made a reset
     cost 1.9 s (against 0.07 s for kuka_wsg50). The hull is the same shape, computed once.
     """
-    import hashlib
-
     import trimesh
 
     def hull_of(match: re.Match) -> str:
         path = Path(match.group(2))
         if not path.is_file():
             return match.group(0)  # left for pybullet, and robot-check, to report
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+        digest = file_digest(path)[:12]
         hull_path = cache_dir() / "robots" / "hulls" / f"{path.stem}-{digest}.obj"
         if not hull_path.exists():
             hull = trimesh.load(path, force="mesh").convex_hull

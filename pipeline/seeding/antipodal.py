@@ -43,6 +43,7 @@ from pipeline.util.errors import UserError
 
 UP = np.array([0.0, 0.0, 1.0])
 JAW_CLEARANCE = 0.005  #: m between a fixed jaw's face and the pair's near side
+MAX_COVER = 0.010  #: m of collision hull over a surface point beyond which it is not pinched
 
 
 @dataclass(frozen=True)
@@ -104,31 +105,46 @@ class PinchParams:
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, planes: list[np.ndarray],
                     widths: tuple[float, float], friction_deg: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(midpoints (m, 3), unit closing axes (m, 3), widths (m,)) of the antipodal pairs among
-    the surface ``points`` the collision hulls expose: from each, along its inward normal
-    through the union of convex hulls to where the ray leaves it; kept where that exit face's
-    outward normal opposes the point's within ``friction_deg`` and the width is within
-    ``widths`` (min, max)."""
+    """(midpoints (m, 3), unit closing axes (m, 3), widths (m,)) of the antipodal pairs of the
+    collision surface near the sampled ``points``: each point moved out along its normal onto
+    the union of convex hulls (dropped where they cover it by more than ``MAX_COVER``), then
+    along the inward normal through that union to where the ray leaves it; kept where that
+    exit face's outward normal opposes the point's within ``friction_deg`` and the width is
+    within ``widths`` (min, max)."""
     inward = -normals
     start = points + 0.002 * inward
-    # The points come from the visual mesh: a face the collision hulls cover (a hole's wall,
-    # a handle's inside that V-HACD filled) is no surface in the simulation, and a "pair"
-    # from it ends in mid-hull (the foam brick's holes gave 2.4 cm pairs under its top).
-    inside = ~outside(start, planes) & outside(points + 0.002 * normals, planes)
-    exit_point, exit_normal = start.copy(), np.full_like(start, np.nan)
-    for _ in range(8):  # hull to hull: a concave object is the union of several
-        t, m = _leave(exit_point, inward, planes)
+    # The points come from the visual mesh, the fingers meet the collision hulls. V-HACD's
+    # hulls lie up to a few mm outside the visual surface (most points of the mug and drill
+    # lie 2-4 mm under them), so each pair is measured from where its ray leaves the hulls;
+    # a face they cover deeply (a hole's wall, a handle's inside that V-HACD filled) is no
+    # surface in the simulation, and a "pair" from it ends in mid-hull (the foam brick's holes
+    # gave 2.4 cm pairs under its top).
+    near, _ = _through(start, normals, planes)
+    cover = np.einsum("ij,ij->i", near - points, normals)
+    exposed = ~outside(start, planes) & (cover <= MAX_COVER)
+    exit_point, exit_normal = _through(near - 0.002 * normals, inward, planes)
+    width = np.linalg.norm(exit_point - near, axis=1)
+    opposed = np.einsum("ij,ij->i", np.nan_to_num(exit_normal), normals)
+    keep = (exposed & np.isfinite(exit_normal[:, 0]) & (width >= max(widths[0], 0.004))
+            & (width <= widths[1])
+            & (opposed <= -np.cos(np.radians(friction_deg))))
+    return 0.5 * (near[keep] + exit_point[keep]), inward[keep], width[keep]
+
+
+def _through(points: np.ndarray, direction: np.ndarray,
+             planes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(where, exit face normal) of rays from ``points`` along ``direction`` (per point) leaving
+    the union of convex hulls, hull to hull: a concave object is the union of several (a point
+    outside every hull stays put, with a NaN normal)."""
+    exit_point, exit_normal = points.copy(), np.full_like(points, np.nan)
+    for _ in range(8):
+        t, m = _leave(exit_point, direction, planes)
         moved = np.isfinite(t) & (t > 0)
-        exit_point[moved] += (t[moved] + 1e-4)[:, None] * inward[moved]
+        exit_point[moved] += (t[moved] + 1e-4)[:, None] * direction[moved]
         exit_normal[moved] = m[moved]
         if not moved.any():
             break
-    width = np.linalg.norm(exit_point - points, axis=1)
-    opposed = np.einsum("ij,ij->i", np.nan_to_num(exit_normal), normals)
-    keep = (inside & np.isfinite(exit_normal[:, 0]) & (width >= max(widths[0], 0.004))
-            & (width <= widths[1])
-            & (opposed <= -np.cos(np.radians(friction_deg))))
-    return 0.5 * (points[keep] + exit_point[keep]), inward[keep], width[keep]
+    return exit_point, exit_normal
 
 
 def _leave(points: np.ndarray, direction: np.ndarray,

@@ -13,8 +13,9 @@ so each part's share shows on its own. The objects are the tuning set of
 
 Usage: QDGRASP_ASSETS=../shared/assets python -m benchmarks.grasp_prior [--n 100]
        [--objects banana,…] [--configs object_touch_fast,…] [--table]
-Output: benchmarks/results/grasp_prior/<object>__<config>.json (one per pair, resumable),
-        summary.json, and a Markdown table (successes that held / n, 95 % Wilson interval).
+Output: benchmarks/results/grasp_prior/<object>__<config>.json (one per pair, resumable; ``--out``
+        elsewhere), summary.json, and a Markdown table (successes that held / n, 95 % Wilson
+        interval).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -102,18 +104,20 @@ def main() -> None:
     parser.add_argument("--objects", default=",".join(TUNING))
     parser.add_argument("--configs", default=",".join(CONFIGS))
     parser.add_argument("--table", action="store_true", help="print the table and stop")
+    parser.add_argument("--out", type=Path, default=OUT,
+                        help="results folder (default %(default)s)")
     args = parser.parse_args()
     objects, configs = args.objects.split(","), args.configs.split(",")
     rows = []
     for obj in objects:
         for name in configs:
-            path = OUT / f"{obj}__{name}.json"
+            path = args.out / f"{obj}__{name}.json"
             if not path.exists() and not args.table:
                 write_json(path, run_pair(obj, name, args.n))
                 print(path.read_text(), flush=True)
             if path.exists():
                 rows.append(json.loads(path.read_text()))
-    write_json(OUT / "summary.json", {"robot": ROBOT, "rows": rows})
+    write_json(args.out / "summary.json", {"robot": ROBOT, "rows": rows})
     print(table(rows, configs, objects))
 
 

@@ -42,9 +42,10 @@ def ingested():
 
 @pytest.fixture(scope="session")
 def make_run_dir():
-    """make_run_dir(folder, genomes) → a run directory whose ingest (the drill, kuka_wsg50) and
-    generate stages are as if the search had found ``genomes`` (one success-archive cell each,
-    recorded in generate's manifest as the real stage would)."""
+    """make_run_dir(folder, genomes, robot="kuka_wsg50", obj="power_drill", closing=None) → a
+    run directory whose ingest and generate stages are as if the search had found ``genomes``
+    (one success-archive cell each, recorded in generate's manifest as the real stage would,
+    with its closing rule when given)."""
     import json
 
     import pandas as pd
@@ -54,16 +55,16 @@ def make_run_dir():
     from pipeline.objects.catalogue import file_sha256
     from pipeline.sim.robot_config import load_robot_config
 
-    def make(folder: Path, genomes) -> Path:
+    def make(folder: Path, genomes, robot: str = "kuka_wsg50", obj: str = "power_drill",
+             closing: str | None = None) -> Path:
         run = RunDir(Path(folder) / "run")
         run.ingest.path.mkdir(parents=True)
         run.generate.path.mkdir()
-        manifest = ingest_object("power_drill", robot=load_robot_config("kuka_wsg50"),
-                                 log=lambda *a: None)
+        manifest = ingest_object(obj, robot=load_robot_config(robot), log=lambda *a: None)
         run.ingest.object.write_text(json.dumps(manifest))
         frame = pd.DataFrame({"cell": list(range(len(genomes))), "success": True,
                               "fitness": 0.5})
-        for k in range(18):
+        for k in range(len(genomes[0])):
             frame[f"gene_{k}"] = [g[k] for g in genomes]
         frame.to_csv(run.generate.success_archive, index=False)
         frame.insert(0, "evaluation", [10 * (k + 1) for k in range(len(genomes))])
@@ -72,7 +73,8 @@ def make_run_dir():
                    "success_cells": len(genomes),
                    "successes_sha256": file_sha256(run.generate.successes),
                    "successes": len(genomes)}
-        run.generate.manifest.write_text(json.dumps({"config": {}, "outputs": outputs}))
+        config = {} if closing is None else {"closing": closing}
+        run.generate.manifest.write_text(json.dumps({"config": config, "outputs": outputs}))
         return run.root
 
     return make
@@ -80,18 +82,19 @@ def make_run_dir():
 
 @pytest.fixture(scope="session")
 def run_replay():
-    """run_replay(run_dir, log=…, grasps="elites", poses=PoseOptions(…), **robustness options)
-    → the replay stage's outputs, run in this process (serial executor)."""
+    """run_replay(run_dir, log=…, grasps="elites", poses=PoseOptions(…), robot="kuka_wsg50",
+    obj="power_drill", **robustness options) → the replay stage's outputs, run in this process
+    (serial executor)."""
     from pipeline.core.rundir import RunDir
     from pipeline.core.stage import Execution, StageContext
     from pipeline.stages.replay import Replay, ReplayConfig
     from pipeline.validation.validate import RobustnessOptions
 
     def run(run_dir: Path, log=lambda *a: None, grasps: str = "elites", poses=None,
-            **options) -> dict:
+            robot: str = "kuka_wsg50", obj: str = "power_drill", **options) -> dict:
         from pipeline.validation.poses import PoseOptions
 
-        config = ReplayConfig("kuka_wsg50", "power_drill", RobustnessOptions(**options),
+        config = ReplayConfig(robot, obj, RobustnessOptions(**options),
                               grasps, Execution("serial"), poses or PoseOptions())
         RunDir(run_dir).replay.path.mkdir(exist_ok=True)
         return Replay().run(config, StageContext(RunDir(run_dir), log=log))

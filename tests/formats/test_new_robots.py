@@ -1,0 +1,78 @@
+"""The robots added as data (the Franka Panda, the SO-101): a real replay of one of their grasps
+exports to files that lerobot's own training entry point and robomimic's SequenceDataset take."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pipeline.formats.bundle import HDF5_NAME, LEROBOT_NAME, Source, write_formats
+from tests.formats.training import lerobot_train
+from tests.sim.grasps import WAYPOINT_GRASPS
+
+pytestmark = pytest.mark.slow  # real replays and a lerobot-train run per robot
+
+#: object, action size, cameras (LeRobot's SO-101 layout has no environment state, as
+#: lerobot-record writes none: ACT needs an image there)
+ROBOTS = {"franka_panda": ("mug", 8, ()), "so101": ("golf_ball", 6, ("front",))}
+
+
+@pytest.fixture(scope="module", params=sorted(ROBOTS))
+def exported(request, tmp_path_factory, make_run_dir, run_replay):
+    """(robot, replay summary, export folder, export outputs) of the robot's grasp replayed
+    twice (one train, one valid episode)."""
+    from pipeline.objects.assets import ingest_object
+    from pipeline.sim.robot_config import load_robot_config
+
+    robot = request.param
+    obj, _, cameras = ROBOTS[robot]
+    genome = WAYPOINT_GRASPS[(robot, obj)]
+    folder = tmp_path_factory.mktemp(robot)
+    run_dir = make_run_dir(folder, [genome, genome], robot=robot, obj=obj, closing="waypoint")
+    summary = run_replay(run_dir, robot=robot, obj=obj, trials=0, cameras=cameras,
+                         image_size=32)
+    manifest = ingest_object(obj, robot=load_robot_config(robot), log=lambda *a: None)
+    out = write_formats(folder / "data", Source(run_dir / "replay" / "grasps.h5", robot,
+                                                manifest, valid_fraction=0.5), {})
+    return robot, summary, folder / "data", out
+
+
+def test_the_grasp_reproduces_at_full_fidelity(exported):
+    robot, summary, _, _ = exported
+    assert summary["candidates"] == summary["reproduced"] == 2, (robot, summary)
+
+
+def test_lerobot_train_runs_act_on_the_export(exported, tmp_path):
+    robot, _, data, out = exported
+    root = data / LEROBOT_NAME
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert info["features"]["action"]["shape"] == [ROBOTS[robot][1]]
+    videos = ("--dataset.video_backend=pyav", "--policy.pretrained_backbone_weights=null")
+    log = lerobot_train("act", root, out["lerobot_repo_id"], tmp_path / "train", save=False,
+                        extra=videos if ROBOTS[robot][2] else ())
+    assert "dataset.num_episodes=1" in log and "step:2 " in log and "End of training" in log
+
+
+def test_robomimic_sequence_dataset_loads_the_export(exported):
+    pytest.importorskip("robomimic")
+    from robomimic.config import config_factory
+    from robomimic.utils import file_utils, obs_utils, train_utils
+
+    from pipeline.formats.episodes import OBS_KEYS
+
+    robot, _, data, _ = exported
+    path = str(data / HDF5_NAME)
+    config = config_factory("bc")
+    with config.values_unlocked():
+        config.train.data = path
+        config.train.hdf5_filter_key, config.train.hdf5_validation_filter_key = "train", "valid"
+        config.experiment.validate = True
+        config.train.seq_length = 1
+        config.observation.modalities.obs.low_dim = list(OBS_KEYS)
+    obs_utils.initialize_obs_utils_with_config(config)
+    shape_meta = file_utils.get_shape_metadata_from_dataset(path,
+                                                            all_obs_keys=config.all_obs_keys)
+    assert shape_meta["ac_dim"] == ROBOTS[robot][1]
+    train, valid = train_utils.load_data_for_training(config, obs_keys=shape_meta["all_obs_keys"])
+    assert len(train) > 0 and len(valid) > 0

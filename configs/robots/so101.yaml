@@ -65,10 +65,18 @@ workspace:
 energy_bounds: [-3000.0, -500.0]            # summed |torque| per control step, negated
 object_position: [0.0, 0.12]
 table_top_z: -0.23375                       # (kuka)
+# Demonstration cameras (--cameras front,wrist), sized to this arm: the Kuka's front camera,
+# 0.8 m from the object, shows the SO-101 and a golf ball a few pixels tall; the wrist camera
+# 15 cm beside the TCP looks past a 4 cm object. Chosen by looking at the pictures.
+cameras:
+  front_distance: 0.35
+  front_pitch: -35.0
+  wrist_side: 0.06
+  wrist_ahead: 0.12
 # The dataset in LeRobot's own SO-101 layout: what lerobot-record (lerobot 0.4.4, the version
 # installed here; use_degrees) writes for --robot.type=so101_follower, so these demonstrations
 # merge with real SO-101 recordings. One feature per motor, the arm joints 0-4 in degrees, the
-# jaw (joint 6) 100 at its open target (1.0 rad) and 0 at its closed one (-0.1745 rad), 30 fps.
+# jaw (joint 6) 100 at its open target (1.5 rad) and 0 at its closed one (-0.1745 rad), 30 fps.
 # robot_type is the recorder's robot.name: so_follower in 0.4.4 (its SO101Follower is
 # SOFollower); earlier releases wrote so101_follower. Merging needs the same robot_type as the
 # real recording's meta/info.json: set it to what yours says. Export only: search ignores it.

@@ -64,8 +64,10 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
     order = grasp_order(source.grasps, source.clean_only, source.valid_fraction, source.seed)
     n = len(order)
     name = source.manifest["name"]
-    repo_id = f"qd-grasp/{source.robot}_{name}"
-    with (World(load_robot_config(source.robot), asset_from_manifest(source.manifest)) as world,
+    cfg = load_robot_config(source.robot)
+    # The YAML's name, not --robot: that may be a path (a user's robot), no repo id or env id.
+    repo_id = f"qd-grasp/{cfg.name}_{name}"
+    with (World(cfg, asset_from_manifest(source.manifest)) as world,
           quiet_third_party(), tqdm(total=3 * n, unit="episode", desc="export",
                                     dynamic_ncols=True) as bar):
         initial = initial_observation(world, cameras, image_size)
@@ -76,7 +78,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
                                         seed=source.seed), bar)
 
         demos = write_robomimic(folder / HDF5_NAME, episodes(),
-                                env_args(source.robot, name,
+                                env_args(cfg.name, name,
                                          {**env_kwargs, "scene": f"{SCENE_DIR}/scene.json"}),
                                 action_limits(world))
         messages = write_mcap(folder / MCAP_NAME, episodes(), world,
@@ -86,7 +88,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
         # LeRobot's writers (pyarrow, PIL) name no file when the disk refuses a write.
         with writing(folder / LEROBOT_NAME):
             layout = _write_lerobot(folder / LEROBOT_NAME, episodes(), world, repo_id=repo_id,
-                                    robot_type=source.robot,
+                                    robot_type=cfg.name,
                                     task=f"grasp the {name.replace('_', ' ')} and lift it",
                                     cameras=cameras, image_size=image_size)
         pictures = _pictures(folder, world, source, [name for name, _ in order])

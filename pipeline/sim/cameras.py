@@ -1,10 +1,14 @@
 """Camera images for demonstrations: pybullet's TinyRenderer (CPU, no display needed).
 
 ``front`` looks at the object from in front of the table; ``wrist`` rides with the end effector,
-a little behind and beside it, and looks along the gripper's approach axis.
+a little behind and beside it, and looks along the gripper's approach axis. Where they sit is
+sized for the Kuka robots; a robot YAML's ``cameras:`` block changes any of it (an SO-101's
+workspace is a fifth of a Kuka's, and 0.8 m away its object is a few pixels).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -12,7 +16,23 @@ from pipeline.sim.bullet import pb
 
 CAMERAS = ("front", "wrist")
 DEFAULT_SIZE = 128
-WRIST_BACK, WRIST_SIDE, WRIST_AHEAD = 0.0, 0.15, 0.3  #: m, wrist camera placement
+
+
+@dataclass(frozen=True)
+class CameraPlacement:
+    """Where the cameras sit (m, degrees); the robot YAML's ``cameras:`` keys."""
+
+    front_distance: float = 0.8  #: from the object's resting position
+    front_yaw: float = 180.0
+    front_pitch: float = -30.0
+    wrist_back: float = 0.0  #: behind the IK link, along the approach axis
+    wrist_side: float = 0.15  #: beside it, along the link's x axis
+    wrist_ahead: float = 0.3  #: the point it looks at, ahead of the link
+
+
+def placement(overrides: dict[str, float]) -> CameraPlacement:
+    """The default placement with a robot's ``cameras:`` overrides."""
+    return replace(CameraPlacement(), **overrides)
 
 
 def check_cameras(names: tuple[str, ...]) -> tuple[str, ...]:
@@ -31,9 +51,11 @@ def check_cameras(names: tuple[str, ...]) -> tuple[str, ...]:
 def render(world, name: str, size: int = DEFAULT_SIZE) -> np.ndarray:
     """An RGB image (size × size × 3, uint8) from camera ``name``."""
     c, robot = world.client, world.robot
+    at = placement(robot.config.cameras)
     if name == "front":
         target = world.object_rest_position
-        view = pb.computeViewMatrixFromYawPitchRoll(target.tolist(), 0.8, 180, -30, 0, 2,
+        view = pb.computeViewMatrixFromYawPitchRoll(target.tolist(), at.front_distance,
+                                                    at.front_yaw, at.front_pitch, 0, 2,
                                                     physicsClientId=c)
     else:
         state = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
@@ -42,8 +64,8 @@ def render(world, name: str, size: int = DEFAULT_SIZE) -> np.ndarray:
         forward, side = rotation[:, 2], rotation[:, 0]  # approach axis, palm normal
         # Behind and beside the end effector, looking past it: TinyRenderer crashes or hangs
         # with the eye inside or right next to the robot's own meshes.
-        eye = np.array(state[4]) - WRIST_BACK * forward + WRIST_SIDE * side
-        target = np.array(state[4]) + WRIST_AHEAD * forward
+        eye = np.array(state[4]) - at.wrist_back * forward + at.wrist_side * side
+        target = np.array(state[4]) + at.wrist_ahead * forward
         view = pb.computeViewMatrix(eye.tolist(), target.tolist(), side.tolist(),
                                     physicsClientId=c)
     projection = pb.computeProjectionMatrixFOV(60, 1.0, 0.05, 3.0, physicsClientId=c)

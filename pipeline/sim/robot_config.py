@@ -95,6 +95,8 @@ class RobotConfig:
     grasp: GraspBlock | None = None
     fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
     lerobot: LeRobotBlock | None = None  #: LeRobot's own dataset layout for this robot
+    #: Camera placement overrides (``pipeline.sim.cameras.CameraPlacement`` field names)
+    cameras: dict[str, float] = field(default_factory=dict)
     #: The robot YAML's folder: a relative ``model`` path may name a file beside it.
     folder: Path | None = None
     #: The YAML as read, recorded with exported datasets (``env_args``); the library reads the
@@ -196,7 +198,8 @@ def _optional_blocks(raw: dict) -> dict:
     return {"lerobot": _lerobot_block(raw.get("lerobot")),
             "approach_axis": vec3(raw.get("approach_axis")),
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
-            "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {})}
+            "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {}),
+            "cameras": {k: float(v) for k, v in (raw.get("cameras") or {}).items()}}
 
 
 def _lerobot_block(block: dict | None) -> LeRobotBlock | None:

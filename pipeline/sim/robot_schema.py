@@ -52,6 +52,11 @@ _LEROBOT = mapping({"robot_type": text(), "fps": number(integer=True, gt=0),
                     "arm_features": vector(item=text()), "gripper_feature": text()},
                    {"arm_unit": text(LEROBOT_UNITS), "gripper_scale": text(GRIPPER_SCALES),
                     "gripper_joint": INDEX})
+#: The ``cameras:`` block: where the demonstration cameras sit (``pipeline.sim.cameras``),
+#: scaled to the robot (an SO-101's workspace is a fifth of a Kuka's).
+_CAMERAS = mapping({}, {"front_distance": number(gt=0), "front_yaw": number(),
+                        "front_pitch": number(), "wrist_back": number(), "wrist_side": number(),
+                        "wrist_ahead": number(gt=0)})
 _SCALAR = either(number(), text(), boolean, what="a number, a string or true/false")
 
 COMMON = {
@@ -67,7 +72,7 @@ COMMON = {
     "workspace": mapping({"low": VEC3, "high": VEC3}),
     "energy_bounds": vector(2), "object_position": vector(2), "table_top_z": number()}
 OPTIONAL = {"approach_axis": VEC3, "grasp_centre": VEC3, "prior": _PRIOR, "grasp": _GRASP,
-            "lerobot": _LEROBOT,
+            "lerobot": _LEROBOT, "cameras": _CAMERAS,
             "fast_protocol": table(text(), _SCALAR, min_length=0),
             "upper_arm_links": vector(item=LINK, min_length=0)}
 #: What each hand family adds (its fingers, contacts and model parts): the family's schema.

@@ -21,21 +21,27 @@ ROBOTS = {"franka_panda": ("mug", 8, ()), "so101": ("golf_ball", 6, ("front",))}
 @pytest.fixture(scope="module", params=sorted(ROBOTS))
 def exported(request, tmp_path_factory, make_run_dir, run_replay):
     """(robot, replay summary, export folder, export outputs) of the robot's grasp replayed
-    twice (one train, one valid episode)."""
+    twice (one train, one valid episode). The Panda is named by a copy of its YAML elsewhere,
+    as a user's robot is (``--robot path/to/my_robot.yaml``)."""
+    import shutil
+
     from pipeline.objects.assets import ingest_object
     from pipeline.sim.robot_config import load_robot_config
+    from pipeline.util.paths import CONFIG_DIR
 
     robot = request.param
     obj, _, cameras = ROBOTS[robot]
     genome = WAYPOINT_GRASPS[(robot, obj)]
     folder = tmp_path_factory.mktemp(robot)
+    if robot == "franka_panda":
+        robot = str(shutil.copy(CONFIG_DIR / "robots" / "franka_panda.yaml", folder / "my.yaml"))
     run_dir = make_run_dir(folder, [genome, genome], robot=robot, obj=obj, closing="waypoint")
     summary = run_replay(run_dir, robot=robot, obj=obj, trials=0, cameras=cameras,
                          image_size=32)
     manifest = ingest_object(obj, robot=load_robot_config(robot), log=lambda *a: None)
     out = write_formats(folder / "data", Source(run_dir / "replay" / "grasps.h5", robot,
                                                 manifest, valid_fraction=0.5), {})
-    return robot, summary, folder / "data", out
+    return request.param, summary, folder / "data", out
 
 
 def test_the_grasp_reproduces_at_full_fidelity(exported):
@@ -45,6 +51,7 @@ def test_the_grasp_reproduces_at_full_fidelity(exported):
 
 def test_lerobot_train_runs_act_on_the_export(exported, tmp_path):
     robot, _, data, out = exported
+    assert out["lerobot_repo_id"] == f"qd-grasp/{robot}_{ROBOTS[robot][0]}"  # not the path
     root = data / LEROBOT_NAME
     info = json.loads((root / "meta" / "info.json").read_text())
     assert info["features"]["action"]["shape"] == [ROBOTS[robot][1]]

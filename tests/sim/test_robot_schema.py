@@ -98,6 +98,9 @@ CASES = [
      "lerobot.gripper_joint: joint 3 is not one of the hand's"),
     (_set("lerobot", {**LEROBOT, "gripper_scael": "raw"}),
      "lerobot.gripper_scael: unknown key (did you mean gripper_scale?)"),
+    (_set("cameras", {"front_distanse": 0.3}),
+     "cameras.front_distanse: unknown key (did you mean front_distance?)"),
+    (_set("cameras", {"front_distance": -0.3}), "cameras.front_distance: must be > 0"),
 ]
 
 
@@ -202,3 +205,13 @@ def test_the_lerobot_block_changes_the_export_not_the_search(tmp_path):
     assert robot_identity(str(path), layout=True) != with_block
     path.write_text(text.replace("finger_force: 10.0", "finger_force: 0.5") + LEROBOT_TEXT)
     assert robot_identity(str(path)) != before[0]  # the rest of the description still counts
+
+
+def test_the_cameras_block_places_the_demonstration_cameras():
+    from pipeline.sim.cameras import CameraPlacement, placement
+    from pipeline.sim.robot_config import load_robot_config
+
+    assert placement(load_robot_config("kuka_wsg50").cameras) == CameraPlacement()
+    so101 = placement(load_robot_config("so101").cameras)
+    assert so101.front_distance == 0.35 and so101.wrist_ahead == 0.12
+    assert so101.front_yaw == CameraPlacement().front_yaw  # what the block leaves out

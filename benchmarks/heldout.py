@@ -10,8 +10,9 @@ apart with that line, never counted in the median.
 
 Each object runs the real command in its own run folder (``runs/heldout/…``), one after the
 other, with the configuration's flags (``--config NAME="FLAGS"``; ``default``: none, the
-product's defaults). A rerun resumes: finished objects are not run again, an unfinished one
-starts over (its CPU time must be the whole run's).
+product's defaults). A rerun resumes: finished and refused objects are not run again; an
+unfinished one, or one whose command failed (an object ingest could not settle, say), starts
+over (its CPU time must be the whole run's).
 
 Usage: python -m benchmarks.heldout [--robot kuka_wsg50] [--set heldout|tuning|all]
            [--objects a,b,…] [--budget 1500] [--n-ed 200] [--workers 2]
@@ -37,6 +38,7 @@ from benchmarks.dataset_cost import cost
 from benchmarks.throughput import _cpu_seconds
 from pipeline.util.atomic import write_json
 from pipeline.util.paths import REPO_ROOT
+from pipeline.util.provenance import code_version
 
 #: looked at while choosing the grasp prior and the waypoint closing (issue 31's diagnosis):
 #: flat fruit, flat tool, small box, tall bottle, the paper's drill
@@ -48,6 +50,9 @@ HELDOUT = ("knife", "tuna_fish_can", "apple", "foam_brick", "large_marker", "tom
 OUT = REPO_ROOT / "benchmarks" / "results" / "heldout"
 WORK = REPO_ROOT / "runs" / "heldout"
 REFUSED = 2  #: the command's exit code for a refusal (one ``error:`` line)
+#: what ingest's refusal to search says (``pipeline.stages.ingest``); every other exit 2 (an
+#: object that fails ingestion, say) is a failure of the product, not a hand that cannot hold
+REFUSAL_TEXT = "nothing was searched"
 
 
 def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:
@@ -66,11 +71,14 @@ def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:
     cpu, wall = _cpu_seconds() - cpu0, time.perf_counter() - wall0
     sys.stderr.write(done.stderr[-2000:])
     row = {"object": obj, "set": "tuning" if obj in TUNING else "heldout",
-           "command": shlex.join(command), "cpu_seconds": cpu, "wall_seconds": wall}
+           "command": shlex.join(command), "code_version": code_version(),
+           "cpu_seconds": cpu, "wall_seconds": wall}
     if done.returncode != 0:
         lines = [x for x in done.stderr.splitlines() if x.startswith("error:")]
-        return {**row, "exit": done.returncode, "refused": done.returncode == REFUSED,
-                "reason": lines[-1] if lines else done.stderr.strip().splitlines()[-1:]}
+        reason = lines[-1] if lines else "\n".join(done.stderr.strip().splitlines()[-1:])
+        return {**row, "exit": done.returncode,
+                "refused": done.returncode == REFUSED and REFUSAL_TEXT in reason,
+                "reason": reason}
     generate = json.loads((folder / "run" / "generate" / "manifest.json").read_text())
     replay = json.loads((folder / "run" / "replay" / "manifest.json").read_text())["outputs"]
     grasps = cost(folder / "run")["validated_grasps"]
@@ -94,7 +102,9 @@ def summary(rows: list[dict]) -> dict:
                      {"object": worst["object"], "grasps_per_cpu_hour":
                       worst["grasps_per_cpu_hour"]},
                      "refused": [r["object"] for r in rows if r["set"] == name
-                                 and r.get("refused")]}
+                                 and r.get("refused")],
+                     "failed": [r["object"] for r in rows if r["set"] == name
+                                and r["exit"] != 0 and not r.get("refused")]}
     return out
 
 
@@ -103,7 +113,8 @@ def table(rows: list[dict]) -> str:
              "CPU-s | grasps / CPU-h |", "|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["set"], r["object"])):
         if r["exit"] != 0:
-            lines.append(f"| {r['set']} | {r['object']} | refused: {r['reason']} |||||")
+            what = "refused" if r.get("refused") else f"failed (exit {r['exit']})"
+            lines.append(f"| {r['set']} | {r['object']} | {what}: {r['reason']} |||||")
             continue
         lines.append(f"| {r['set']} | {r['object']} | {r['search_successes']} | "
                      f"{r['validated_grasps']} | {r['success_cells']} | "
@@ -130,8 +141,12 @@ def main() -> None:
     path = OUT / f"{args.robot}__{args.config_name}__budget{args.budget}.json"
     done = json.loads(path.read_text()) if path.exists() else {"rows": []}
     rows = {r["object"]: r for r in done["rows"]}
+    for r in rows.values():  # rows written before refusals and failures were told apart
+        if r["exit"] != 0:
+            r["refused"] = r["exit"] == REFUSED and REFUSAL_TEXT in str(r["reason"])
     for obj in [] if args.table else objects:
-        if obj not in rows:
+        # A failure is the product's, and may be fixed since: run it again.
+        if obj not in rows or (rows[obj]["exit"] != 0 and not rows[obj]["refused"]):
             rows[obj] = run_object(obj, shlex.split(flags), args)
             write_json(path, {"robot": args.robot, "config": args.config_name, "flags": flags,
                               "budget": args.budget, "n_ed": args.n_ed,

@@ -152,13 +152,29 @@ def test_object_larger_than_the_workspace_is_rejected(tmp_path):
 
 def test_object_that_never_rests_is_rejected(tmp_path, monkeypatch):
     # The same upright cylinder rests (below) at the real threshold; with no speed counting as
-    # rest, it must be rejected after the full settle budget, not recorded as "resting".
+    # rest and no movement as jitter in place, it must be rejected after the full settle
+    # budget, not recorded as "resting".
     roller = str(meshes.cylinder(tmp_path, name="roller.stl"))
     rest = ingest_object(roller, log=lambda *a: None, force=True)["resting_pose"]
     assert rest["settle_steps"] < objects.SETTLE_MAX_SECONDS * SIM_HZ
     monkeypatch.setattr(objects, "REST_LINEAR_SPEED", 0.0)
+    monkeypatch.setattr(objects, "JITTER_POSITION", 0.0)
     with pytest.raises(UserError, match="does not come to rest"):
         ingest_object(roller, log=lambda *a: None, force=True)
+
+
+def test_an_object_that_jitters_in_place_rests_where_it_stands(tmp_path, monkeypatch):
+    # A flat, light object (the YCB sponge) rocks on its contacts at 0.03-0.2 rad/s while it
+    # stays put: the speed test never passes, the pose over the last 0.25 s says it rests.
+    # Here no speed passes the speed test: the pose test alone, at the end of the budget.
+    roller = str(meshes.cylinder(tmp_path, name="roller.stl"))
+    rest = ingest_object(roller, log=lambda *a: None, force=True)["resting_pose"]
+    monkeypatch.setattr(objects, "REST_LINEAR_SPEED", 0.0)
+    late = ingest_object(roller, log=lambda *a: None, force=True)["resting_pose"]
+    assert late["settle_steps"] == objects.SETTLE_MAX_SECONDS * SIM_HZ
+    assert late["com_height_above_table"] == pytest.approx(rest["com_height_above_table"],
+                                                           abs=1e-3)
+    assert late["tilt_degrees"] < 1.0
 
 
 def test_unknown_catalogue_name_suggests_close_matches():

@@ -13,6 +13,8 @@ import os
 import shutil
 import sys
 import time
+from collections import deque
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -44,6 +46,9 @@ SETTLE_MAX_SECONDS = 5.0
 REST_LINEAR_SPEED = 2e-3  #: m/s
 REST_ANGULAR_SPEED = 2e-2  #: rad/s
 REST_STEPS = 60  #: consecutive quiet steps (0.25 s) that count as resting
+#: A flat, light object (a sponge) can rock on its contacts at 0.03-0.2 rad/s for ever without
+#: moving: over its last REST_STEPS steps it moved less than this (m, degrees) counts as at rest.
+JITTER_POSITION, JITTER_DEGREES = 1e-3, 1.0
 #: Triangles V-HACD and the visual mesh get at most (YCB meshes have 16-30k); a finer mesh is
 #: simplified (``pipeline.objects.geometry.simplified``); mass properties use the full mesh.
 MAX_FACES = 200_000
@@ -203,6 +208,7 @@ def settle(asset: ObjectAsset, name: str) -> dict:
                                            physicsClientId=client)
         quiet = 0
         max_steps = int(SETTLE_MAX_SECONDS * SIM_HZ)
+        recent: deque = deque(maxlen=REST_STEPS)  #: the last poses
         for step in range(1, max_steps + 1):
             pb.stepSimulation(physicsClientId=client)
             lin, ang = pb.getBaseVelocity(body, physicsClientId=client)
@@ -211,9 +217,13 @@ def settle(asset: ObjectAsset, name: str) -> dict:
             quiet = quiet + 1 if resting else 0
             if step >= SETTLE_MIN_STEPS and quiet >= REST_STEPS:
                 break
+            recent.append(pb.getBasePositionAndOrientation(body, physicsClientId=client))
         else:
-            raise UserError(f"{name} does not come to rest on the table within "
-                            f"{SETTLE_MAX_SECONDS:g} s (check its mass, scale and shape)")
+            # Only after the speed test failed for the whole time: every object that passes it
+            # keeps the resting pose it always had.
+            if not _jitters_in_place(recent):
+                raise UserError(f"{name} does not come to rest on the table within "
+                                f"{SETTLE_MAX_SECONDS:g} s (check its mass, scale and shape)")
         pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=client)
         if not pb.getContactPoints(body, table, physicsClientId=client) or pos[2] < 0:
             raise UserError(f"{name} rolls off the table instead of coming to rest")
@@ -226,6 +236,18 @@ def settle(asset: ObjectAsset, name: str) -> dict:
                 "resting_extents": [float(b - a) for a, b in zip(*aabb, strict=True)]}
     finally:
         pb.disconnect(client)
+
+
+def _jitters_in_place(poses: Sequence[tuple]) -> bool:
+    """Whether these (position, quaternion) poses all lie within JITTER_POSITION and
+    JITTER_DEGREES of the last."""
+    if len(poses) < REST_STEPS:
+        return False
+    positions = np.array([p for p, _ in poses])
+    quats = np.array([q for _, q in poses])
+    moved = np.linalg.norm(positions - positions[-1], axis=1).max()
+    turned = np.degrees(2 * np.arccos(np.clip(np.abs(quats @ quats[-1]), 0.0, 1.0))).max()
+    return bool(moved < JITTER_POSITION and turned < JITTER_DEGREES)
 
 
 def check_fits_workspace(manifest: dict, robot: RobotConfig) -> None:

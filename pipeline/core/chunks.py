@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from pipeline.core.executors import Executor, WorldTask, make_executor
 from pipeline.core.stage import Execution
+from pipeline.util.progress import progress
 
 
 @contextmanager
@@ -30,7 +31,7 @@ def evaluating(execution: Execution, task: WorldTask, *, total: int, done: int =
     """
     with make_executor(execution.executor, task, execution.workers,
                        execution.scheduler) as executor, \
-            tqdm(total=total, initial=done, unit=unit, desc=desc, dynamic_ncols=True) as bar:
+            progress(total=total, initial=done, unit=unit, desc=desc, dynamic_ncols=True) as bar:
         yield executor, bar
 
 

@@ -27,6 +27,7 @@ from pipeline.formats.quiet import quiet_third_party
 from pipeline.formats.robot_layout import joint_map, write_robot_layout
 from pipeline.formats.scene_folder import SCENE_DIR, write_scene
 from pipeline.util.disk import writing
+from pipeline.util.progress import progress
 
 HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
 DECOMPOSITION_PNG = "decomposition.png"
@@ -68,7 +69,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
     # The YAML's name, not --robot: that may be a path (a user's robot), no repo id or env id.
     repo_id = f"qd-grasp/{cfg.name}_{name}"
     with (World(cfg, asset_from_manifest(source.manifest)) as world,
-          quiet_third_party(), tqdm(total=3 * n, unit="episode", desc="export",
+          quiet_third_party(), progress(total=3 * n, unit="episode", desc="export",
                                     dynamic_ncols=True) as bar):
         initial = initial_observation(world, cameras, image_size)
 

@@ -19,7 +19,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from pipeline.objects.catalogue import MeshSource, default_density, file_sha256, resolve
 from pipeline.objects.geometry import Body, separate_bodies, simplified
@@ -38,6 +37,7 @@ from pipeline.sim.scene import ObjectAsset, add_floor_and_table, add_object, con
 from pipeline.util.atomic import replace_dir, write_json, write_text
 from pipeline.util.errors import UserError
 from pipeline.util.paths import cache_dir
+from pipeline.util.progress import progress
 
 FORMAT = "object-v1"  #: bump when the asset layout or its computation changes
 BUILD = 2  #: the cache key's version of how assets are computed (see ``ingest_object``)
@@ -97,7 +97,7 @@ def _build(source: MeshSource, folder: Path, checksum: str, scale: float, mass: 
            density: float, decomposition: DecompositionParams, log, replace: bool) -> dict:
     started = time.perf_counter()
     # A progress bar on a terminal: a huge mesh takes a while at each step.
-    with tqdm(total=4, desc=f"ingest {source.name}", unit="step", disable=None,
+    with progress(total=4, desc=f"ingest {source.name}", unit="step", disable=None,
               leave=False) as bar:
         mesh, notes = load_mesh(source.path, scale)
         warnings = bodies_warning(source.name, separate_bodies(mesh))

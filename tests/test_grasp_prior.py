@@ -53,7 +53,9 @@ def test_genomes_pinch_a_pair_along_its_axis_from_above_the_table(banana):
     for genome, k in zip(genomes, picked, strict=True):
         w = decode(genome, WSG50)
         rotation = Rotation.from_quat(w.quaternions[1])
-        pinch = w.positions[1] + rotation.apply(gripper.centre)
+        # The centre, or deeper for a pair too thin for it (pinch_depths)
+        point = gripper.pinch_points(prior.widths[k:k + 1])[0]
+        pinch = w.positions[1] + rotation.apply(point)
         np.testing.assert_allclose(pinch, prior.midpoints[k], atol=1e-6)
         closing = rotation.apply(gripper.closing)
         assert abs(closing @ prior.axes[k]) == pytest.approx(1.0, abs=1e-6)
@@ -122,7 +124,7 @@ def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
     near side, so the midpoint moves with the pair's width."""
     from pipeline.seeding.antipodal import JAW_CLEARANCE
 
-    block = replace(WSG50.grasp, fixed_jaw=True)
+    block = replace(WSG50.grasp, fixed_jaw=True, closed_gaps=None)  # a parallel jaw
     cfg = replace(WSG50, grasp=block)
     prior = grasp_prior(banana, cfg, EXACT)
     gripper = gripper_geometry(cfg)
@@ -137,3 +139,33 @@ def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
         # the face is ahead of the midpoint along the closing direction, by w/2 + clearance
         offset = 0.5 * prior.widths[k] + JAW_CLEARANCE
         np.testing.assert_allclose(face - prior.midpoints[k], offset * closing, atol=1e-6)
+
+
+def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_the_table(
+        tmp_path):
+    """The WSG50's fingers swing: closed, 3.6 cm apart at the centre, 1.2 cm 5 cm deeper
+    (grasp.closed_gaps). A 2.8 cm marker lying flat is squeezed only deeper, and the open tips
+    then reach past it: the approach tilts so that they stay above the table."""
+    from pipeline.seeding.antipodal import SQUEEZE
+
+    gripper = gripper_geometry(WSG50)
+    depths = gripper.pinch_depths(np.array([0.028, 0.05]))
+    assert depths[1] == 0.0  # wide enough for the centre: as without a profile
+    profile = gripper.closed_gaps[np.argsort(gripper.closed_gaps[:, 0])]
+    assert np.interp(depths[0], profile[:, 0], profile[:, 1]) <= 0.028 - SQUEEZE + 1e-9
+    parallel = replace(gripper, closed_gaps=None)
+    assert np.all(parallel.pinch_depths(np.array([0.01, 0.028])) == 0.0)
+
+    marker = _box(tmp_path, (0.028, 0.13, 0.025), mass=0.02)
+    prior = grasp_prior(marker, WSG50, EXACT)
+    genomes = prior(np.random.default_rng(0), 30)
+    _, _, picked = prior.waypoints(np.random.default_rng(0), 30)
+    for genome, k in zip(genomes, picked, strict=True):
+        w = decode(genome, WSG50)
+        rotation = Rotation.from_quat(w.quaternions[1])
+        depth = gripper.pinch_depths(prior.widths[k:k + 1])[0]
+        tips = w.positions[1] + rotation.apply(gripper.centre)  # the open tips (depth 0)
+        if depth < 0:  # deeper: the tips past the pair, above the table all the same
+            approach = rotation.apply(gripper.approach)
+            np.testing.assert_allclose(tips, prior.midpoints[k] - depth * approach, atol=1e-6)
+        assert tips[2] >= WSG50.table_top_z - 1e-9

@@ -43,6 +43,7 @@ from pipeline.util.errors import UserError
 
 UP = np.array([0.0, 0.0, 1.0])
 JAW_CLEARANCE = 0.005  #: m between a fixed jaw's face and the pair's near side
+SQUEEZE = 0.004  #: m: the closed fingers' gap at least this much narrower than the pair
 MAX_COVER = 0.010  #: m of collision hull over a surface point beyond which it is not pinched
 
 
@@ -57,14 +58,42 @@ class GripperGeometry:
     min_opening: float = 0.0  #: m: a pair thinner than this is not pinched (closed fingers' gap)
     max_payload: float | None = None  #: kg the grip and arm hold (measured); None: unknown
     fixed_jaw: bool = False  #: one jaw moves onto a fixed one; ``centre`` is on the fixed face
+    #: (k, 2): depth along ``approach`` from ``centre`` (m), the closed fingers' gap there (m);
+    #: None: fingers that close parallel (the gap is the same at every depth)
+    closed_gaps: np.ndarray | None = None
+
+    @property
+    def shifts_pinch(self) -> bool:
+        """Whether pinches of some widths go elsewhere than ``centre``."""
+        return self.fixed_jaw or self.closed_gaps is not None
+
+    def pinch_depths(self, widths: np.ndarray) -> np.ndarray:
+        """(m,) depth along the approach from ``centre`` (m) at which pairs ``widths`` wide
+        are pinched: 0 where the closed fingers' gap there is ``SQUEEZE`` narrower than the
+        pair, else the depth nearest the centre where it is (the WSG50's swinging fingers stop
+        3.6 cm apart at the centre and 1.2 cm apart 5 cm deeper: a 2.8 cm marker is squeezed
+        only there); 0 where no depth is."""
+        widths = np.asarray(widths, float)
+        if self.closed_gaps is None:
+            return np.zeros(len(widths))
+        profile = self.closed_gaps[np.argsort(self.closed_gaps[:, 0])]
+        grid = np.arange(profile[0, 0], profile[-1, 0] + 1e-9, 0.001)
+        grid = grid[np.argsort(np.abs(grid) - 1e-6 * np.sign(grid), kind="stable")]  # 0, +, -
+        gaps = np.interp(grid, profile[:, 0], profile[:, 1])
+        squeezed = gaps[None, :] <= widths[:, None] - SQUEEZE  # (m, depths), nearest first
+        centre_ok = np.interp(0.0, profile[:, 0], profile[:, 1]) <= widths - SQUEEZE
+        first = np.argmax(squeezed, axis=1)
+        return np.where(centre_ok | ~squeezed.any(axis=1), 0.0, grid[first])
 
     def pinch_points(self, widths: np.ndarray) -> np.ndarray:
         """(m, 3) IK-link points that go on the midpoints of pairs ``widths`` wide."""
-        centre = np.broadcast_to(self.centre, (len(widths), 3))
+        widths = np.asarray(widths, float)
+        points = (np.broadcast_to(self.centre, (len(widths), 3))
+                  + self.pinch_depths(widths)[:, None] * self.approach)
         if not self.fixed_jaw:
-            return centre
+            return points
         # The object lies on the side the moving jaw closes from (-closing of the face).
-        return centre - (0.5 * np.asarray(widths) + JAW_CLEARANCE)[:, None] * self.closing
+        return points - (0.5 * widths + JAW_CLEARANCE)[:, None] * self.closing
 
 
 def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
@@ -84,7 +113,9 @@ def gripper_geometry(cfg: RobotConfig) -> GripperGeometry:
                         f"orthogonal")
     return GripperGeometry(np.asarray(block.centre, float), approach, closing,
                            block.max_opening, block.min_opening, block.max_payload,
-                           block.fixed_jaw)
+                           block.fixed_jaw,
+                           None if block.closed_gaps is None else
+                           np.asarray(block.closed_gaps, float))
 
 
 @dataclass(frozen=True)
@@ -186,6 +217,7 @@ class GraspPrior:
         self.midpoints, self.axes = np.asarray(midpoints, float), np.asarray(axes, float)
         self.widths = np.asarray(widths, float)
         self._pinch_points = gripper.pinch_points(self.widths)
+        self._depths = gripper.pinch_depths(self.widths)
         link = np.stack([gripper.approach, gripper.closing,
                          np.cross(gripper.approach, gripper.closing)], axis=1)
         self._link_inv = link.T  #: the link triad's inverse (orthonormal)
@@ -223,12 +255,16 @@ class GraspPrior:
         rot = Rotation.from_matrix(world @ self._link_inv)
         pinch = self.midpoints[k] + rng.uniform(-p.depth_spread, p.depth_spread,
                                                 len(k))[:, None] * approach
-        second = pinch - rot.apply(self._pinch_points[k] if g.fixed_jaw else g.centre)
+        second = pinch - rot.apply(self._pinch_points[k] if g.shifts_pinch else g.centre)
         low, high = cfg.workspace.low, cfg.workspace.high
         links = np.stack([second - p.far * approach, second,
                           np.minimum(second + p.lift * UP, high)], axis=1)
         floor = cfg.table_top_z + p.clearance
-        lowest_finger = pinch[:, 2] - 0.5 * g.max_opening * np.abs(axis[:, 2])
+        # A pinch deeper than the centre (pinch_depths) puts the open tips that much past the
+        # pair: on a low object, under the table unless the approach is tilted.
+        tips_z = pinch[:, 2] - np.minimum(self._depths[k], 0.0) * approach[:, 2]
+        lowest_finger = (np.minimum(pinch[:, 2], tips_z)
+                         - 0.5 * g.max_opening * np.abs(axis[:, 2]))
         fits = (np.all((links >= low) & (links <= high), axis=(1, 2))
                 & (approach[:, 2] <= p.max_up) & (pinch[:, 2] >= floor)
                 & (lowest_finger >= floor - p.clearance))

@@ -40,6 +40,9 @@ class GraspBlock:
     min_opening: float = 0.0  #: m: the closed fingers' gap
     max_payload: float | None = None  #: kg the grip holds (measured); None: unknown
     fixed_jaw: bool = False  #: one jaw closes onto a fixed one (``centre`` on its face)
+    #: (depth along the approach axis from ``centre``, m; the closed fingers' gap there, m),
+    #: as robot-check measures it, for fingers that do not close parallel; None: parallel
+    closed_gaps: tuple[tuple[float, float], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -194,7 +197,9 @@ def _optional_blocks(raw: dict) -> dict:
     grasp = None if not block else GraspBlock(
         vec3(block["centre"]), vec3(block["approach_axis"]), vec3(block["closing_axis"]),
         float(block["max_opening"]), float(block.get("min_opening", 0.0)),
-        block.get("max_payload"), bool(block.get("fixed_jaw", False)))
+        block.get("max_payload"), bool(block.get("fixed_jaw", False)),
+        None if "closed_gaps" not in block else
+        tuple((float(d), float(g)) for d, g in block["closed_gaps"]))
     return {"lerobot": _lerobot_block(raw.get("lerobot")),
             "approach_axis": vec3(raw.get("approach_axis")),
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),

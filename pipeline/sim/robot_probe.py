@@ -199,7 +199,8 @@ def opening_report(cfg: RobotConfig, open_gaps: list[dict],
     return {"depths": list(DEPTHS), "open": open_gaps, "closed": closed_gaps,
             "max_opening": {"declared": grasp.max_opening, "measured": at_centre(open_gaps)},
             "min_opening": {"declared": grasp.min_opening,
-                            "measured": at_centre(closed_gaps)}}
+                            "measured": at_centre(closed_gaps)},
+            "closed_gaps_declared": grasp.closed_gaps is not None}
 
 
 def probe_robot(name: str, out: Path) -> dict:

@@ -44,7 +44,8 @@ _PRIOR = mapping({}, {
 _GRASP = mapping({"centre": VEC3, "approach_axis": VEC3, "closing_axis": VEC3,
                   "max_opening": number(gt=0)},
                  {"min_opening": number(ge=0), "max_payload": number(gt=0),
-                  "fixed_jaw": boolean})
+                  "fixed_jaw": boolean,
+                  "closed_gaps": vector(item=vector(2, number()), min_length=2)})
 #: The ``lerobot:`` block: the dataset layout LeRobot records for this robot (what its
 #: ``lerobot-record`` writes), so simulated demonstrations merge with real recordings.
 LEROBOT_UNITS, GRIPPER_SCALES = ("degrees", "radians"), ("percent", "raw")

@@ -18,6 +18,9 @@ from pipeline.sim.robot_config import RobotConfig
 PASS, WARN, FAIL, SKIP = "PASS", "WARN", "FAIL", "SKIP"
 OPENING_TOLERANCE = 0.20  #: a declared opening further than this share from the measured one
 OPENING_FLOOR = 0.002  #: m: ... and further than this (a closed gap of 0 has no share)
+#: m: closed fingers whose gap varies more than this along the approach do not close parallel
+#: (the WSG50's swing: 1.2-3.9 cm): the grasp prior needs their profile, grasp.closed_gaps
+SWING = 0.005
 GRID_SHARE = 0.25  #: less of the workspace grid reached pointing down is a warning
 
 
@@ -123,6 +126,12 @@ def opening_verdict(opening: dict | None) -> Verdict:
         if abs(declared - measured) > max(OPENING_TOLERANCE * measured, OPENING_FLOOR):
             off.append(f"grasp.{key}: {measured:.3f}")
     summary = "; ".join(parts) + f"; {found}"
+    closed = [[g["depth"], g["gap"]] for g in opening["closed"] or [] if g["gap"] is not None]
+    gaps = [gap for _, gap in closed]
+    if gaps and max(gaps) - min(gaps) > SWING and not opening.get("closed_gaps_declared"):
+        off.append(f"grasp.closed_gaps: {closed}")
+        summary += (f"; the closed fingers are {min(gaps):.3f}-{max(gaps):.3f} m apart along "
+                    f"the approach (not parallel)")
     if off:
         return Verdict("opening", WARN, summary, "set " + ", ".join(off) + " (measured)")
     return Verdict("opening", PASS, summary)

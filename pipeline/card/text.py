@@ -84,10 +84,10 @@ def _contents(info: dict, rep: dict) -> list[str]:
         "gym type; no gym environment is registered, so run robomimic with rollouts off), "
         "`env_name` and the scene settings in `env_kwargs`.",
         f"- `grasps.mcap`: the same episodes one after another ({info['mcap_messages']} "
-        "messages, JSON, each valid against Foxglove's official schema of its type: `/tf` "
+        "messages in Foxglove's own protobuf types, descriptors embedded: `/tf` "
         "foxglove.FrameTransforms for every link and the object, `/object/pose` "
         "foxglove.PoseInFrame, `/scene` foxglove.SceneUpdate (table, object mesh), "
-        "`/joint_states` foxglove.JointStates, `/events` qdgrasp.GraspEvent). Open it in "
+        "`/joint_states` foxglove.JointStates; `/events` qdgrasp.GraspEvent, JSON). Open it in "
         "Foxglove.",
         f"- Camera images: {', '.join(info['cameras']) or 'none (replay --cameras front,wrist)'}.",
         "- Clean grasps only (object barely moved before the gripper closed): "

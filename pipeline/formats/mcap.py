@@ -1,25 +1,48 @@
-"""MCAP logs with JSON schemas named as Foxglove expects, one file per dataset.
+"""MCAP logs in Foxglove's protobuf encoding, one file per dataset.
 
 Episodes follow each other in time (one second apart). Topics: ``/tf``
 (``foxglove.FrameTransforms``: every robot link and the object, parent ``world``),
 ``/object/pose`` (``foxglove.PoseInFrame``), ``/scene`` (``foxglove.SceneUpdate``, once at the
 start: table and the object mesh, frame-locked to the object), ``/joint_states``
-(``foxglove.JointStates``) and ``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift,
-success). The ``foxglove.*`` schemas are Foxglove's own (``schemas/README.md``); every message
-validates against its channel's schema. Each episode shows its T + 1 states: the initial one,
-then the state after each action.
+(``foxglove.JointStates``; joints, like the ``robot/<link>`` frames, named as in the robot's
+model) and ``/events`` (``qdgrasp.GraspEvent``: start, touch, close, lift, success). The
+``foxglove.*`` messages are Foxglove's precompiled protobuf types
+(``foxglove-schemas-protobuf``); each channel embeds its type's FileDescriptorSet as its schema,
+so any protobuf reader decodes it. Foxglove has no grasp-event type: ``/events`` stays JSON,
+with our JSON schema
+(``schemas/qdgrasp.GraspEvent.json``); :func:`decoder_factories` decodes both. Each episode
+shows its T + 1 states: the initial one, then the state after each action.
 """
 
 from __future__ import annotations
 
-import base64
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.JointState_pb2 import JointState
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from foxglove_schemas_protobuf.ModelPrimitive_pb2 import ModelPrimitive
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.duration_pb2 import Duration
+from google.protobuf.message import Message
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.decoder import DecoderFactory
 from mcap.writer import Writer
+from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+from mcap_protobuf.schema import register_schema
 
 from pipeline.formats.episodes import Episode
 from pipeline.sim.bullet import pb
@@ -28,46 +51,77 @@ from pipeline.sim.scene import TABLE_CENTRE_XY, TABLE_HALF_EXTENTS, World
 from pipeline.util.atomic import atomic_path
 
 SCHEMA_DIR = Path(__file__).with_name("schemas")
-TOPICS = {"/tf": "foxglove.FrameTransforms", "/object/pose": "foxglove.PoseInFrame",
-          "/scene": "foxglove.SceneUpdate", "/joint_states": "foxglove.JointStates",
-          "/events": "qdgrasp.GraspEvent"}
+PROTOBUF_TOPICS: dict[str, type[Message]] = {
+    "/tf": FrameTransforms, "/object/pose": PoseInFrame, "/scene": SceneUpdate,
+    "/joint_states": JointStates}
+JSON_TOPICS = {"/events": "qdgrasp.GraspEvent"}  #: no Foxglove type: JSON + our JSON schema
+TOPICS = {**{t: m.DESCRIPTOR.full_name for t, m in PROTOBUF_TOPICS.items()}, **JSON_TOPICS}
 GAP_NS = 1_000_000_000
-PRIMITIVES = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
 LIFT_HEIGHT = 0.02  #: m above the resting height that counts as "lift"
 
 
-def _time(ns: int) -> dict:
+class _JsonDecoderFactory(DecoderFactory):
+    """``/events``' JSON messages as dicts: mcap ships no JSON decoder."""
+
+    def decoder_for(self, message_encoding: str, schema) -> Callable[[bytes], Any] | None:
+        return json.loads if message_encoding == "json" else None
+
+
+def decoder_factories() -> list[DecoderFactory]:
+    """What ``mcap.reader.make_reader(f, decoder_factories=...)`` needs to decode every channel
+    of our logs (``iter_decoded_messages``): protobuf messages, and JSON ones as dicts."""
+    return [ProtobufDecoderFactory(), _JsonDecoderFactory()]
+
+
+def _time(ns: int) -> Timestamp:
+    return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+
+
+def _json_time(ns: int) -> dict:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
-def _pose(position, quaternion) -> dict:
-    return {"position": dict(zip("xyz", map(float, position), strict=True)),
-            "orientation": dict(zip("xyzw", map(float, quaternion), strict=True))}
+def _vector(xyz: Sequence[float]) -> Vector3:
+    return Vector3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
 
 
-def _transform(ns: int, child: str, position, quaternion) -> dict:
-    return {"timestamp": _time(ns), "parent_frame_id": "world", "child_frame_id": child,
-            "translation": dict(zip("xyz", map(float, position), strict=True)),
-            "rotation": dict(zip("xyzw", map(float, quaternion), strict=True))}
+def _quaternion(xyzw: Sequence[float]) -> Quaternion:
+    return Quaternion(x=float(xyzw[0]), y=float(xyzw[1]), z=float(xyzw[2]), w=float(xyzw[3]))
+
+
+def _pose(position, quaternion) -> Pose:
+    return Pose(position=_vector(position), orientation=_quaternion(quaternion))
+
+
+def _transform(timestamp: Timestamp, child: str, position, quaternion) -> FrameTransform:
+    return FrameTransform(timestamp=timestamp, parent_frame_id="world", child_frame_id=child,
+                          translation=_vector(position), rotation=_quaternion(quaternion))
 
 
 class _Log:
+    """mcap's Writer with our channels. Not mcap_protobuf's Writer: that one registers
+    protobuf channels only (``/events`` is JSON) and numbers each topic's messages from 0."""
+
     def __init__(self, handle) -> None:
         self.writer = Writer(handle)
         self.writer.start(profile="", library="qd-grasp")
         self.channels = {}
-        for topic, schema in TOPICS.items():
+        for topic, message_type in PROTOBUF_TOPICS.items():
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding="protobuf",
+                schema_id=register_schema(self.writer, message_type))
+        for topic, name in JSON_TOPICS.items():
             schema_id = self.writer.register_schema(
-                name=schema, encoding="jsonschema",
-                data=(SCHEMA_DIR / f"{schema}.json").read_bytes())
-            self.channels[topic] = self.writer.register_channel(topic=topic,
-                                                                message_encoding="json",
-                                                                schema_id=schema_id)
+                name=name, encoding="jsonschema", data=(SCHEMA_DIR / f"{name}.json").read_bytes())
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=schema_id)
         self.count = 0
 
-    def add(self, topic: str, ns: int, message: dict) -> None:
-        self.writer.add_message(self.channels[topic], log_time=ns, publish_time=ns,
-                                data=json.dumps(message).encode(), sequence=self.count)
+    def add(self, topic: str, ns: int, message: Message | dict) -> None:
+        data = (json.dumps(message).encode() if topic in JSON_TOPICS
+                else message.SerializeToString())
+        self.writer.add_message(self.channels[topic], log_time=ns, publish_time=ns, data=data,
+                                sequence=self.count)
         self.count += 1
 
 
@@ -92,16 +146,17 @@ class _Robot:
                    pb.getBasePositionAndOrientation(robot.body, physicsClientId=c),
                    float(world.object_rest_position[2]))
 
-    def transforms(self, ns: int, q, obj) -> list[dict]:
+    def transforms(self, ns: int, q, obj) -> FrameTransforms:
         robot, c = self.world.robot, self.world.client
         for j, value in zip(robot.movable_joints, q, strict=True):
             pb.resetJointState(robot.body, j, float(value), physicsClientId=c)
         states = pb.getLinkStates(robot.body, self.links, computeForwardKinematics=True,
                                   physicsClientId=c)
-        return ([_transform(ns, "robot/base", *self.base)]
-                + [_transform(ns, f"robot/{n}", s[4], s[5])
-                   for n, s in zip(self.link_names, states, strict=True)]
-                + [_transform(ns, "object", obj[:3], obj[3:])])
+        stamp = _time(ns)
+        return FrameTransforms(transforms=[_transform(stamp, "robot/base", *self.base)]
+                               + [_transform(stamp, f"robot/{n}", s[4], s[5])
+                                  for n, s in zip(self.link_names, states, strict=True)]
+                               + [_transform(stamp, "object", obj[:3], obj[3:])])
 
 
 def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path: Path) -> int:
@@ -110,7 +165,7 @@ def write_mcap(path: Path, episodes: Iterable[Episode], world: World, mesh_path:
     if path.exists():
         raise FileExistsError(f"{path} exists; refusing to overwrite a dataset")
     robot = _Robot.of(world)
-    mesh = base64.b64encode(Path(mesh_path).read_bytes()).decode()
+    mesh = Path(mesh_path).read_bytes()
     step_ns = int(1e9 * SIM_STEPS_PER_CONTROL / SIM_HZ)
     start = 0
     with atomic_path(path) as tmp, open(tmp, "wb") as handle:
@@ -134,19 +189,19 @@ def _episode(log: _Log, robot: _Robot, index: int, episode: Episode, start: int,
              step_ns: int) -> None:
     attrs = {"episode": index, "cell": int(episode.attrs["cell"]),
              "fitness": float(episode.attrs["fitness"])}
-    log.add("/events", start, {"timestamp": _time(start), "event": "start", **attrs})
+    log.add("/events", start, {"timestamp": _json_time(start), "event": "start", **attrs})
     positions, velocities, objects, gripper = (_states(episode, key) for key in (
         "joint_positions", "joint_velocities", "object_pose", "gripper_closed"))
     closed_before, lifted = False, False
     for t in range(len(positions)):
         ns = start + t * step_ns
         obj = objects[t]
-        log.add("/tf", ns, {"transforms": robot.transforms(ns, positions[t], obj)})
-        log.add("/object/pose", ns, {"timestamp": _time(ns), "frame_id": "world",
-                                     "pose": _pose(obj[:3], obj[3:])})
-        log.add("/joint_states", ns, {"timestamp": _time(ns), "joints": [
-            {"name": n, "position": float(q), "velocity": float(v)}
-            for n, q, v in zip(robot.joint_names, positions[t], velocities[t], strict=True)]})
+        log.add("/tf", ns, robot.transforms(ns, positions[t], obj))
+        log.add("/object/pose", ns, PoseInFrame(timestamp=_time(ns), frame_id="world",
+                                                pose=_pose(obj[:3], obj[3:])))
+        log.add("/joint_states", ns, JointStates(timestamp=_time(ns), joints=[
+            JointState(name=n, position=float(q), velocity=float(v))
+            for n, q, v in zip(robot.joint_names, positions[t], velocities[t], strict=True)]))
         closed = bool(gripper[t, 0] > 0.5)
         events = ["touch", "close"] if closed and not closed_before else []  # palmar reflex
         if closed and not lifted and obj[2] > robot.rest_z + LIFT_HEIGHT:
@@ -155,25 +210,21 @@ def _episode(log: _Log, robot: _Robot, index: int, episode: Episode, start: int,
         if t == len(positions) - 1 and episode.rewards[-1] > 0:
             events.append("success")
         for event in events:
-            log.add("/events", ns, {"timestamp": _time(ns), "event": event, **attrs})
+            log.add("/events", ns, {"timestamp": _json_time(ns), "event": event, **attrs})
         closed_before = closed
 
 
-def _scene(ns: int, mesh_b64: str, table_top_z: float) -> dict:
+def _scene(ns: int, mesh: bytes, table_top_z: float) -> SceneUpdate:
     half = TABLE_HALF_EXTENTS
-    table = {"pose": _pose([*TABLE_CENTRE_XY, table_top_z - half[2]], [0, 0, 0, 1]),
-             "size": {"x": 2 * half[0], "y": 2 * half[1], "z": 2 * half[2]},
-             "color": {"r": 0.6, "g": 0.45, "b": 0.3, "a": 1.0}}
-    model = {"pose": _pose([0, 0, 0], [0, 0, 0, 1]), "scale": {"x": 1, "y": 1, "z": 1},
-             "color": {"r": 0.8, "g": 0.5, "b": 0.2, "a": 1.0}, "override_color": True,
-             "url": "", "media_type": "model/obj", "data": mesh_b64}
-    return {"deletions": [], "entities": [
-        {"timestamp": _time(ns), "frame_id": "world", "id": "table", "lifetime": _time(0),
-         "frame_locked": False, "metadata": [], **_primitives(cubes=[table])},
-        {"timestamp": _time(ns), "frame_id": "object", "id": "object", "lifetime": _time(0),
-         "frame_locked": True, "metadata": [], **_primitives(models=[model])}]}
-
-
-def _primitives(**given: list) -> dict:
-    """Every primitive array of a ``foxglove.SceneEntity`` (all are required), empty but ours."""
-    return {name: given.get(name, []) for name in PRIMITIVES}
+    table = CubePrimitive(pose=_pose([*TABLE_CENTRE_XY, table_top_z - half[2]], [0, 0, 0, 1]),
+                          size=_vector([2 * h for h in half]),
+                          color=Color(r=0.6, g=0.45, b=0.3, a=1.0))
+    # Protobuf carries the mesh as bytes: no base64 (JSON needed it, a third more).
+    model = ModelPrimitive(pose=_pose([0, 0, 0], [0, 0, 0, 1]), scale=_vector([1, 1, 1]),
+                           color=Color(r=0.8, g=0.5, b=0.2, a=1.0), override_color=True,
+                           url="", media_type="model/obj", data=mesh)
+    return SceneUpdate(entities=[
+        SceneEntity(timestamp=_time(ns), frame_id="world", id="table", lifetime=Duration(),
+                    frame_locked=False, cubes=[table]),
+        SceneEntity(timestamp=_time(ns), frame_id="object", id="object", lifetime=Duration(),
+                    frame_locked=True, models=[model])])

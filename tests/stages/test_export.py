@@ -85,6 +85,7 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys, p
 
     from pipeline.cli import main
     from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
+    from pipeline.formats.mcap import decoder_factories
     from tests.sim.grasps import GRASPS
 
     run_dir, dataset = tmp_path / "run", tmp_path / "dataset"
@@ -131,8 +132,14 @@ def test_the_export_stage_ships_a_real_grasp_in_every_format(tmp_path, capsys, p
         assert "next_obs/gripper_closed" in demo and demo["obs/gripper_closed"].ndim == 2
         assert abs(demo["actions"][:]).max() <= 1.0
     with open(dataset / "grasps.mcap", "rb") as handle:
-        messages = list(make_reader(handle).iter_messages())
+        messages = list(make_reader(handle, decoder_factories=decoder_factories())
+                        .iter_decoded_messages())
     assert len(messages) == info["mcap_messages"]
+    assert {m.schema.name for m in messages if m.schema.encoding == "protobuf"} == {
+        "foxglove.FrameTransforms", "foxglove.PoseInFrame", "foxglove.SceneUpdate",
+        "foxglove.JointStates"}
+    joint_states = next(m.decoded_message for m in messages if m.channel.topic == "/joint_states")
+    assert [j.name for j in joint_states.joints][:7] == [f"J{i}" for i in range(7)]  # the SDF's
     for name in ("coverage.png", "trajectories.png", "gallery.png", "gallery.gif",
                  "decomposition.png"):
         assert (dataset / name).stat().st_size > 0

@@ -38,12 +38,31 @@ def lift_step(object_pose: np.ndarray, gripper_closed: np.ndarray, rest_z: float
     return int(np.argmax(lifted)) if lifted.any() else len(object_pose) - 1
 
 
-def best_grasps(grasps_h5: Path, count: int, among: list[str] | None = None) -> list[str]:
-    """Names of the ``count`` fittest grasps (of ``among``, default all; ties by name)."""
+def varied_grasps(grasps_h5: Path, count: int, among: list[str] | None = None) -> list[str]:
+    """Names of ``count`` grasps (of ``among``, default all) that show the variety found: the
+    fittest of each success cell, spread over the behaviour space (farthest-point order of
+    their descriptors from the fittest grasp), then the fittest of the rest if there are fewer
+    cells than ``count``. The 16 fittest alone showed one cell in 5 tiles of the drill's card.
+    Ties go by name: the same file gives the same gallery."""
     with h5py.File(grasps_h5, "r") as h5:
         names = list(h5) if among is None else among
-        fitness = {name: float(h5[name].attrs["fitness"]) for name in names}
-    return sorted(fitness, key=lambda n: (-fitness[n], n))[:count]
+        attrs = {n: (float(h5[n].attrs["fitness"]), int(h5[n].attrs["cell"]),
+                     np.asarray(h5[n].attrs["descriptor"], float)) for n in names}
+    fittest = sorted(attrs, key=lambda n: (-attrs[n][0], n))
+    per_cell: dict[int, str] = {}
+    for name in fittest:
+        per_cell.setdefault(attrs[name][1], name)
+    heads = list(per_cell.values())  # fittest first
+    chosen = heads[:1]
+    if heads:
+        points = np.stack([attrs[n][2] for n in heads])
+        nearest = np.linalg.norm(points - points[0], axis=1)
+        while len(chosen) < min(count, len(heads)):
+            k = int(np.argmax(nearest))  # the first of equals: the fitter, by name
+            chosen.append(heads[k])
+            nearest = np.minimum(nearest, np.linalg.norm(points - points[k], axis=1))
+    rest = [n for n in fittest if n not in set(chosen)]
+    return (chosen + rest)[:count]
 
 
 def render(world, size: int) -> np.ndarray:
@@ -87,14 +106,15 @@ def _labelled(image: np.ndarray, text: str):
 def write_gallery(folder: Path, world, grasps_h5: Path, among: list[str] | None = None, *,
                   best: int = 16, animated: int = 4, size: int = 160, gif_size: int = 128,
                   every: int = 4) -> list[str]:
-    """``gallery.png`` (the ``best`` fittest grasps of ``among`` at their lift, tiled) and
-    ``gallery.gif`` (the ``animated`` fittest side by side, every ``every``-th control step);
+    """``gallery.png`` (``best`` grasps of ``among`` at their lift, tiled: ``varied_grasps``,
+    one per cell, spread over the behaviour space) and ``gallery.gif`` (the first
+    ``animated`` of them side by side, every ``every``-th control step);
     returns the names of the files written (none without grasps)."""
     from PIL import Image
 
     from pipeline.sim.robot_config import SIM_HZ, SIM_STEPS_PER_CONTROL
 
-    names = best_grasps(grasps_h5, best, among)
+    names = varied_grasps(grasps_h5, best, among)
     if not names:
         return []
     world.reset()

@@ -233,9 +233,10 @@ def _gallery(pictures: list[str]) -> list[str]:
     """The card's gallery section: the best grasps at their lift, an animation, the object."""
     if not pictures:
         return []
-    captions = {"gallery.png": "The fittest grasps at the moment of the lift (fixed camera; "
-                               "archive cell and fitness on each)",
-                "gallery.gif": "Up to four of the fittest grasps, whole episodes, real time",
+    captions = {"gallery.png": "The variety found: the fittest grasp of each of up to 16 "
+                               "success cells spread over the behaviour space, at the moment "
+                               "of the lift (fixed camera; archive cell and fitness on each)",
+                "gallery.gif": "Four of them, whole episodes, real time",
                 "decomposition.png": "The object: visual mesh and the convex hulls it collides "
                                      "with"}
     lines = ["## Gallery"]

@@ -105,13 +105,14 @@ def test_a_holdable_object_has_no_reason(banana):
 
 def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
     wide = why_ungraspable(_box(tmp_path, (0.25, 0.25, 0.25)), WSG50)
+    # The WSG50's closed fingers: 1.15 cm apart at their deepest (grasp.closed_gaps), + 4 mm
     assert "is wider than the opening in every direction: its narrowest pinch (two opposite " \
-           "faces) is 25.0 cm, the fingers take 2.5-18.0 cm (kuka_wsg50)" in wide
-    thin = why_ungraspable(_box(tmp_path, (0.015, 0.015, 0.015)), WSG50)
-    assert "is too thin to pinch: its widest pinch (two opposite faces) is 1.5 cm, the " \
-           "closed fingers stay 2.5 cm apart (kuka_wsg50)" in thin
+           "faces) is 25.0 cm, the fingers take 1.6-18.0 cm (kuka_wsg50)" in wide
+    thin = why_ungraspable(_box(tmp_path, (0.012, 0.012, 0.012)), WSG50)
+    assert "is too thin to pinch: its widest pinch (two opposite faces) is 1.2 cm, the " \
+           "closed fingers squeeze nothing thinner than 1.6 cm (kuka_wsg50)" in thin
     long = why_ungraspable(_box(tmp_path, (0.3, 0.01, 0.01)), WSG50)
-    assert "has no pinch between 2.5 and 18.0 cm: its pinches are 1.0 cm or less and 30.0 cm " \
+    assert "has no pinch between 1.6 and 18.0 cm: its pinches are 1.0 cm or less and 30.0 cm " \
            "or more (kuka_wsg50)" in long
     heavy = ingest_object(str(meshes.box(tmp_path, (0.05, 0.05, 0.06), name="heavy.stl")),
                           mass=40.0, robot=WSG50, log=lambda *a: None)
@@ -158,6 +159,7 @@ def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_th
 
     marker = _box(tmp_path, (0.028, 0.13, 0.025), mass=0.02)
     prior = grasp_prior(marker, WSG50, EXACT)
+    assert prior.laid_out().all()  # pairs no approach lays out above the table are dropped
     genomes = prior(np.random.default_rng(0), 30)
     _, _, picked = prior.waypoints(np.random.default_rng(0), 30)
     for genome, k in zip(genomes, picked, strict=True):

@@ -22,7 +22,7 @@ grasp:
   approach_axis: [0.0, 0.0, 1.0]
   closing_axis: [1.0, 0.0, 0.0]
   max_opening: 0.19                         # m between the open fingers at the centre
-  min_opening: 0.025                        # m: the closed tips' gap; thinner is not pinched
+  min_opening: 0.025                        # m: (unused where closed_gaps is given)
   max_payload: 5.0                          # kg: 5 held, 6 not (benchmarks/gripper_limits.py)
   # The closed fingers' gap (m) by depth along the approach from the centre (m), measured with
   # rays by `python -m pipeline robot-check kuka_wsg50`: they swing, 3.6 cm apart at the centre,

@@ -37,14 +37,17 @@ def evaluating(execution: Execution, task: WorldTask, *, total: int, done: int =
 
 def evaluate_in_chunks(execution: Execution, task: WorldTask, items: Sequence, *, done: int,
                        size: int, after: Callable[[Sequence, list], dict | None],
-                       unit: str = "eval", desc: str | None = None) -> None:
+                       unit: str = "eval", desc: str | None = None,
+                       until: Callable[[], bool] | None = None) -> None:
     """Evaluate ``items[done:]`` ``size`` at a time, in order. After each chunk,
     ``after(chunk, results)`` commits it (a progress file, a chunk file) before the next one
     goes out, so an interrupt loses at most the chunk in flight; what it returns, if anything,
-    is shown beside the bar."""
+    is shown beside the bar. ``until()``, checked before each chunk, ends it early."""
     with evaluating(execution, task, total=len(items), done=done, unit=unit,
                     desc=desc) as (executor, bar):
         for start in range(done, len(items), size):
+            if until is not None and until():
+                break
             chunk = items[start:start + size]
             postfix = after(chunk, executor.map(chunk))
             bar.update(len(chunk))

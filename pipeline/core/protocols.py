@@ -13,12 +13,15 @@ from pipeline.util.errors import UserError
 #: benchmarks/throughput.py and benchmarks/heldout.py: the paper's physics with outcome stops
 #: in search (the 20-iteration screen kept 9 of the banana's 23 grasps), the grasp prior and
 #: the hand closing at waypoint 2 when untouched (``pipeline.seeding.antipodal``), replay
-#: validating every grasp at full fidelity before it ships.
+#: validating every grasp at full fidelity before it ships, and the difficulty stage stopping
+#: once η_o is known to ±3 points (95 %): the SO-101 spent 16 minutes on its 1,000 genomes.
 PROTOCOLS = {
     "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
-              "success_sigma": None, "fill": "elites", "closing": "touch"},
+              "success_sigma": None, "fill": "elites", "closing": "touch",
+              "ed_precision": None},
     "fast": {"fidelity": "outcome", "robustness_trials": 3, "prior": "grasp",
-             "success_sigma": 0.1, "fill": "fresh", "closing": "waypoint"},
+             "success_sigma": 0.1, "fill": "fresh", "closing": "waypoint",
+             "ed_precision": 0.03},
 }
 #: The fast protocol for a robot whose YAML describes no parallel gripper (no ``grasp:``
 #: block, e.g. kuka_allegro): the object prior and the palmar reflex alone, as measured on

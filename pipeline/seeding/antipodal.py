@@ -43,6 +43,7 @@ from pipeline.util.errors import UserError
 
 UP = np.array([0.0, 0.0, 1.0])
 JAW_CLEARANCE = 0.005  #: m between a fixed jaw's face and the pair's near side
+FEASIBILITY_ANGLES = 24  #: approaches per pair tried before it is dropped (GraspPrior.laid_out)
 SQUEEZE = 0.004  #: m: the closed fingers' gap at least this much narrower than the pair
 MAX_COVER = 0.010  #: m of collision hull over a surface point beyond which it is not pinched
 
@@ -61,6 +62,14 @@ class GripperGeometry:
     #: (k, 2): depth along ``approach`` from ``centre`` (m), the closed fingers' gap there (m);
     #: None: fingers that close parallel (the gap is the same at every depth)
     closed_gaps: np.ndarray | None = None
+
+    @property
+    def thinnest(self) -> float:
+        """m: the thinnest pair pinched: ``min_opening``, or for fingers that do not close
+        parallel the narrowest closed gap along them less ``SQUEEZE`` (pinch_depths)."""
+        if self.closed_gaps is None:
+            return self.min_opening
+        return float(self.closed_gaps[:, 1].min()) + SQUEEZE
 
     @property
     def shifts_pinch(self) -> bool:
@@ -242,19 +251,26 @@ class GraspPrior:
                                                                          np.ndarray]:
         """(IK link positions (m, 3, 3), orientations, which pass) of pairs ``k``, each with an
         approach drawn uniformly around its closing axis and a random closing sign."""
+        sign = rng.choice([-1.0, 1.0], size=len(k))
+        phi = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
+        spread = rng.uniform(-self.params.depth_spread, self.params.depth_spread, len(k))
+        return self.layout_at(k, sign, phi, spread)
+
+    def layout_at(self, k: np.ndarray, sign: np.ndarray, phi: np.ndarray,
+                  spread: np.ndarray) -> tuple[np.ndarray, Rotation, np.ndarray]:
+        """``layout`` of pairs ``k`` with the closing sign, the angle of the approach around
+        the closing axis and the pinch's shift along the approach given."""
         p, g, cfg = self.params, self.gripper, self.cfg
-        axis = self.axes[k] * rng.choice([-1.0, 1.0], size=len(k))[:, None]
+        axis = self.axes[k] * sign[:, None]
         u = np.cross(axis, UP)
         small = np.linalg.norm(u, axis=1) < 1e-6  # a vertical pair: any horizontal u
         u[small] = np.cross(axis[small], [1.0, 0.0, 0.0])
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         v = np.cross(axis, u)
-        phi = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
         approach = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
         world = np.stack([approach, axis, np.cross(approach, axis)], axis=2)
         rot = Rotation.from_matrix(world @ self._link_inv)
-        pinch = self.midpoints[k] + rng.uniform(-p.depth_spread, p.depth_spread,
-                                                len(k))[:, None] * approach
+        pinch = self.midpoints[k] + spread[:, None] * approach
         second = pinch - rot.apply(self._pinch_points[k] if g.shifts_pinch else g.centre)
         low, high = cfg.workspace.low, cfg.workspace.high
         links = np.stack([second - p.far * approach, second,
@@ -269,6 +285,18 @@ class GraspPrior:
                 & (approach[:, 2] <= p.max_up) & (pinch[:, 2] >= floor)
                 & (lowest_finger >= floor - p.clearance))
         return links, rot, fits
+
+    def laid_out(self, angles: int = FEASIBILITY_ANGLES) -> np.ndarray:
+        """Which pairs some layout passes (the table and box checks; not the arm's reach): of
+        ``angles`` approaches evenly around the closing axis, either sign, the pinch unshifted.
+        A pair no approach passes only costs draws (a marker lying flat: 3,483 of its 3,505
+        pairs need the fingers in the table)."""
+        m = len(self.midpoints)
+        k = np.repeat(np.arange(m), 2 * angles)
+        sign = np.tile(np.repeat([-1.0, 1.0], angles), m)
+        phi = np.tile(np.linspace(0.0, 2.0 * np.pi, angles, endpoint=False), 2 * m)
+        _, _, fits = self.layout_at(k, sign, phi, np.zeros(len(k)))
+        return fits.reshape(m, 2 * angles).any(axis=1)
 
     def reached(self, links: np.ndarray, rot: Rotation, fits: np.ndarray) -> np.ndarray:
         """Which of the fitting layouts' waypoint 2 the arm arrives at."""
@@ -298,14 +326,18 @@ def grasp_prior(manifest: dict, cfg: RobotConfig,
     """
     gripper = gripper_geometry(cfg)  # before the meshes: the cheaper error first
     points, normals, planes = oriented_surface(manifest, cfg)
-    widths = (gripper.min_opening, gripper.max_opening - params.margin)
+    widths = (gripper.thinnest, gripper.max_opening - params.margin)
     midpoints, axes, pair_widths = antipodal_pairs(points, normals, planes, widths,
                                                    params.friction_deg)
     if not len(midpoints):
         raise UserError(f"{manifest.get('name', 'the object')}: no antipodal pair of its surface "
                         f"fits {cfg.name}'s opening ({gripper.max_opening * 100:.1f} cm); use "
                         f"--prior object or uniform")
-    return GraspPrior(cfg, gripper, midpoints, axes, pair_widths, params)
+    prior = GraspPrior(cfg, gripper, midpoints, axes, pair_widths, params)
+    kept = prior.laid_out()
+    if kept.all() or not kept.any():  # none: the draws say so (first_fitting's refusal)
+        return prior
+    return GraspPrior(cfg, gripper, midpoints[kept], axes[kept], pair_widths[kept], params)
 
 
 def grasp_prior_settings(params: PinchParams = PinchParams()) -> dict:

@@ -41,7 +41,7 @@ def why_ungraspable(manifest: dict, cfg: RobotConfig,
     points, normals, planes = oriented_surface(manifest, cfg)
     mids, axes, widths = antipodal_pairs(points, normals, planes, (0.0, np.inf),
                                          params.friction_deg)
-    low, high = gripper.min_opening, gripper.max_opening - params.margin
+    low, high = gripper.thinnest, gripper.max_opening - params.margin
     fit = (widths >= low) & (widths <= high)
     if not fit.any():
         return f"{name} {_misfit(widths, low, high)} ({cfg.name})"
@@ -71,7 +71,8 @@ def _misfit(widths: np.ndarray, low: float, high: float) -> str:
         return f"has no two opposite faces to pinch ({take})"
     if widths.max() < low:
         return (f"is too thin to pinch: its widest pinch (two opposite faces) is "
-                f"{widths.max() * 100:.1f} cm, the closed fingers stay {low * 100:.1f} cm apart")
+                f"{widths.max() * 100:.1f} cm, the closed fingers squeeze nothing thinner than "
+                f"{low * 100:.1f} cm")
     if widths.min() > high:
         return (f"is wider than the opening in every direction: its narrowest pinch (two "
                 f"opposite faces) is {widths.min() * 100:.1f} cm, {take}")

@@ -33,11 +33,14 @@ from pipeline.stages.arguments import (
     execution,
     protocol_closing,
     protocol_fidelity,
+    protocol_option,
 )
 from pipeline.util.atomic import write_json
+from pipeline.util.errors import UserError
 from pipeline.util.stats import wilson_interval
 
 BATCH = 100  #: genomes between two saves of the partial counts
+MIN_GENOMES = 200  #: evaluated before --ed-precision may stop the stage
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,8 @@ class DifficultyConfig:
     execution: Execution = Execution()
     fidelity: Fidelity = FULL  #: of the evaluations (the protocol's)
     closing: str = "touch"  #: what closes the hand (the protocol's)
+    #: stop once η_o's 95 % interval is at most ± this (after MIN_GENOMES); None: all n_ed
+    precision: float | None = None
 
 
 class Difficulty(Stage):
@@ -63,18 +68,28 @@ class Difficulty(Stage):
                                 "400k)")
         group.add_argument("--seed", type=int, default=DifficultyConfig.seed,
                            help="random seed (default %(default)s)")
+        group.add_argument("--ed-precision", type=float, default=None, metavar="H",
+                           help=f"stop before --n-ed once the outcome ratio's 95 %% interval "
+                                f"is at most ±H (checked every {BATCH} genomes, after "
+                                f"{MIN_GENOMES}); 0: all of --n-ed. Default: the protocol's "
+                                f"(fast 0.03, paper all)")
         add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
+        precision = protocol_option(args, "ed_precision")
+        if precision is not None and not 0 <= precision < 0.5:
+            raise UserError(f"--ed-precision must be in [0, 0.5), got {precision}")
         return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
                                 check_seed(args.seed), execution(args), protocol_fidelity(args),
-                                protocol_closing(args))
+                                protocol_closing(args), precision or None)
 
     def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
         return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
                 "seed": config.seed, "evaluation_version": EVALUATION_VERSION,
                 **fidelity_settings(config.fidelity), **closing_settings(config.closing),
+                # absent for all of n_ed: runs made before the option keep their hashes
+                **({} if config.precision is None else {"ed_precision": config.precision}),
                 **robot_identity(config.robot)}
 
     def normalize(self, settings: dict) -> dict:
@@ -110,10 +125,16 @@ class Difficulty(Stage):
             return {"eta_o": f"{counts['touched'] / counts['done']:.3f}",
                     "successes": counts["successes"]}
 
+        def precise() -> bool:
+            low, high = wilson_interval(counts["touched"], counts["done"])
+            return (config.precision is not None and counts["done"] >= MIN_GENOMES
+                    and (high - low) / 2 <= config.precision)
+
+        # Chunks go out in order, so where it stops does not depend on the executor.
         evaluate_in_chunks(config.execution, EvaluateTask(config.robot, manifest,
                                                           config.fidelity, config.closing),
                            genomes, done=counts["done"], size=BATCH, after=count,
-                           desc="difficulty")
+                           desc="difficulty", until=precise)
         result = _ratios(config, manifest["name"], counts)
         write_json(run.difficulty.result, result)
         progress.clear()
@@ -125,6 +146,7 @@ class Difficulty(Stage):
 def _ratios(config: DifficultyConfig, object_name: str, counts: dict) -> dict:
     n = counts["done"]
     return {"robot": config.robot, "object": object_name, "n_ed": n,
+            "n_ed_asked": config.n_ed, "ed_precision": config.precision,
             "touched": counts["touched"], "successes": counts["successes"],
             "invalid": counts["invalid"],
             "eta_o": counts["touched"] / n, "eta_o_ci95": wilson_interval(counts["touched"], n),

@@ -36,7 +36,7 @@ CONFIG_DEFAULTS = {
 #: flags whose default is the protocol's (None: decided per protocol and robot) or a choice
 #: that no config holds as such (a path, a camera list, the protocol's name)
 NOT_CONFIG = {"help", "robot", "object", "run_dir", "force", "protocol", "fidelity", "prior",
-              "closing",
+              "closing", "ed_precision",
               "success_sigma", "fill", "robustness_trials", "init_from", "cameras",
               "pose_region", "dataset_dir"}
 STAGE_COMMANDS = ("ingest", "difficulty", "generate", "replay", "export", "dataset")

@@ -64,3 +64,24 @@ def test_difficulty_stage_reports_ratios_with_wilson_intervals(tmp_path):
     lo, hi = result["eta_o_ci95"]
     assert 0 <= lo <= result["eta_o"] <= hi <= 1
     assert not (run_dir / "difficulty" / "difficulty.partial.json").exists()
+
+
+def test_the_count_stops_once_the_outcome_ratio_is_precise_enough(tmp_path, monkeypatch):
+    import pipeline.stages.difficulty as stage
+
+    monkeypatch.setattr(stage, "BATCH", 4)
+    monkeypatch.setattr(stage, "MIN_GENOMES", 4)
+    base = ["difficulty", *SMALL, "--n-ed", "12", "--executor", "serial"]
+
+    def result(name: str, *flags: str) -> dict:
+        assert main([*base, "--run-dir", str(tmp_path / name), *flags]) == 0
+        return json.loads((tmp_path / name / "difficulty" / "difficulty.json").read_text())
+
+    loose = result("loose", "--ed-precision", "0.49")  # 4 genomes give ±0.25 at worst
+    assert loose["n_ed"] == 4 and loose["n_ed_asked"] == 12 and loose["ed_precision"] == 0.49
+    low, high = loose["eta_o_ci95"]
+    assert (high - low) / 2 <= 0.49
+    every = result("every", "--ed-precision", "0")
+    assert every["n_ed"] == 12 and every["ed_precision"] is None
+    paper = result("paper", "--protocol", "paper")
+    assert paper["n_ed"] == 12 and paper["ed_precision"] is None  # the paper's: all of them

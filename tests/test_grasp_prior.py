@@ -25,6 +25,9 @@ from tests import meshes
 
 EXACT = PinchParams(noise=0.0, depth_spread=0.0)
 WSG50 = load_robot_config("kuka_wsg50")
+#: the WSG50's closed-finger gap by depth, as robot-check measures it (m, m)
+SWING = ((-0.05, 0.0115), (-0.04, 0.0173), (-0.03, 0.0235), (-0.02, 0.0306), (-0.01, 0.0393),
+         (0.0, 0.036), (0.01, 0.0319), (0.02, 0.0277), (0.03, 0.0236))
 
 
 @pytest.fixture(scope="module")
@@ -105,15 +108,17 @@ def test_a_holdable_object_has_no_reason(banana):
 
 def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
     wide = why_ungraspable(_box(tmp_path, (0.25, 0.25, 0.25)), WSG50)
-    # The WSG50's closed fingers: 1.15 cm apart at their deepest (grasp.closed_gaps), + 4 mm
     assert "is wider than the opening in every direction: its narrowest pinch (two opposite " \
-           "faces) is 25.0 cm, the fingers take 1.6-18.0 cm (kuka_wsg50)" in wide
-    thin = why_ungraspable(_box(tmp_path, (0.012, 0.012, 0.012)), WSG50)
-    assert "is too thin to pinch: its widest pinch (two opposite faces) is 1.2 cm, the " \
-           "closed fingers squeeze nothing thinner than 1.6 cm (kuka_wsg50)" in thin
+           "faces) is 25.0 cm, the fingers take 2.5-18.0 cm (kuka_wsg50)" in wide
+    thin = why_ungraspable(_box(tmp_path, (0.015, 0.015, 0.015)), WSG50)
+    assert "is too thin to pinch: its widest pinch (two opposite faces) is 1.5 cm, the " \
+           "closed fingers squeeze nothing thinner than 2.5 cm (kuka_wsg50)" in thin
     long = why_ungraspable(_box(tmp_path, (0.3, 0.01, 0.01)), WSG50)
-    assert "has no pinch between 1.6 and 18.0 cm: its pinches are 1.0 cm or less and 30.0 cm " \
+    assert "has no pinch between 2.5 and 18.0 cm: its pinches are 1.0 cm or less and 30.0 cm " \
            "or more (kuka_wsg50)" in long
+    swinging = replace(WSG50, grasp=replace(WSG50.grasp, closed_gaps=SWING))
+    thin = why_ungraspable(_box(tmp_path, (0.012, 0.012, 0.012), mass=0.01), swinging)
+    assert "closed fingers squeeze nothing thinner than 1.6 cm" in thin  # 1.15 cm deepest
     heavy = ingest_object(str(meshes.box(tmp_path, (0.05, 0.05, 0.06), name="heavy.stl")),
                           mass=40.0, robot=WSG50, log=lambda *a: None)
     assert "weighs 40.00 kg" in why_ungraspable(heavy, WSG50)
@@ -125,7 +130,7 @@ def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
     near side, so the midpoint moves with the pair's width."""
     from pipeline.seeding.antipodal import JAW_CLEARANCE
 
-    block = replace(WSG50.grasp, fixed_jaw=True, closed_gaps=None)  # a parallel jaw
+    block = replace(WSG50.grasp, fixed_jaw=True)
     cfg = replace(WSG50, grasp=block)
     prior = grasp_prior(banana, cfg, EXACT)
     gripper = gripper_geometry(cfg)
@@ -144,12 +149,14 @@ def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
 
 def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_the_table(
         tmp_path):
-    """The WSG50's fingers swing: closed, 3.6 cm apart at the centre, 1.2 cm 5 cm deeper
-    (grasp.closed_gaps). A 2.8 cm marker lying flat is squeezed only deeper, and the open tips
-    then reach past it: the approach tilts so that they stay above the table."""
+    """The WSG50's fingers swing: closed, 3.6 cm apart at the centre, 1.2 cm 5 cm deeper (as
+    robot-check measures them; its YAML leaves grasp.closed_gaps out, measured worse on the
+    mug). A 2.8 cm marker lying flat is squeezed only deeper, and the open tips then reach past
+    it: the approach tilts so that they stay above the table."""
     from pipeline.seeding.antipodal import SQUEEZE
 
-    gripper = gripper_geometry(WSG50)
+    cfg = replace(WSG50, grasp=replace(WSG50.grasp, closed_gaps=SWING))
+    gripper = gripper_geometry(cfg)
     depths = gripper.pinch_depths(np.array([0.028, 0.05]))
     assert depths[1] == 0.0  # wide enough for the centre: as without a profile
     profile = gripper.closed_gaps[np.argsort(gripper.closed_gaps[:, 0])]
@@ -158,12 +165,12 @@ def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_th
     assert np.all(parallel.pinch_depths(np.array([0.01, 0.028])) == 0.0)
 
     marker = _box(tmp_path, (0.028, 0.13, 0.025), mass=0.02)
-    prior = grasp_prior(marker, WSG50, EXACT)
+    prior = grasp_prior(marker, cfg, EXACT)
     assert prior.laid_out().all()  # pairs no approach lays out above the table are dropped
     genomes = prior(np.random.default_rng(0), 30)
     _, _, picked = prior.waypoints(np.random.default_rng(0), 30)
     for genome, k in zip(genomes, picked, strict=True):
-        w = decode(genome, WSG50)
+        w = decode(genome, cfg)
         rotation = Rotation.from_quat(w.quaternions[1])
         depth = gripper.pinch_depths(prior.widths[k:k + 1])[0]
         tips = w.positions[1] + rotation.apply(gripper.centre)  # the open tips (depth 0)

@@ -22,13 +22,8 @@ grasp:
   approach_axis: [0.0, 0.0, 1.0]
   closing_axis: [1.0, 0.0, 0.0]
   max_opening: 0.19                         # m between the open fingers at the centre
-  min_opening: 0.025                        # m: (unused where closed_gaps is given)
+  min_opening: 0.025                        # m: the closed tips' gap; thinner is not pinched
   max_payload: 5.0                          # kg: 5 held, 6 not (benchmarks/gripper_limits.py)
-  # The closed fingers' gap (m) by depth along the approach from the centre (m), measured with
-  # rays by `python -m pipeline robot-check kuka_wsg50`: they swing, 3.6 cm apart at the centre,
-  # 1.2 cm 5 cm deeper. A pair too thin for the centre is pinched deeper (antipodal.py).
-  closed_gaps: [[-0.05, 0.0115], [-0.04, 0.0173], [-0.03, 0.0235], [-0.02, 0.0306],
-                [-0.01, 0.0393], [0.0, 0.036], [0.01, 0.0319], [0.02, 0.0277], [0.03, 0.0236]]
 ik_rest_pose: [-0.3339413562255018, 0.379227146702238, -0.8712221477875728, 1.2162870375730164,
                -0.20887871697148447, -0.9065636946584263, 0.00015004095036508916]   # (ref)
 # Finger joints: index -> [open target, closed target] (ref: joint limits of the tuned SDF)

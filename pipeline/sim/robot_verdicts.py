@@ -128,13 +128,16 @@ def opening_verdict(opening: dict | None) -> Verdict:
     summary = "; ".join(parts) + f"; {found}"
     closed = [[g["depth"], g["gap"]] for g in opening["closed"] or [] if g["gap"] is not None]
     gaps = [gap for _, gap in closed]
+    note = None
     if gaps and max(gaps) - min(gaps) > SWING and not opening.get("closed_gaps_declared"):
-        off.append(f"grasp.closed_gaps: {closed}")
-        summary += (f"; the closed fingers are {min(gaps):.3f}-{max(gaps):.3f} m apart along "
-                    f"the approach (not parallel)")
+        # A choice, not a fix: on kuka_wsg50 the deeper pinches lost grasps of the mug.
+        note = (f"the closed fingers are {min(gaps):.3f}-{max(gaps):.3f} m apart along the "
+                f"approach (not parallel); grasp.closed_gaps: {closed} would let the grasp "
+                f"prior pinch pairs thinner than the centre's gap deeper (measure it: "
+                f"benchmarks/grasp_prior.py)")
     if off:
-        return Verdict("opening", WARN, summary, "set " + ", ".join(off) + " (measured)")
-    return Verdict("opening", PASS, summary)
+        return Verdict("opening", WARN, summary, "set " + ", ".join(off) + " (measured)", note)
+    return Verdict("opening", PASS, summary, note=note)
 
 
 def reach_verdict(reach: dict) -> Verdict:

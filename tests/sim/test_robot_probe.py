@@ -128,16 +128,16 @@ def test_a_declared_opening_far_from_the_measured_one_is_a_warning():
     assert opening_verdict(None).status == "SKIP"
 
 
-def test_fingers_that_do_not_close_parallel_get_their_profile_suggested():
+def test_fingers_that_do_not_close_parallel_get_their_profile_noted():
     closed = [{"depth": -0.05, "gap": 0.0115, "links": [9, 12]},
               {"depth": 0.0, "gap": 0.036, "links": [9, 12]}]
     opening = {"open": [{"depth": 0.0, "gap": 0.2, "links": [9, 12]}], "closed": closed,
                "max_opening": {"declared": 0.2, "measured": 0.2},
                "min_opening": {"declared": 0.036, "measured": 0.036}}
     verdict = opening_verdict(opening)
-    assert verdict.status == WARN
-    assert "grasp.closed_gaps: [[-0.05, 0.0115], [0.0, 0.036]]" in verdict.fix
-    assert opening_verdict({**opening, "closed_gaps_declared": True}).status == PASS
+    assert verdict.status == PASS  # a choice to measure, not a fault
+    assert "grasp.closed_gaps: [[-0.05, 0.0115], [0.0, 0.036]]" in verdict.note
+    assert opening_verdict({**opening, "closed_gaps_declared": True}).note is None
 
 
 def test_an_invalid_description_is_one_error_line_and_exit_status_2(tmp_path, capsys):

@@ -19,7 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.env.policy_checkpoint import LoadedPolicy, check_features, load_policy
+from pipeline.env.policy_checkpoint import (
+    LoadedPolicy,
+    check_features,
+    check_layout,
+    load_policy,
+)
 from pipeline.util.stats import wilson_interval
 from pipeline.validation.poses import PoseRegion
 
@@ -131,6 +136,7 @@ def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
     episodes, recorded = [], []
     try:
         check_features(loaded, env.observation_space, env.action_space, robot)  # before a step
+        check_layout(loaded, env.world.robot.config)
         for i in range(options.episodes):
             outcome = rollout(env, policy, pre, post, options.seed + i)
             outcome["nearest_training_pose"] = nearest(outcome["pose"], seen)

@@ -10,16 +10,22 @@ import pytest
 import pipeline.env  # noqa: F401 - registers qdgrasp/Grasp-v0
 from pipeline.env import ENV_ID, episode_steps
 from pipeline.sim.evaluation import evaluate
-from tests.sim.grasps import GRASPS
+from tests.sim.grasps import GRASPS, WAYPOINT_GRASPS
 
 pytestmark = pytest.mark.slow  # real physics
 
 
-@pytest.mark.parametrize("robot, obj", [("kuka_wsg50", "power_drill"), ("kuka_allegro", "mug")])
+@pytest.mark.parametrize("robot, obj", [("kuka_wsg50", "power_drill"), ("kuka_allegro", "mug"),
+                                        ("franka_panda", "mug"), ("so101", "golf_ball")])
 def test_a_demonstrations_actions_replayed_through_the_env_reproduce_the_grasp(robot, obj):
     env = gym.make(ENV_ID, robot=robot, object=obj)
     world = env.unwrapped.world
-    result = evaluate(world, np.array(GRASPS[(robot, obj)]), record=True)
+    # The robots added as data grasp under the fast protocol's closing at waypoint 2: the
+    # gripper command in the actions carries it, the env needs no rule of its own.
+    waypoint = (robot, obj) in WAYPOINT_GRASPS
+    genome = (WAYPOINT_GRASPS if waypoint else GRASPS)[(robot, obj)]
+    result = evaluate(world, np.array(genome), record=True,
+                      closing="waypoint" if waypoint else "touch")
     demo = result.trajectory
     actions = np.column_stack([demo["arm_targets"], demo["gripper_closed"]])
     assert result.success and len(actions) == episode_steps(robot)

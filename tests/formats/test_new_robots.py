@@ -83,3 +83,16 @@ def test_robomimic_sequence_dataset_loads_the_export(exported):
     assert shape_meta["ac_dim"] == ROBOTS[robot][1]
     train, valid = train_utils.load_data_for_training(config, obs_keys=shape_meta["all_obs_keys"])
     assert len(train) > 0 and len(valid) > 0
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+def test_pose_diverse_demos_retarget_the_grasp(robot, tmp_path, make_run_dir, run_replay):
+    from pipeline.validation.poses import PoseOptions, PoseRegion
+
+    obj = ROBOTS[robot][0]
+    run_dir = make_run_dir(tmp_path, [WAYPOINT_GRASPS[(robot, obj)]], robot=robot, obj=obj,
+                           closing="waypoint")
+    options = PoseOptions(3, PoseRegion.parse("dx=-0.01:0.01,dy=-0.01:0.01,dyaw=-0.1:0.1"))
+    out = run_replay(run_dir, robot=robot, obj=obj, trials=0, poses=options)
+    assert out["reproduced"] == 1 and out["pose_transfer"]["attempts"] == 3
+    assert out["posed_demos"] >= 1  # a 1 cm, 0.1 rad move of a robustness-1.0 grasp transfers

@@ -21,15 +21,16 @@ from pipeline.validation.poses import (
     retarget,
     sample_poses,
 )
-from tests.sim.grasps import GRASPS
+from tests.sim.grasps import GRASPS, WAYPOINT_GRASPS
 
 PIVOT = np.array([0.0, 0.1, 0.05])
 
 
-@pytest.mark.parametrize("robot, obj", [("kuka_wsg50", "power_drill"), ("kuka_allegro", "mug")])
+@pytest.mark.parametrize("robot, obj", [("kuka_wsg50", "power_drill"), ("kuka_allegro", "mug"),
+                                        ("franka_panda", "mug"), ("so101", "golf_ball")])
 def test_retargeting_to_the_resting_pose_gives_back_the_same_waypoints(robot, obj):
     cfg = load_robot_config(robot)
-    genome = np.array(GRASPS[(robot, obj)])
+    genome = np.array({**GRASPS, **WAYPOINT_GRASPS}[(robot, obj)])
     again, clipped = retarget(genome, cfg, PIVOT, Perturbation())
     before, after = decode(genome, cfg), decode(again, cfg)
     assert not clipped and after.primitive == before.primitive

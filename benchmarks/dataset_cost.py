@@ -17,17 +17,19 @@ import json
 from pathlib import Path
 
 from pipeline.core import compat
-from pipeline.core.rundir import RunDir
+from pipeline.core.run_results import STAGES, run_results, stage_manifests
 from pipeline.util.atomic import write_json, write_text
 from pipeline.util.paths import REPO_ROOT
 
 OUT = REPO_ROOT / "benchmarks" / "results" / "dataset_cost"
-STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 
 
 def cost(run_dir: Path) -> dict:
-    run = RunDir(run_dir)
-    manifests = {s: json.loads(run.stage(s).manifest.read_text()) for s in STAGES}
+    manifests = stage_manifests(run_dir)
+    unfinished = [s for s in STAGES if manifests[s] is None]
+    if unfinished:
+        raise SystemExit(f"{run_dir}: {', '.join(unfinished)} has not finished")
+    results = run_results(run_dir)
     wall = {s: manifests[s]["wall_seconds"] for s in STAGES}
     replay = manifests["replay"]
     trials = replay["config"]["robustness"]["trials"]
@@ -47,9 +49,9 @@ def cost(run_dir: Path) -> dict:
                 manifests["generate"]["config"])["evaluation_version"],
             "evaluations": evaluations, "evaluations_total": sum(evaluations.values()),
             "wall_seconds": wall, "wall_seconds_total": total,
-            "validated_grasps": manifests["export"]["outputs"]["demos"],
-            "elites": elites, "reproduction_rate": replay["outputs"]["reproduction_rate"],
-            "mean_robustness": replay["outputs"]["mean_robustness"],
+            "validated_grasps": results["validated_grasps"],
+            "elites": elites, "reproduction_rate": results["reproduction_rate"],
+            "mean_robustness": results["mean_robustness"],
             "robustness_trials": trials, "export_share": wall["export"] / total}
 
 

@@ -37,6 +37,7 @@ import numpy as np
 from benchmarks.dataset_cost import cost
 from benchmarks.throughput import _cpu_seconds
 from pipeline.util.atomic import write_json
+from pipeline.util.errors import NOTHING_SEARCHED
 from pipeline.util.paths import REPO_ROOT
 from pipeline.util.provenance import code_version
 
@@ -50,9 +51,9 @@ HELDOUT = ("knife", "tuna_fish_can", "apple", "foam_brick", "large_marker", "tom
 OUT = REPO_ROOT / "benchmarks" / "results" / "heldout"
 WORK = REPO_ROOT / "runs" / "heldout"
 REFUSED = 2  #: the command's exit code for a refusal (one ``error:`` line)
-#: what ingest's refusal to search says (``pipeline.stages.ingest``); every other exit 2 (an
-#: object that fails ingestion, say) is a failure of the product, not a hand that cannot hold
-REFUSAL_TEXT = "nothing was searched"
+#: what ingest's refusal to search says; every other exit 2 (an object that fails ingestion,
+#: say) is a failure of the product, not a hand that cannot hold
+REFUSAL_TEXT = NOTHING_SEARCHED
 
 
 def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:

@@ -32,20 +32,28 @@ def _registry():
 
 
 def _common(parser: argparse.ArgumentParser, run_dir: bool = True) -> None:
-    parser.add_argument("--robot", default="kuka_wsg50",
-                        help="robot: a name in configs/robots/ (kuka_wsg50, kuka_allegro, "
-                             "franka_panda, so101) or a robot .yaml path (default %(default)s)")
+    add_robot_argument(parser)
     parser.add_argument("--object", required=True,
                         help="catalogue name (power_drill, mug, 025_mug, banana, …) or a mesh "
                              "file (.obj .stl .ply .glb .off)")
     if run_dir:
         parser.add_argument("--run-dir", type=Path, default=None,
                             help="run directory (default runs/<robot>/<object>)")
-        parser.add_argument("--force", nargs="?", const=True, default=False,
-                            metavar="STAGE[,STAGE]",
-                            help="rerun even if outputs are current: alone, this command's "
-                                 "stages (dataset: all of them); with names, only those "
-                                 "(e.g. --force export keeps the search and redoes the export)")
+        add_force_argument(parser)
+
+
+def add_robot_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--robot", default="kuka_wsg50",
+                        help="robot: a name in configs/robots/ (kuka_wsg50, kuka_allegro, "
+                             "franka_panda, so101) or a robot .yaml path (default %(default)s)")
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--force", nargs="?", const=True, default=False,
+                        metavar="STAGE[,STAGE]",
+                        help="rerun even if outputs are current: alone, this command's "
+                             "stages (dataset: all of them); with names, only those "
+                             "(e.g. --force export keeps the search and redoes the export)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     from pipeline.cli.compare import add_compare_parser
     from pipeline.cli.policy import add_policy_parser
     from pipeline.cli.probe import add_robot_check_parser
+    from pipeline.cli.sweep import add_sweep_parser
 
     all_stages, by_name = _registry()
     parser = argparse.ArgumentParser(
@@ -94,6 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                                "waypoint 2 untouched); a run's genome replays under its own "
                                "(generate's manifest records closing when not touch)")
     add_compare_parser(sub, _common)
+    add_sweep_parser(sub)
     add_policy_parser(sub, _common)
     add_robot_check_parser(sub)
     sub.add_parser("objects", help="list the object catalogue",
@@ -236,13 +246,17 @@ def main(argv: list[str] | None = None) -> int:
     from pipeline.cli.compare import cmd_compare
     from pipeline.cli.policy import cmd_policy_eval
     from pipeline.cli.probe import cmd_robot_check
+    from pipeline.cli.sweep import cmd_sweep
     from pipeline.util.provenance import code_version
 
     code_version()  # pinned now: manifests written hours later name the code that ran
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
                 "compare": cmd_compare, "policy-eval": cmd_policy_eval,
-                "robot-check": cmd_robot_check}
+                "robot-check": cmd_robot_check,
+                # the sweep hands its dataset flags on to each object's command as given
+                "sweep": lambda parsed: cmd_sweep(parsed, argv)}
     # SIGTERM (kill, CI timeouts, schedulers) stops a run the way Ctrl-C does: the last
     # completed generation is saved, so a rerun resumes from there.
     in_main_thread = threading.current_thread() is threading.main_thread()

@@ -202,23 +202,8 @@ class DaskExecutor(Executor):
 
     def __init__(self, task: WorldTask, workers: int | None = None,
                  scheduler: str | None = None, batch_size: int = 10) -> None:
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError:
-            raise UserError("the dask executor needs dask[distributed]: "
-                            "pip install 'dask[distributed]'") from None
         self.batch_size = batch_size
-        self._cluster = None
-        try:
-            if scheduler:
-                self._client = Client(scheduler, timeout="5s")
-            else:
-                self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                                             threads_per_worker=1, processes=True,
-                                             dashboard_address=None)
-                self._client = Client(self._cluster)
-        except (OSError, TimeoutError) as exc:
-            raise UserError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+        self._client, self._cluster = dask_client(workers, scheduler)
         self.workers = len(self._client.scheduler_info()["workers"])
         self.task = task
 
@@ -229,9 +214,40 @@ class DaskExecutor(Executor):
         return [r for batch in self._client.gather(futures) for r in batch]
 
     def close(self) -> None:
-        self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        close_dask(self._client, self._cluster)
+
+
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A Dask client of the scheduler at ``scheduler``, or of a new LocalCluster of ``workers``
+    single-threaded worker processes (default: one per core); returns ``(client, cluster)``,
+    cluster None for an existing scheduler. ``close_dask`` closes both.
+
+    Raises:
+        UserError: dask[distributed] is not installed, or the scheduler cannot be reached.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise UserError("the dask executor needs dask[distributed]: "
+                        "pip install 'dask[distributed]'") from None
+    cluster = None
+    try:
+        if scheduler:
+            return Client(scheduler, timeout="5s"), None
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise UserError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+
+
+def close_dask(client, cluster) -> None:
+    """Close what ``dask_client`` opened."""
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 _DASK_WORLDS: dict = {}

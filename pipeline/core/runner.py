@@ -78,8 +78,7 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
     previous = None if context.forced(stage.name) else read_manifest(context.run, stage.name)
     if previous is not None:
         then = stage.normalize(previous.get("config", {}))
-        changed = _changed(then, settings)
-        missing = stage.stale(config, context.run)
+        changed, missing = _differences(stage, config, context, previous, settings)
         log = context.log
         if not changed and not missing:
             log(f"{stage.name}: up to date ({folder.path}), skipped")
@@ -110,6 +109,28 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
                 "wall_seconds": round(time.time() - started, 3), **provenance()}
     write_json(folder.manifest, manifest)
     return manifest
+
+
+def is_current(stage: Stage, config: Any, context: StageContext) -> bool:
+    """Whether ``run_stage`` would skip the stage: not forced, its manifest's settings match and
+    its outputs are there (what ``sweep`` asks of every stage before it launches an object)."""
+    if context.forced(stage.name):
+        return False
+    try:
+        previous = read_manifest(context.run, stage.name)
+    except UserError:  # damaged: running it says so
+        return False
+    if previous is None:
+        return False
+    settings = recorded_settings(stage, config, context)
+    return _differences(stage, config, context, previous, settings) == ([], [])
+
+
+def _differences(stage: Stage, config: Any, context: StageContext, previous: dict,
+                 settings: dict) -> tuple[list[str], list[str]]:
+    """The settings that changed since ``previous`` and why its outputs cannot be reused."""
+    then = stage.normalize(previous.get("config", {}))
+    return _changed(then, settings), list(stage.stale(config, context.run))
 
 
 def describe_changes(keys: list[str], previous: dict, config: dict) -> str:

@@ -16,7 +16,7 @@ from pipeline.seeding.graspability import why_ungraspable
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.atomic import write_json
-from pipeline.util.errors import UserError
+from pipeline.util.errors import NOTHING_SEARCHED, UserError
 
 VHACD_RESOLUTION = (10_000, 64_000_000)  #: V-HACD's voxel resolution range
 
@@ -92,7 +92,7 @@ class Ingest(Stage):
         manifest = ingest(config, force=context.forced(self.name), log=context.log)
         reason = why_ungraspable(manifest, load_robot_config(config.robot))
         if reason is not None and not config.force_search:
-            raise UserError(f"{reason}; nothing was searched (--force-search searches anyway)")
+            raise UserError(f"{reason}; {NOTHING_SEARCHED} (--force-search searches anyway)")
         if reason is not None:
             context.log(f"ingest: {reason}; searching anyway (--force-search)")
         path = context.run.ingest.object

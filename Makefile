@@ -13,13 +13,17 @@ SEED ?= 0
 RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
 # More `pipeline dataset` flags, e.g. ARGS=--extend to grow a finished run to a larger BUDGET.
 ARGS ?=
+# `make sweep`: OBJECTS is comma-separated catalogue names, all, a folder or glob of meshes, or a
+# YAML list; the sweep folder is SWEEP_OUT.
+OBJECTS ?=
+SWEEP_OUT ?= runs/sweep/$(ROBOT)
 # Offline asset mirror: the developers' and CI's ../shared/assets when present; otherwise the
 # official YCB archives are downloaded (checksum-pinned) into the cache.
 ifneq ($(wildcard ../shared/assets),)
 export QDGRASP_ASSETS ?= $(abspath ../shared/assets)
 endif
 
-.PHONY: setup test test-fast lint dataset robot-check nightly nightly-tiny bench difficulty-sanity clean
+.PHONY: setup test test-fast lint dataset sweep robot-check nightly nightly-tiny bench difficulty-sanity clean
 
 setup: $(STAMP)
 
@@ -47,6 +51,13 @@ dataset: $(STAMP)
 	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
 		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR) $(ARGS)
 
+# The dataset path over many objects, WORKERS objects at a time on a local Dask cluster;
+# resumable (rerun it: finished objects are not run again). Index: $(SWEEP_OUT)/README.md.
+sweep: $(STAMP)
+	$(if $(OBJECTS),,$(error give OBJECTS=, e.g. make sweep OBJECTS=mug,banana or OBJECTS=all))
+	$(PY) -m pipeline sweep --robot $(ROBOT) --objects '$(OBJECTS)' --out $(SWEEP_OUT) \
+		--method $(METHOD) --budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) $(ARGS)
+
 # A robot description measured in simulation before a search (ROBOT: a name or a .yaml path);
 # exits 1 when a check fails. Writes runs/robot-check/<robot>/robot_check.png and .json
 # (ARGS="--out DIR" elsewhere).
@@ -60,7 +71,8 @@ nightly: $(STAMP)
 # The whole path on one domain in a few minutes (CI): proves every stage and format runs.
 nightly-tiny: $(STAMP)
 	$(PY) scripts/nightly.py --only kuka_wsg50:power_drill --budget 40 --n-ed 20 \
-		--min-validated-grasps 0 --workers $(WORKERS) --out runs/nightly-tiny \
+		--min-validated-grasps 0 --executor processes --workers $(WORKERS) \
+		--out runs/nightly-tiny \
 		--datasets datasets/nightly-tiny
 
 bench: $(STAMP)

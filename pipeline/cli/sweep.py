@@ -229,7 +229,7 @@ def _attempts(jobs: list[Job], run_on: Execution, log):
     client, cluster = dask_client(run_on.workers, run_on.scheduler)
     try:
         workers = len(client.scheduler_info()["workers"])
-        log(f"sweep: {len(jobs)} objects on {workers} Dask workers "
+        log(f"sweep: {len(jobs)} object(s) on {workers} Dask worker(s) "
             f"({'scheduler ' + run_on.scheduler if run_on.scheduler else 'a LocalCluster'}); "
             f"logs in {Path(jobs[0].log).parent}")
         # One task per object, never retried by Dask on its own: a rerun of the sweep resumes

@@ -232,9 +232,10 @@ def _attempts(jobs: list[Job], run_on: Execution, log):
         log(f"sweep: {len(jobs)} object(s) on {workers} Dask worker(s) "
             f"({'scheduler ' + run_on.scheduler if run_on.scheduler else 'a LocalCluster'}); "
             f"logs in {Path(jobs[0].log).parent}")
-        # One task per object, never retried by Dask on its own: a rerun of the sweep resumes
-        # an object from its checkpoints, and one that kills workers must not kill more.
-        futures = {client.submit(run_object, job, pure=False, retries=0): job for job in jobs}
+        # One task per object. run_object never raises, so retries would never apply; a task
+        # whose worker died is run again on another by Dask (resuming the object from its
+        # checkpoints) until distributed's allowed-failures (3) gives up: KilledWorker below.
+        futures = {client.submit(run_object, job, pure=False): job for job in jobs}
         for future in as_completed(futures):
             job = futures[future]
             try:

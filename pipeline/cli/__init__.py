@@ -242,7 +242,8 @@ def _interrupt(_signum, _frame) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; returns the exit status (0; what the command returns, robot-check's
-    1 when a check failed; 2 for a UserError, 130 when interrupted)."""
+    1 when a check failed, sweep's 1 when an object failed; 2 for a UserError, 130 when
+    interrupted)."""
     from pipeline.cli.compare import cmd_compare
     from pipeline.cli.policy import cmd_policy_eval
     from pipeline.cli.probe import cmd_robot_check

@@ -10,13 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pipeline.objects.assets import ingest_object
-from pipeline.seeding.antipodal import (
-    PinchParams,
-    antipodal_pairs,
-    grasp_prior,
-    gripper_geometry,
-)
+from pipeline.seeding.antipodal import PinchParams, antipodal_pairs, grasp_prior
 from pipeline.seeding.graspability import why_ungraspable
+from pipeline.seeding.gripper import gripper_geometry
 from pipeline.seeding.surface import oriented_surface
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
@@ -128,7 +124,7 @@ def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):
 def test_a_fixed_jaw_lands_beside_the_pair_not_on_it(banana):
     """One jaw moving onto a fixed one: the fixed face goes JAW_CLEARANCE beside the pair's
     near side, so the midpoint moves with the pair's width."""
-    from pipeline.seeding.antipodal import JAW_CLEARANCE
+    from pipeline.seeding.gripper import JAW_CLEARANCE
 
     block = replace(WSG50.grasp, fixed_jaw=True)
     cfg = replace(WSG50, grasp=block)
@@ -153,7 +149,7 @@ def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_th
     robot-check measures them; its YAML leaves grasp.closed_gaps out, measured worse on the
     mug). A 2.8 cm marker lying flat is squeezed only deeper, and the open tips then reach past
     it: the approach tilts so that they stay above the table."""
-    from pipeline.seeding.antipodal import SQUEEZE
+    from pipeline.seeding.gripper import SQUEEZE
 
     cfg = replace(WSG50, grasp=replace(WSG50.grasp, closed_gaps=SWING))
     gripper = gripper_geometry(cfg)

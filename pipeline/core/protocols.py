@@ -84,3 +84,14 @@ def check_seed(value: int, flag: str = "--seed") -> int:
     if value < 0:
         raise UserError(f"{flag} must be ≥ 0, got {value}")
     return value
+
+
+def check_precision(value: float | None, flag: str = "--ed-precision") -> float | None:
+    """``value`` as a half-width of a 95 % interval (0 or None: none asked for).
+
+    Raises:
+        UserError: outside [0, 0.5).
+    """
+    if value is not None and not 0 <= value < 0.5:
+        raise UserError(f"{flag} must be in [0, 0.5), got {value}")
+    return value or None

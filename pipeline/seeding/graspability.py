@@ -13,12 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.seeding.antipodal import (
-    GraspPrior,
-    PinchParams,
-    antipodal_pairs,
-    gripper_geometry,
-)
+from pipeline.seeding.antipodal import GraspPrior, PinchParams, antipodal_pairs
+from pipeline.seeding.gripper import gripper_geometry
 from pipeline.seeding.surface import oriented_surface
 from pipeline.sim.robot_config import RobotConfig
 

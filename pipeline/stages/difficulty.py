@@ -13,6 +13,7 @@ from pipeline.core.chunks import evaluate_in_chunks
 from pipeline.core.executors import EvaluateTask
 from pipeline.core.protocols import (
     check_count,
+    check_precision,
     check_seed,
     closing_settings,
     fidelity_settings,
@@ -36,8 +37,7 @@ from pipeline.stages.arguments import (
     protocol_option,
 )
 from pipeline.util.atomic import write_json
-from pipeline.util.errors import UserError
-from pipeline.util.stats import wilson_interval
+from pipeline.util.stats import wilson_interval, within
 
 BATCH = 100  #: genomes between two saves of the partial counts
 MIN_GENOMES = 200  #: evaluated before --ed-precision may stop the stage
@@ -69,20 +69,17 @@ class Difficulty(Stage):
         group.add_argument("--seed", type=int, default=DifficultyConfig.seed,
                            help="random seed (default %(default)s)")
         group.add_argument("--ed-precision", type=float, default=None, metavar="H",
-                           help=f"stop before --n-ed once the outcome ratio's 95 %% interval "
-                                f"is at most ±H (checked every {BATCH} genomes, after "
-                                f"{MIN_GENOMES}); 0: all of --n-ed. Default: the protocol's "
-                                f"(fast 0.03, paper all)")
+                           help=f"stop once η_o's 95 %% interval is within ±H (every {BATCH} "
+                                f"genomes, after {MIN_GENOMES}); 0: all of --n-ed. Default: "
+                                f"the protocol's (fast 0.03, paper all)")
         add_protocol_arguments(parser)
         add_executor_arguments(parser)
 
     def configure(self, args: argparse.Namespace) -> DifficultyConfig:
-        precision = protocol_option(args, "ed_precision")
-        if precision is not None and not 0 <= precision < 0.5:
-            raise UserError(f"--ed-precision must be in [0, 0.5), got {precision}")
+        precision = check_precision(protocol_option(args, "ed_precision"))
         return DifficultyConfig(args.robot, args.object, check_count("--n-ed", args.n_ed),
                                 check_seed(args.seed), execution(args), protocol_fidelity(args),
-                                protocol_closing(args), precision or None)
+                                protocol_closing(args), precision)
 
     def settings(self, config: DifficultyConfig, run: RunDir) -> dict:
         return {"robot": config.robot, "object": config.object, "n_ed": config.n_ed,
@@ -126,9 +123,8 @@ class Difficulty(Stage):
                     "successes": counts["successes"]}
 
         def precise() -> bool:
-            low, high = wilson_interval(counts["touched"], counts["done"])
             return (config.precision is not None and counts["done"] >= MIN_GENOMES
-                    and (high - low) / 2 <= config.precision)
+                    and within(counts["touched"], counts["done"], config.precision))
 
         # Chunks go out in order, so where it stops does not depend on the executor.
         evaluate_in_chunks(config.execution, EvaluateTask(config.robot, manifest,

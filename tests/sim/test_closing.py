@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pipeline.objects.assets import asset_from_manifest, ingest_object
-from pipeline.seeding.antipodal import gripper_geometry
+from pipeline.seeding.gripper import gripper_geometry
 from pipeline.sim.controller import encode
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.robot_config import load_robot_config

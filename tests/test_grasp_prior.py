@@ -174,3 +174,20 @@ def test_a_pair_too_thin_for_the_centre_is_pinched_deeper_with_the_tips_above_th
             approach = rotation.apply(gripper.approach)
             np.testing.assert_allclose(tips, prior.midpoints[k] - depth * approach, atol=1e-6)
         assert tips[2] >= WSG50.table_top_z - 1e-9
+
+
+def test_an_arm_of_five_joints_approaches_in_the_plane_through_its_base():
+    """The SO-101 (a pan, three pitches, a roll) points its fingers only in the vertical plane
+    through its base and the target: the prior draws approaches there, not all around."""
+    from pipeline.seeding.antipodal import PLANE_BAND
+
+    so101 = load_robot_config("so101")
+    ball = ingest_object("golf_ball", robot=so101, log=lambda *a: None)
+    prior = grasp_prior(ball, so101, EXACT)
+    gripper = gripper_geometry(so101)
+    positions, quaternions, picked = prior.waypoints(np.random.default_rng(0), 20)
+    for q, k in zip(quaternions[:, 1], picked, strict=True):
+        approach = Rotation.from_quat(q).apply(gripper.approach)
+        radial = (prior.midpoints[k] - np.asarray(so101.base_position)) * [1, 1, 0]
+        normal = np.cross([0, 0, 1.0], radial / np.linalg.norm(radial))
+        assert abs(approach @ normal) <= np.sin(PLANE_BAND) + 1e-9

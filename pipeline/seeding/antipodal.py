@@ -37,6 +37,7 @@ from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError
 
 UP = np.array([0.0, 0.0, 1.0])
+PLANE_BAND = 0.1  #: rad either side of the arm's plane (GraspPrior._in_reach_plane)
 FEASIBILITY_ANGLES = 24  #: approaches per pair tried before it is dropped (GraspPrior.laid_out)
 MAX_COVER = 0.010  #: m of collision hull over a surface point beyond which it is not pinched
 
@@ -181,6 +182,8 @@ class GraspPrior:
         u[small] = np.cross(axis[small], [1.0, 0.0, 0.0])
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         v = np.cross(axis, u)
+        if len(cfg.arm_joints) < 6:
+            phi = self._in_reach_plane(phi, self.midpoints[k], u, v)
         approach = np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v
         world = np.stack([approach, axis, np.cross(approach, axis)], axis=2)
         rot = Rotation.from_matrix(world @ self._link_inv)
@@ -199,6 +202,24 @@ class GraspPrior:
                 & (approach[:, 2] <= p.max_up) & (pinch[:, 2] >= floor)
                 & (lowest_finger >= floor - p.clearance))
         return links, rot, fits
+
+    def _in_reach_plane(self, phi: np.ndarray, targets: np.ndarray, u: np.ndarray,
+                        v: np.ndarray) -> np.ndarray:
+        """``phi`` (uniform in [0, 2π)) mapped to approaches within ``PLANE_BAND`` of the
+        vertical plane through the arm's base and each target. An arm of fewer than 6 joints
+        (the SO-101's 5: a pan, three pitches, a roll) points its fingers only in that plane:
+        of uniform approaches 1.7 % arrived, and the draws took 43 s of one core per 100
+        genomes while the workers waited."""
+        radial = targets - np.asarray(self.cfg.base_position, float)
+        normal = np.cross(UP, radial * [1.0, 1.0, 0.0])
+        length = np.linalg.norm(normal, axis=1)
+        normal = normal / np.maximum(length, 1e-9)[:, None]
+        # cos φ (u·n) + sin φ (v·n) = 0: the approach lies in the plane; two such φ, π apart.
+        plane = np.arctan2(-np.einsum("ij,ij->i", u, normal), np.einsum("ij,ij->i", v, normal))
+        branch = np.floor(phi / np.pi)
+        offset = (phi / np.pi - branch - 0.5) * 2.0 * PLANE_BAND
+        mapped = plane + np.pi * branch + offset
+        return np.where(length > 1e-6, mapped, phi)  # right above the base: any plane
 
     def laid_out(self, angles: int = FEASIBILITY_ANGLES) -> np.ndarray:
         """Which pairs some layout passes (the table and box checks; not the arm's reach): of

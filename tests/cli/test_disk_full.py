@@ -333,7 +333,10 @@ def test_an_hdf5_file_on_a_full_disk_raises_one_line_and_the_process_lives_on(tm
 
 def test_ctrl_c_while_hdf5_writes_is_an_interrupt_in_our_code_not_a_crash(tmp_path):
     # Its handler runs at the next Python instruction: in the sink's write, inside HDF5.
+    # Python's own Ctrl-C handler even where the test runner started with SIGINT ignored (a
+    # background job of a non-interactive shell inherits it so, and no KeyboardInterrupt comes).
     script = ("import os, signal, sys, numpy as np\n"
+              "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
               "from pipeline.util import h5writer\n"
               "from pipeline.util.atomic import atomic_path\n"
               "write, calls = h5writer._Sink.write, [0]\n"

@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The parser of every command: one per stage (with its required stages' flags), dataset,
     evaluate, compare and objects."""
     from pipeline.cli.compare import add_compare_parser
+    from pipeline.cli.multi_object import add_merge_parser
     from pipeline.cli.policy import add_policy_parser
     from pipeline.cli.probe import add_robot_check_parser
     from pipeline.cli.sweep import add_sweep_parser
@@ -104,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
                                "(generate's manifest records closing when not touch)")
     add_compare_parser(sub, _common)
     add_sweep_parser(sub)
+    add_merge_parser(sub)
     add_policy_parser(sub, _common)
     add_robot_check_parser(sub)
     sub.add_parser("objects", help="list the object catalogue",
@@ -245,6 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     1 when a check failed, sweep's 1 when an object failed; 2 for a UserError, 130 when
     interrupted)."""
     from pipeline.cli.compare import cmd_compare
+    from pipeline.cli.multi_object import cmd_merge
     from pipeline.cli.policy import cmd_policy_eval
     from pipeline.cli.probe import cmd_robot_check
     from pipeline.cli.sweep import cmd_sweep
@@ -254,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     handlers = {"dataset": cmd_dataset, "evaluate": cmd_evaluate, "objects": cmd_objects,
-                "compare": cmd_compare, "policy-eval": cmd_policy_eval,
+                "compare": cmd_compare, "merge": cmd_merge, "policy-eval": cmd_policy_eval,
                 "robot-check": cmd_robot_check,
                 # the sweep hands its dataset flags on to each object's command as given
                 "sweep": lambda parsed: cmd_sweep(parsed, argv)}

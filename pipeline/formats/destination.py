@@ -9,7 +9,7 @@ import contextlib
 import json
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from pipeline.core import compat
@@ -90,8 +90,8 @@ def _other_dataset(destination: Path, run: RunDir) -> UserError:
                      f"{run}; pass --force export to replace it")
 
 
-@contextlib.contextmanager
-def replacing(destination: Path, run: RunDir, forced: bool, shown: Path) -> Iterator[Path]:
+def replacing(destination: Path, run: RunDir, forced: bool, shown: Path
+              ) -> contextlib.AbstractContextManager[Path]:
     """A staging folder beside ``destination`` to build the dataset in; when the ``with``
     block ends normally, its files replace export's files at ``destination``. Holds the
     destination's lock throughout; the staging folder is removed whatever happens.
@@ -99,9 +99,17 @@ def replacing(destination: Path, run: RunDir, forced: bool, shown: Path) -> Iter
     Raises:
         UserError: the destination may not be written (``check_destination``).
     """
+    return staged(destination, shown,
+                  lambda: check_destination(destination, run, forced, shown))
+
+
+@contextlib.contextmanager
+def staged(destination: Path, shown: Path, check: Callable[[], None]) -> Iterator[Path]:
+    """:func:`replacing` with the replacement rules ``check`` enforces (it raises), called
+    under the destination's lock: export's for a run, ``merge``'s for a merged dataset."""
     with exclusive(destination.parent, "dataset destination",
                    lock_name=f".{destination.name}.lock", shown=shown):
-        check_destination(destination, run, forced, shown)
+        check()
         remove_stale_staging(destination)
         staging = destination.with_name(f".{destination.name}.partial-{os.getpid()}")
         staging.mkdir(parents=True)

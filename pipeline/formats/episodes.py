@@ -25,6 +25,10 @@ import numpy as np
 OBS_KEYS = ("joint_positions", "joint_velocities", "ee_pose", "object_pose", "gripper_closed",
             "n_contacts")
 SPLITS = ("train", "valid")
+#: every split a dataset may hold, in episode order: ``heldout`` is a merged dataset's objects
+#: kept out of training (``pipeline.formats.merge``)
+HELDOUT = "heldout"
+PARTS = (*SPLITS, HELDOUT)
 
 
 @dataclass
@@ -176,7 +180,7 @@ def read_replay(path: Path, initial: dict | None = None, *, clean_only: bool = F
 def split_ranges(parts: list[str]) -> dict[str, str]:
     """LeRobot's ``info.json`` splits (``"start:end"`` episode ranges) of contiguous parts."""
     ranges, start = {}, 0
-    for part in SPLITS:
+    for part in PARTS:
         count = parts.count(part)
         if parts[start:start + count] != [part] * count:
             raise ValueError(f"the {part} episodes are not contiguous: {parts}")

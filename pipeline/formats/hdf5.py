@@ -48,8 +48,12 @@ def action_limits(world) -> tuple[np.ndarray, np.ndarray]:
 def raw_actions(path: Path, demo: str) -> np.ndarray:
     """The un-normalised actions (joint targets in rad, gripper 0/1) of ``data/<demo>``."""
     with h5py.File(path, "r") as h5:
-        data = h5["data"]
-        return data[demo]["actions"][:] * data.attrs["action_scale"] + data.attrs["action_offset"]
+        return _raw(h5["data"], h5["data"][demo]["actions"][:])
+
+
+def _raw(data: h5py.Group, actions: np.ndarray) -> np.ndarray:
+    """Normalised ``actions`` of a file's ``data`` group back in rad and 0/1."""
+    return actions * data.attrs["action_scale"] + data.attrs["action_offset"]
 
 
 def _write_demo(data: h5py.Group, name: str, episode: Episode) -> None:
@@ -65,7 +69,7 @@ def _write_demo(data: h5py.Group, name: str, episode: Episode) -> None:
     demo.attrs["source_grasp"] = episode.name
 
 
-def _normalize(data: h5py.Group, names: list[str], limits) -> None:
+def normalize_actions(data: h5py.Group, names: list[str], limits) -> None:
     """Scale every demo's actions into [-1, 1] and record how (attrs on ``data``)."""
     width = data[names[0]]["actions"].shape[1] if names else 1
     low = np.full(width, np.inf) if limits is None else np.array(limits[0], dtype=float)
@@ -109,9 +113,57 @@ def write_robomimic(path: Path, episodes: Iterable[Episode], env_meta: dict,
             masks[episode.split].append(name)
             total += len(episode)
             writer.check()  # at the first refused write, not after the last demo
-        _normalize(data, names, action_bounds)
+        normalize_actions(data, names, action_bounds)
         data.attrs["total"] = total
         data.attrs["env_args"] = json.dumps(env_meta)
         for key, members in masks.items():
             h5.create_dataset(f"mask/{key}", data=np.array(members, dtype="S"))
+    return len(names)
+
+
+def _bounds(sources: list[Path]) -> tuple[np.ndarray, np.ndarray]:
+    """The union of the sources' action bounds (each ``offset ± scale``)."""
+    spans = []
+    for source in sources:
+        with h5py.File(source, "r") as h5:
+            offset, scale = h5["data"].attrs["action_offset"], h5["data"].attrs["action_scale"]
+            spans.append((offset - scale, offset + scale))
+    return (np.min([low for low, _ in spans], axis=0), np.max([high for _, high in spans], axis=0))
+
+
+def merge_robomimic(path: Path, demos: list[tuple[Path, str, str, dict]], env_meta: dict) -> int:
+    """One robomimic file at ``path`` (atomically) of other files' demos; returns their number.
+
+    ``demos``: (source file, its demo name, the merged split, attributes to add), in merged
+    order: they become ``demo_0`` … ``demo_<n-1>``, with the masks of every split named. The
+    sources' actions are normalised each over its own bounds: they are rescaled over the union
+    of those bounds, so one ``action_offset``/``action_scale`` holds for the whole file.
+    """
+    path = Path(path)
+    sources = sorted({source for source, *_ in demos})
+    bounds = _bounds(sources)
+    masks: dict[str, list[str]] = {"train": [], "valid": []}
+    names, total, opened = [], 0, {}
+    with atomic_path(path) as tmp, H5Writer(tmp, shown=path) as writer:
+        data = writer.file.create_group("data")
+        try:
+            for i, (source, demo, part, attrs) in enumerate(demos):
+                src = opened.setdefault(source, h5py.File(source, "r"))
+                name = f"demo_{i}"
+                src.copy(src["data"][demo], data, name)
+                actions = data[name]["actions"]
+                actions[...] = _raw(src["data"], actions[:]).astype(np.float32)
+                data[name].attrs.update(attrs)
+                names.append(name)
+                masks.setdefault(part, []).append(name)
+                total += int(data[name].attrs["num_samples"])
+                writer.check()
+        finally:
+            for h5 in opened.values():
+                h5.close()
+        normalize_actions(data, names, bounds)
+        data.attrs["total"] = total
+        data.attrs["env_args"] = json.dumps(env_meta)
+        for key, members in masks.items():
+            writer.file.create_dataset(f"mask/{key}", data=np.array(members, dtype="S"))
     return len(names)

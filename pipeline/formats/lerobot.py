@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from pipeline.formats.episodes import Episode, split_ranges
+from pipeline.formats.episodes import HELDOUT, PARTS, Episode, split_ranges
 from pipeline.formats.quiet import quiet_third_party
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach for the Hub
@@ -87,17 +87,20 @@ def _row(index: int, episode: Episode) -> dict:
             "retargeted_from": attrs["retargeted_from"]}
 
 
-def _write_splits(root: Path, parts: list[str]) -> None:
+def write_splits(root: Path, parts: list[str]) -> None:
+    """``meta/info.json``'s ranges and ``splits.json``'s indices of the episodes' splits
+    (``parts[i]``: episode i's); ``heldout`` only where a merged dataset has one."""
     from lerobot.datasets.utils import load_info, write_info
 
     info = load_info(root)
     info["splits"] = split_ranges(parts)
     write_info(info, root)
+    names = PARTS if HELDOUT in parts else PARTS[:2]
     (root / SPLITS).write_text(json.dumps(
-        {part: [i for i, p in enumerate(parts) if p == part] for part in ("train", "valid")}))
+        {part: [i for i, p in enumerate(parts) if p == part] for part in names}))
 
 
-def _order_stats(root: Path) -> None:
+def order_stats(root: Path) -> None:
     """Rewrite ``meta/stats.json`` with its features in ``info.json``'s order. lerobot merges
     each episode's stats over a set of feature names, so with two episodes or more the file's
     key order (its bytes, not its numbers) changed with each process's string hashing: two
@@ -162,7 +165,48 @@ def write_episodes(root: Path, episodes: Iterable[Episode],
         except BaseException:
             _discard(dataset)
             raise
-    _order_stats(root)
+    order_stats(root)
     pd.DataFrame(rows).to_parquet(root / EPISODES_META, index=False)
-    _write_splits(root, [r["split"] for r in rows])
+    write_splits(root, [r["split"] for r in rows])
     return len(rows)
+
+
+def merge_lerobot(root: Path, segments: list[tuple[Path, str, list[int], str]], *,
+                  repo_id: str, scratch: Path) -> list[str]:
+    """Merge LeRobot datasets into ``root`` (which must not exist) with lerobot's own
+    ``split_dataset`` and ``aggregate_datasets``; returns each merged episode's split.
+
+    ``segments``: (source dataset root, its object, the source's episode indices, their split
+    in the merged dataset), in merged order. lerobot aggregates whole datasets, so a segment
+    that is not a whole source is cut out of it first (into ``scratch``): that keeps every
+    split one range of episodes, as ``meta/info.json``'s ``"start:end"`` splits must be.
+    Our ``episodes_qd.parquet`` follows, re-indexed, with the object named in each row.
+    """
+    from lerobot.datasets.aggregate import aggregate_datasets
+    from lerobot.datasets.dataset_tools import split_dataset
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+
+    roots, rows, parts = [], [], []
+    with quiet_third_party():
+        for k, (source, obj, episodes, part) in enumerate(segments):
+            label = f"qd-grasp/merge-source-{k}"  # a name only: every dataset is local
+            if episodes == list(range(LeRobotDatasetMetadata(label, root=source).total_episodes)):
+                roots.append(Path(source))
+            else:
+                split_dataset(LeRobotDataset(label, root=source), {part: episodes},
+                              output_dir=Path(scratch) / str(k))
+                roots.append(Path(scratch) / str(k) / part)
+            table = pd.read_parquet(Path(source) / EPISODES_META).set_index("episode_index")
+            rows.append(table.loc[episodes].reset_index().rename(
+                columns={"episode_index": "source_episode_index", "split": "source_split"})
+                .assign(object=obj, split=part))
+            parts += [part] * len(episodes)
+        aggregate_datasets([f"qd-grasp/merge-part-{k}" for k in range(len(roots))], repo_id,
+                           roots=roots, aggr_root=Path(root))
+    order_stats(root)
+    merged = pd.concat(rows, ignore_index=True)
+    merged.insert(0, "episode_index", range(len(merged)))
+    merged.insert(1, "object", merged.pop("object"))
+    merged.to_parquet(Path(root) / EPISODES_META, index=False)
+    write_splits(root, parts)
+    return parts

@@ -4,7 +4,8 @@
 ``action_offset``, ``action_scale``), ``data/demo_<i>`` (attr ``num_samples``; ``actions`` in
 [-1, 1], ``rewards``, ``dones``, ``states``, ``obs/<key>`` and ``next_obs/<key>``, every key
 ``(T, D)`` with ``D ≥ 1``, images ``(T, H, W, 3)`` uint8; genome, fitness, descriptor,
-robustness as attributes) and the filter keys ``mask/train`` and ``mask/valid`` (demo names).
+robustness as attributes) and the filter keys ``mask/train`` and ``mask/valid`` (demo names;
+a merged dataset's ``mask/heldout`` too, :func:`merge_robomimic`).
 
 Actions are normalised per dimension: ``actions = (raw - action_offset) / action_scale``, so
 ``raw = actions * action_scale + action_offset`` (:func:`raw_actions`). The bounds are the arm's

@@ -29,6 +29,7 @@ import argparse
 import contextlib
 import dataclasses
 import io
+import sys
 from pathlib import Path
 
 from pipeline.cli.sweep_object import FAILED, FINISHED, Job, run_object
@@ -58,7 +59,7 @@ objects one after another here, each on that executor. The datasets do not depen
 #: the sweep's own flags; every other flag goes on to each object's ``dataset`` command
 ON_DASK = Execution("dask")  #: a LocalCluster of one worker per core
 OWN_FLAGS = ("--robot", "--objects", "--out", "--executor", "--workers", "--scheduler",
-             "--dataset-dir")
+             "--dataset-dir", "--merge")
 
 
 def add_sweep_parser(sub) -> None:
@@ -70,8 +71,9 @@ def add_sweep_parser(sub) -> None:
         description=SWEEP_HELP, conflict_handler="resolve",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Exit status: 0 when no object failed (refused objects, which the robot's hand "
-               "cannot hold, are not failures), 1 when one failed, 2 for bad input (before "
-               "anything ran), 130 when interrupted: rerun the same command to resume.")
+               "cannot hold, are not failures), 1 when one failed or --merge refused, 2 for "
+               "bad input (before anything ran), 130 when interrupted: rerun the same command "
+               "to resume.")
     add_robot_argument(sweep)
     sweep.add_argument("--objects", required=True, metavar="LIST",
                        help="comma-separated: catalogue names, all (the whole catalogue), mesh "
@@ -80,6 +82,10 @@ def add_sweep_parser(sub) -> None:
                             "that object's own dataset flags)")
     sweep.add_argument("--out", required=True, type=Path, metavar="DIR",
                        help="sweep folder: runs/, datasets/, logs/, sweep.json, README.md")
+    sweep.add_argument("--merge", type=Path, metavar="DIR", default=None,
+                       help="at the end, merge every finished object's dataset into one "
+                            "dataset at DIR (the merge command; run merge itself for "
+                            "--heldout-objects)")
     add_force_argument(sweep)
     for stage in _registry()[0]:
         stage.add_arguments(sweep)
@@ -114,13 +120,33 @@ def cmd_sweep(args: argparse.Namespace, argv: list[str]) -> int:
     if args.dataset_dir is not None:
         raise UserError("sweep puts each dataset in OUT/datasets/<object>; --dataset-dir is "
                         "not a sweep flag")
+    if args.merge is not None:  # a --merge folder that would be refused, before any search
+        from pipeline.formats.dataset_folder import check_replaceable
+
+        check_replaceable(args.merge.resolve(), "--merge")
     rows = run_sweep(args.robot, object_list(args.objects), dataset_flags(argv), args.out,
                      execution(args))
     print(table(rows))
     failed = [r["name"] for r in rows if r["status"] == FAILED]
     print(f"sweep: {len(rows) - len(failed)} of {len(rows)} objects done, index in "
           f"{Path(args.out) / 'README.md'}" + (f"; failed: {', '.join(failed)}" if failed else ""))
-    return 1 if failed else 0
+    return _merged(args) or (1 if failed else 0)
+
+
+def _merged(args: argparse.Namespace) -> int:
+    """``--merge``: the merge command on the sweep folder (every object finished with grasps);
+    1 when it refused (the sweep's work stands, the merge can be run again by itself)."""
+    if args.merge is None:
+        return 0
+    from pipeline.cli.multi_object import cmd_merge
+
+    try:
+        cmd_merge(argparse.Namespace(datasets=str(args.out), out=args.merge, heldout_objects="",
+                                     force=False))
+    except UserError as exc:
+        print(f"error: merge: {exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def run_sweep(robot: str, entries: list[ObjectEntry], flags: list[str], out: Path,

@@ -270,9 +270,10 @@ def _remove_empty_folders(destination: Path, have: Owned) -> None:
             folder.rmdir()
 
 
-def check_replaceable(destination: Path) -> None:
+def check_replaceable(destination: Path, flag: str = "--dataset-dir") -> None:
     """Refuse, before any work, a destination export may not write into: a file, a folder of
-    someone else's that is not empty, or a dataset whose files someone changed.
+    someone else's that is not empty, or a dataset whose files someone changed (``flag``: the
+    option that named the destination, for the message).
 
     Raises:
         UserError: with the reason and the way out.
@@ -281,12 +282,12 @@ def check_replaceable(destination: Path) -> None:
     if not destination.exists():
         return
     if not destination.is_dir():
-        raise UserError(f"--dataset-dir {destination} is a file; choose a folder")
+        raise UserError(f"{flag} {destination} is a file; choose a folder")
     if not is_dataset(destination):
         if any(destination.iterdir()):
             raise UserError(f"{destination} exists and is not a qd-grasp dataset (no "
                             f"{LIST_NAME} of ours); refusing to write into it whatever the "
-                            f"flags; choose another --dataset-dir or move it away")
+                            f"flags; choose another {flag} or move it away")
         return
     changed = changed_files(destination)
     if changed:

@@ -146,12 +146,10 @@ def _check_out(out: Path, shown: Path, members: list[Member], forced: bool) -> N
         UserError: a file, someone else's folder, a source, or (without ``forced``) another
             dataset than an earlier merge of these sources.
     """
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {shown} is a file; choose a folder")
     for member in members:
         if out == member.folder or member.folder in out.parents:
             raise UserError(f"--out {shown} is inside the dataset {member.folder} it merges")
-    dataset_folder.check_replaceable(out)
+    dataset_folder.check_replaceable(out, "--out")
     if dataset_folder.is_dataset(out) and not forced and not _earlier_merge(out, members):
         raise UserError(f"{shown} holds another qd-grasp dataset, not an earlier merge of these "
                         f"datasets; pass --force to replace it (only the files qd-grasp wrote "
@@ -200,7 +198,7 @@ def _write(staging: Path, members: list[Member], segments, heldout: list[str],
                       {"object": m.object, "source_demo": f"demo_{e}"})
                      for m, ep, part in segments for e in ep],
                     env_args(first.robot, KIND, {"objects": kwargs}))
-    info = {"kind": KIND, "robot": first.info["robot"],
+    info = {"kind": KIND, "robot": first.robot,
             "objects": [_row(m, segments) for m in members], "heldout_objects": heldout,
             "demos": len(parts), **{f"{p}_demos": parts.count(p) for p in PARTS},
             "cameras": first.info.get("cameras", []), "formats": ["lerobot-v3.0",

@@ -42,7 +42,8 @@ def test_sweep_has_help():
 
 def test_the_dataset_flags_go_on_and_the_sweeps_own_do_not():
     argv = ["sweep", "--objects", "mug,banana", "--out", "d", "--budget", "10",
-            "--workers=2", "--executor", "dask", "--robot", "so101", "--force", "export"]
+            "--workers=2", "--executor", "dask", "--robot", "so101", "--force", "export",
+            "--merge", "all"]
     assert dataset_flags(argv) == ["--budget", "10", "--force", "export"]
 
 

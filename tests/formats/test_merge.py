@@ -175,6 +175,9 @@ def test_mixed_robots_or_layouts_are_one_error_line_naming_both(sources, tmp_pat
     with pytest.raises(UserError, match="--heldout-objects banana: no dataset"):
         merge([drill, mug], tmp_path / "out", heldout=["banana"])
     assert not (tmp_path / "out").exists()  # refused before anything was written
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(UserError, match="--out .*a_file is a file"):
+        merge([drill, mug], tmp_path / "a_file")
 
 
 def test_a_merge_replaces_only_its_own_files_and_others_with_force(sources, merged, tmp_path):
@@ -212,3 +215,21 @@ def test_the_command_takes_a_sweep_folder(sources, tmp_path, capsys):
     assert main(["merge", "--datasets", str(sweep), "--out", str(tmp_path / "m"),
                  "--heldout-objects", "apple"]) == 2
     assert "error: --heldout-objects apple: no dataset" in capsys.readouterr().err
+
+
+def test_sweep_merge_merges_the_finished_objects_or_says_why_not(sources, tmp_path, capsys):
+    import argparse
+
+    from pipeline.cli.sweep import _merged
+
+    drill, mug = sources
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    rows = [{"name": n, "status": "finished", "validated_grasps": 2, "dataset_dir": str(d)}
+            for n, d in (("power_drill", drill), ("mug", mug))]
+    (sweep / "sweep.json").write_text(json.dumps({"objects": rows}))
+    assert _merged(argparse.Namespace(out=sweep, merge=tmp_path / "all")) == 0
+    assert json.loads((tmp_path / "all" / dataset_folder.INFO_NAME).read_text())["demos"] == 4
+    (sweep / "sweep.json").write_text(json.dumps({"objects": [{**rows[0], "status": "failed"}]}))
+    assert _merged(argparse.Namespace(out=sweep, merge=tmp_path / "none")) == 1
+    assert "error: merge: --datasets" in capsys.readouterr().err

@@ -55,9 +55,11 @@ def _splits(info: dict) -> list[str]:
 def _contents(info: dict) -> list[str]:
     return [
         "## Contents",
-        f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`, the features of the "
-        "per-object datasets (their cards describe them), merged by lerobot's own "
-        "`aggregate_datasets`.",
+        f"- `lerobot/`: LeRobot v3.0 dataset `{info['lerobot_repo_id']}`"
+        + (f" in LeRobot's own `{info['lerobot_layout']['robot_type']}` layout"
+           if info.get("lerobot_layout") else "")
+        + ", the features of the per-object datasets (their cards describe them), merged by "
+        "lerobot's own `aggregate_datasets`.",
         f"- `grasps_robomimic.hdf5`: {info['demos']} demos `data/demo_<i>`, in the LeRobot "
         "episodes' order (demo i is episode i); each demo's `object` and `source_demo` are "
         "attributes. `actions` are scaled into [-1, 1] over one range for the whole file: "

@@ -186,7 +186,7 @@ def _write(staging: Path, members: list[Member], segments, heldout: list[str],
     from pipeline.card.merged_card import merged_card
 
     first = members[0]
-    repo_id = f"qd-grasp/{first.lerobot_info()['robot_type']}_multi_object"
+    repo_id = f"qd-grasp/{first.robot}_multi_object"
     scratch = staging / ".split"  # lerobot's cut-out segments: removed before the seal
     parts = merge_lerobot(staging / LEROBOT_NAME,
                           [(m.folder / LEROBOT_NAME, m.object, ep, part)

@@ -9,7 +9,8 @@ ones; ``meta/info.json`` records them as LeRobot does (``"splits": {"train": "0:
 "k:n"}``), ``splits.json`` lists the same episode indices. Per-episode metadata that LeRobot
 has no field for (genome, fitness, archive cell, robustness, descriptor, clean flag, the object's
 starting pose and the grasp a pose-diverse demo was re-targeted from) goes to
-``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``.
+``episodes_qd.parquet`` beside the dataset, keyed by ``episode_index``. :func:`merge_lerobot`
+joins such datasets into one through lerobot's own tools (``pipeline.formats.merge``).
 """
 
 from __future__ import annotations

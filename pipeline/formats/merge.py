@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -156,7 +157,8 @@ def _check_out(out: Path, shown: Path, members: list[Member], forced: bool) -> N
                         f"there)")
 
 
-def merge(folders: list[Path], out: Path, heldout: list[str] = (), forced: bool = False) -> dict:
+def merge(folders: Sequence[Path], out: Path, heldout: Sequence[str] = (),
+          forced: bool = False) -> dict:
     """Merge the datasets at ``folders`` into one dataset folder at ``out``; returns its
     ``dataset_info.json``. Sources without episodes are left out (and listed as skipped).
 

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+from pipeline.card.text import train_command
+
 
 def merged_card(info: dict) -> str:
     """The merged dataset's README.md."""
@@ -87,11 +89,7 @@ def _loading(info: dict) -> list[str]:
         "grasps_robomimic.hdf5` with `train.hdf5_filter_key=train` and "
         "`train.hdf5_validation_filter_key=valid` (or `heldout`):",
         "```",
-        f"HF_HUB_OFFLINE=1 lerobot-train --dataset.repo_id={repo} "
-        "--dataset.root=lerobot --dataset.episodes=\"$(python -c 'import json; "
-        "print(json.load(open(\"lerobot/splits.json\"))[\"train\"])')\" "
-        "--policy.type=act --policy.device=cpu --policy.push_to_hub=false "
-        f"--output_dir=../outputs/{info['robot']}_multi_object_act --steps=20000",
+        train_command(repo, f"{info['robot']}_multi_object_act"),
         "```",
         "",
     ]

@@ -208,14 +208,19 @@ def _loading(info: dict) -> list[str]:
         "here yourself (a new export replaces only its own files, listed in "
         "`export_files.json`):",
         "```",
-        f"HF_HUB_OFFLINE=1 lerobot-train --dataset.repo_id={info['lerobot_repo_id']} "
-        "--dataset.root=lerobot --dataset.episodes=\"$(python -c 'import json; "
-        "print(json.load(open(\"lerobot/splits.json\"))[\"train\"])')\" "
-        "--policy.type=act --policy.device=cpu --policy.push_to_hub=false "
-        f"--output_dir=../outputs/{info['robot']}_{info['object']}_act --steps=20000",
+        train_command(info["lerobot_repo_id"], f"{info['robot']}_{info['object']}_act"),
         "```",
         "",
     ]
+
+
+def train_command(repo_id: str, output: str) -> str:
+    """The card's lerobot-train command on the dataset's train split (``lerobot/``)."""
+    return (f"HF_HUB_OFFLINE=1 lerobot-train --dataset.repo_id={repo_id} "
+            "--dataset.root=lerobot --dataset.episodes=\"$(python -c 'import json; "
+            "print(json.load(open(\"lerobot/splits.json\"))[\"train\"])')\" "
+            "--policy.type=act --policy.device=cpu --policy.push_to_hub=false "
+            f"--output_dir=../outputs/{output} --steps=20000")
 
 
 def _licences(manifest: dict) -> list[str]:

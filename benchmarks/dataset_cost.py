@@ -36,7 +36,9 @@ def cost(run_dir: Path) -> dict:
     elites = replay["outputs"]["candidates"]
     reproduced = replay["outputs"]["reproduced"]
     evaluations = {
-        "difficulty": manifests["difficulty"]["config"]["n_ed"],
+        # evaluated, not asked for: --ed-precision may stop the stage before --n-ed
+        "difficulty": manifests["difficulty"]["outputs"].get(
+            "n_ed", manifests["difficulty"]["config"]["n_ed"]),
         "generate": manifests["generate"]["outputs"]["summary"]["evaluations"],
         # one reproduction rollout per elite, then the robustness trials of each reproduced one
         "replay": elites + reproduced * trials,

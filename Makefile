@@ -7,7 +7,8 @@ STAMP := $(VENV)/.installed
 ROBOT ?= kuka_wsg50
 OBJECT ?= power_drill
 METHOD ?= me_scs
-BUDGET ?= 5000
+# Evaluations; empty: the robot YAML's default_budget (5000 where it has none).
+BUDGET ?=
 WORKERS ?= 2
 SEED ?= 0
 RUN_DIR ?= runs/$(ROBOT)/$(notdir $(basename $(OBJECT)))
@@ -49,14 +50,16 @@ lint: $(STAMP)
 
 dataset: $(STAMP)
 	$(PY) -m pipeline dataset --robot $(ROBOT) --object $(OBJECT) --method $(METHOD) \
-		--budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR) $(ARGS)
+		$(if $(BUDGET),--budget $(BUDGET)) --workers $(WORKERS) --seed $(SEED) --run-dir $(RUN_DIR) \
+		$(ARGS)
 
 # The dataset path over many objects, WORKERS objects at a time on a local Dask cluster;
 # resumable (rerun it: finished objects are not run again). Index: $(SWEEP_OUT)/README.md.
 sweep: $(STAMP)
 	$(if $(OBJECTS),,$(error give OBJECTS=, e.g. make sweep OBJECTS=mug,banana or OBJECTS=all))
 	$(PY) -m pipeline sweep --robot $(ROBOT) --objects '$(OBJECTS)' --out $(SWEEP_OUT) \
-		--method $(METHOD) --budget $(BUDGET) --workers $(WORKERS) --seed $(SEED) $(ARGS)
+		--method $(METHOD) $(if $(BUDGET),--budget $(BUDGET)) --workers $(WORKERS) --seed $(SEED) \
+		$(ARGS)
 
 # A robot description measured in simulation before a search (ROBOT: a name or a .yaml path);
 # exits 1 when a check fails. Writes runs/robot-check/<robot>/robot_check.png and .json

@@ -57,6 +57,9 @@ grasp:
   min_opening: 0.0                          # the jaws meet (measured)
 episode_sim_steps: 2000                     # (kuka)
 hold_control_steps: 50                      # 2.1 s: the jaw closes 1.7 rad at 1 rad/s
+# make dataset's evaluations when --budget is not given, sized for about 30 min on 2 cores: at
+# 5,000 a golf ball took 47 min (421 validated grasps; benchmarks/results/robots/).
+default_budget: 2500
 # The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
 # the object.
 workspace:

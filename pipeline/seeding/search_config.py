@@ -43,18 +43,22 @@ class GenerateConfig:
     init_from: InitFrom | None = field(default=None, compare=False)
 
 
-def generate_config(robot: str, object_spec: str, method: str, budget: int, seed: int,
+def generate_config(robot: str, object_spec: str, method: str, budget: int | None, seed: int,
                     batch_size: int = MethodParams.batch_size,
                     initial_population: int = MethodParams.initial_population,
                     success_sigma: float | None = None, fill: str = "elites",
                     init_from: str | None = None, **options) -> GenerateConfig:
-    """A validated config (``init_from``: a run directory or genome table, read here).
+    """A validated config (``init_from``: a run directory or genome table, read here; a
+    ``budget`` of None: the robot's ``default_budget``, else ``GenerateConfig.budget``).
 
     Raises:
         UserError: unknown method, a negative seed, or a budget, batch size, initial population
             or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
             unknown prior, an option the method has no use for, or an unusable --init-from.
     """
+    cfg = load_robot_config(robot)
+    if budget is None:
+        budget = cfg.default_budget or GenerateConfig.budget
     check_count("--budget", budget)
     check_seed(seed)
     if options.get("checkpoint_every", 1) <= 0:
@@ -65,7 +69,7 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int, seed
     params = MethodParams(batch_size=batch_size, initial_population=initial_population,
                           success_sigma=success_sigma, fill=fill)
     prior = options.get("prior", "uniform")
-    seeds = read_seeding_options(prior, init_from, load_robot_config(robot))
+    seeds = read_seeding_options(prior, init_from, cfg)
     # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
     key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)
     return GenerateConfig(robot, object_spec, key, budget, seed, params, init_from=seeds,

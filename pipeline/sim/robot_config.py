@@ -100,6 +100,9 @@ class RobotConfig:
     lerobot: LeRobotBlock | None = None  #: LeRobot's own dataset layout for this robot
     #: Camera placement overrides (``pipeline.sim.cameras.CameraPlacement`` field names)
     cameras: dict[str, float] = field(default_factory=dict)
+    #: Evaluations a search runs when --budget is not given; None: ``GenerateConfig.budget``.
+    #: Sized per robot because an evaluation's cost is the robot's (its model, its episode).
+    default_budget: int | None = None
     #: The robot YAML's folder: a relative ``model`` path may name a file beside it.
     folder: Path | None = None
     #: The YAML as read, recorded with exported datasets (``env_args``); the library reads the
@@ -204,7 +207,8 @@ def _optional_blocks(raw: dict) -> dict:
             "approach_axis": vec3(raw.get("approach_axis")),
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
             "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {}),
-            "cameras": {k: float(v) for k, v in (raw.get("cameras") or {}).items()}}
+            "cameras": {k: float(v) for k, v in (raw.get("cameras") or {}).items()},
+            "default_budget": None if "default_budget" not in raw else int(raw["default_budget"])}
 
 
 def _lerobot_block(block: dict | None) -> LeRobotBlock | None:

@@ -74,6 +74,7 @@ COMMON = {
     "energy_bounds": vector(2), "object_position": vector(2), "table_top_z": number()}
 OPTIONAL = {"approach_axis": VEC3, "grasp_centre": VEC3, "prior": _PRIOR, "grasp": _GRASP,
             "lerobot": _LEROBOT, "cameras": _CAMERAS,
+            "default_budget": number(integer=True, gt=0),
             "fast_protocol": table(text(), _SCALAR, min_length=0),
             "upper_arm_links": vector(item=LINK, min_length=0)}
 #: What each hand family adds (its fingers, contacts and model parts): the family's schema.

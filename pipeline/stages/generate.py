@@ -42,8 +42,10 @@ class Generate(Stage):
         group = parser.add_argument_group("generate")
         group.add_argument("--method", default=GenerateConfig.method,
                            help=f"QD method: {', '.join(sorted(METHODS))} (default %(default)s)")
-        group.add_argument("--budget", type=int, default=GenerateConfig.budget,
-                           help="number of evaluations (default %(default)s)")
+        group.add_argument("--budget", type=int, default=None,
+                           help="number of evaluations (default: the robot YAML's "
+                                f"default_budget, sized for about 30 min on 2 cores; "
+                                f"{GenerateConfig.budget} where it has none)")
         group.add_argument("--seed", type=int, default=GenerateConfig.seed,
                            help="random seed (default %(default)s)")
         group.add_argument("--batch-size", type=int, default=MethodParams.batch_size,

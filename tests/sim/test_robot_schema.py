@@ -101,6 +101,8 @@ CASES = [
     (_set("cameras", {"front_distanse": 0.3}),
      "cameras.front_distanse: unknown key (did you mean front_distance?)"),
     (_set("cameras", {"front_distance": -0.3}), "cameras.front_distance: must be > 0"),
+    (_set("default_budget", 0), "default_budget: must be > 0"),
+    (_set("default_budget", 1.5), "default_budget: must be an integer"),
 ]
 
 
@@ -215,3 +217,15 @@ def test_the_cameras_block_places_the_demonstration_cameras():
     so101 = placement(load_robot_config("so101").cameras)
     assert so101.front_distance == 0.35 and so101.wrist_ahead == 0.12
     assert so101.front_yaw == CameraPlacement().front_yaw  # what the block leaves out
+
+
+def test_a_search_without_budget_runs_the_robots_default_budget(tmp_path):
+    from pipeline.seeding.search_config import GenerateConfig, generate_config
+
+    def budget(robot, given=None):
+        return generate_config(robot, "mug", "me_scs", given, 0).budget
+
+    assert budget("so101") == 2500 and budget("franka_panda") == 1500
+    assert budget("kuka_wsg50") == GenerateConfig.budget == 5000  # no default_budget: the paper's
+    assert budget(_robot(tmp_path, _set("default_budget", 700))) == 700  # a user's robot
+    assert budget("so101", given=40) == 40  # --budget wins

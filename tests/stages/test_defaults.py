@@ -24,7 +24,7 @@ CONFIG_DEFAULTS = {
     "scale": IngestConfig.scale, "mass": IngestConfig.mass, "density": IngestConfig.density,
     "vhacd_resolution": IngestConfig.vhacd_resolution, "force_search": IngestConfig.force_search,
     "n_ed": DifficultyConfig.n_ed, "seed": GenerateConfig.seed,
-    "method": GenerateConfig.method, "budget": GenerateConfig.budget,
+    "method": GenerateConfig.method,
     "checkpoint_every": GenerateConfig.checkpoint_every, "extend": GenerateConfig.extend,
     "batch_size": MethodParams.batch_size, "initial_population": MethodParams.initial_population,
     "grasps": ReplayConfig.grasps, "image_size": RobustnessOptions.image_size,
@@ -33,9 +33,11 @@ CONFIG_DEFAULTS = {
     "executor": Execution.executor, "workers": Execution.workers,
     "scheduler": Execution.scheduler,
 }
-#: flags whose default is the protocol's (None: decided per protocol and robot) or a choice
+#: flags whose default is the protocol's or the robot's (None: decided per protocol and robot;
+#: --budget: the robot YAML's default_budget, test_search_config) or a choice
 #: that no config holds as such (a path, a camera list, the protocol's name)
 NOT_CONFIG = {"help", "robot", "object", "run_dir", "force", "protocol", "fidelity", "prior",
+              "budget",
               "closing", "ed_precision",
               "success_sigma", "fill", "robustness_trials", "init_from", "cameras",
               "pose_region", "dataset_dir"}

@@ -191,3 +191,20 @@ def test_an_arm_of_five_joints_approaches_in_the_plane_through_its_base():
         radial = (prior.midpoints[k] - np.asarray(so101.base_position)) * [1, 1, 0]
         normal = np.cross([0, 0, 1.0], radial / np.linalg.norm(radial))
         assert abs(approach @ normal) <= np.sin(PLANE_BAND) + 1e-9
+
+
+def test_the_family_prior_draws_the_families_asked_and_is_the_grasp_prior_otherwise(banana):
+    from pipeline.seeding.families import FAMILY_NAMES
+    from pipeline.seeding.family_prior import FamilyPrior
+
+    grasps = grasp_prior(banana, WSG50)
+    prior = FamilyPrior(grasps)
+    np.testing.assert_array_equal(prior(np.random.default_rng(2), 8),
+                                  grasps(np.random.default_rng(2), 8))
+    assert grasps.long_axis is not None  # a banana lies long
+    available = [FAMILY_NAMES[f] for f in np.flatnonzero(prior.available)]
+    assert "top" in available and "end" in available
+    for family in np.flatnonzero(prior.available):
+        asked = np.full(6, family)
+        drawn = prior.families(prior(np.random.default_rng(3), 6, asked))
+        assert np.mean(drawn == family) >= 0.8, (FAMILY_NAMES[family], drawn)

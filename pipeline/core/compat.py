@@ -20,9 +20,9 @@ def evaluation_settings(settings: dict) -> dict:
 
 #: Generate settings added after runs were made, with the value every older run had: the
 #: paper's uniform genomes, no seeding run, the paper's σ for every child, mutants of random
-#: elites to fill ME-scs batches.
+#: elites to fill ME-scs batches, fresh genomes in the prior's own approach shares.
 GENERATE_DEFAULTS = {"prior": "uniform", "init_from": None}
-GENERATE_PARAM_DEFAULTS = {"success_sigma": None, "fill": "elites"}
+GENERATE_PARAM_DEFAULTS = {"success_sigma": None, "fill": "elites", "approach_shares": "prior"}
 
 
 def generate_settings(settings: dict) -> dict:

@@ -18,15 +18,15 @@ from pipeline.util.errors import UserError
 PROTOCOLS = {
     "paper": {"fidelity": "full", "robustness_trials": 10, "prior": "uniform",
               "success_sigma": None, "fill": "elites", "closing": "touch",
-              "ed_precision": None},
+              "ed_precision": None, "approach_shares": "prior"},
     "fast": {"fidelity": "outcome", "robustness_trials": 3, "prior": "grasp",
              "success_sigma": 0.1, "fill": "fresh", "closing": "waypoint",
-             "ed_precision": 0.03},
+             "ed_precision": 0.03, "approach_shares": "prior"},
 }
 #: The fast protocol for a robot whose YAML describes no parallel gripper (no ``grasp:``
 #: block, e.g. kuka_allegro): the object prior and the palmar reflex alone, as measured on
 #: both Kukas before the grasp prior existed.
-UNDESCRIBED_GRIPPER = {"prior": "object", "closing": "touch"}
+UNDESCRIBED_GRIPPER = {"prior": "object", "closing": "touch", "approach_shares": "prior"}
 DEFAULT_PROTOCOL = "fast"
 MAX_COUNT = 10_000_000  #: evaluations a budget or --n-ed may ask for (the paper's largest: 400k)
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 from ribs.emitters import EmitterBase
 
+from pipeline.qd.bandit import FamilyBandit
 from pipeline.qd.novelty import K_NEIGHBOURS, novelty_among
-from pipeline.qd.state import array, restore_rng, rng_state
+from pipeline.qd.state import StateError, array, restore_rng, rng_state
 from pipeline.qd.variation import Seeding, mutate, parent_sigmas
 
 #: uniform: ME-rand · success: ME-scs · fitness: ME-fit · novelty: ME-nov ·
@@ -26,6 +27,9 @@ SUCCESS_FIRST = ("success", "novelty_success", "novelty_fitness")
 #: What fills a success-first batch while there are fewer than λ successes: mutants of uniformly
 #: drawn elites (the paper), or fresh genomes from the seeding (e.g. the object prior).
 FILLS = ("elites", "fresh")
+#: Which approach family each fresh genome comes from: as the prior draws them, or following
+#: which families succeed in this run (``pipeline.qd.bandit``; a prior with families, fill fresh).
+APPROACH_SHARES = ("prior", "bandit")
 
 
 class ParentSelectionEmitter(EmitterBase):
@@ -50,18 +54,24 @@ class ParentSelectionEmitter(EmitterBase):
         seeding: where fresh genomes come from (default: uniform, the paper).
         success_sigma: σ for children of successful parents; None: ``sigma`` (the paper).
         fill: ``"elites"`` or ``"fresh"``, see ``FILLS`` (success-first rules only).
+        approach_shares: ``"prior"`` or ``"bandit"``, see ``APPROACH_SHARES``.
     """
 
     def __init__(self, archive, *, selection: str, sigma: float = 0.5,
                  gene_probability: float = 0.3, batch_size: int = 100,
                  initial_population: int = 100, seed: int | None = None,
                  seeding: Seeding = Seeding(), success_sigma: float | None = None,
-                 fill: str = "elites") -> None:
+                 fill: str = "elites", approach_shares: str = "prior") -> None:
         if selection not in SELECTIONS:
             raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
         if fill not in FILLS or (fill == "fresh" and selection not in SUCCESS_FIRST):
             raise ValueError(f"fill must be one of {FILLS} ('fresh' only with {SUCCESS_FIRST}), "
                              f"got {fill!r} for {selection!r}")
+        if approach_shares not in APPROACH_SHARES or approach_shares == "bandit" and not (
+                seeding.has_families and fill == "fresh"):
+            raise ValueError(f"approach_shares must be one of {APPROACH_SHARES} ('bandit' only "
+                             f"with a seeding of families and fill 'fresh'), got "
+                             f"{approach_shares!r}")
         super().__init__(archive, solution_dim=archive.solution_dim,
                          bounds=[(-1.0, 1.0)] * archive.solution_dim,
                          lower_bounds=None, upper_bounds=None)
@@ -74,6 +84,9 @@ class ParentSelectionEmitter(EmitterBase):
         self.rng = np.random.default_rng(seed)
         self.asked = 0
         self.last_parents: np.ndarray | None = None  #: archive indices of the last parents
+        self.bandit = (FamilyBandit(seeding.sampler.available) if approach_shares == "bandit"
+                       else None)
+        self.last_fresh = 0  #: genomes the seeding drew at the end of the last batch
 
     def select_parents(self) -> np.ndarray:
         """Archive rows (positions in ``archive.data()``) of the next λ parents."""
@@ -113,9 +126,11 @@ class ParentSelectionEmitter(EmitterBase):
             n = self.initial_population if first else self.batch_size
             self.asked += n
             self.last_parents = None
-            if first:
+            if first:  # drawn in the prior's own shares: nothing is known of the families yet
+                given = 0 if self.seeding.initial is None else min(len(self.seeding.initial), n)
+                self.last_fresh = n - given
                 return self.seeding.initial_population(self.rng, n, self.solution_dim)
-            return self.seeding.draw(self.rng, n, self.solution_dim)
+            return self._fresh(n)
         successes = np.flatnonzero(self.archive.data("success"))
         if self.fill == "fresh" and len(successes) < self.batch_size:
             rows = successes  # mutants of every success, then fresh genomes
@@ -126,16 +141,33 @@ class ParentSelectionEmitter(EmitterBase):
         children = mutate(data["solution"][rows], self.rng,
                           parent_sigmas(data["success"][rows], self.sigma, self.success_sigma),
                           self.gene_probability)
+        self.last_fresh = 0
         if len(rows) < self.batch_size:
-            children = np.concatenate([children, self.seeding.draw(
-                self.rng, self.batch_size - len(rows), self.solution_dim)])
+            children = np.concatenate([children, self._fresh(self.batch_size - len(rows))])
         self.asked += len(children)
         return children
 
+    def _fresh(self, n: int) -> np.ndarray:
+        """``n`` genomes of the seeding, of the families the bandit chooses (if any)."""
+        families = None if self.bandit is None else self.bandit.choose(self.rng, n)
+        self.last_fresh = n
+        return self.seeding.draw(self.rng, n, self.solution_dim, families)
+
+    def learn(self, genomes: np.ndarray, success: np.ndarray) -> None:
+        """Tell the bandit (if any) how the last batch's fresh genomes did: the whole batch as
+        asked, ``success`` per genome."""
+        if self.bandit is not None and self.last_fresh:
+            fresh = slice(len(genomes) - self.last_fresh, None)
+            self.bandit.update(self.seeding.sampler.families(genomes[fresh]), success[fresh])
+        self.last_fresh = 0
+
     def state_dict(self) -> dict:
         """The emitter's generator, counter and last parents, as plain data."""
-        return {"rng": rng_state(self.rng), "asked": self.asked,
-                "last_parents": self.last_parents}
+        state = {"rng": rng_state(self.rng), "asked": self.asked,
+                 "last_parents": self.last_parents}
+        if self.bandit is not None:  # a search without one writes what it always wrote
+            state["bandit"] = {**self.bandit.state_dict(), "last_fresh": self.last_fresh}
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         """Continue from ``state_dict()``'s data.
@@ -148,6 +180,11 @@ class ParentSelectionEmitter(EmitterBase):
         parents = state["last_parents"]
         self.last_parents = None if parents is None else array(parents, shape=(-1,),
                                                                name="last_parents")
+        if self.bandit is not None:
+            if not isinstance(state.get("bandit"), dict):
+                raise StateError("emitter state: no bandit counts")
+            self.bandit.load_state_dict(state["bandit"])
+            self.last_fresh = int(state["bandit"]["last_fresh"])
 
 
 def pareto_order(a: np.ndarray, b: np.ndarray, needed: int) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 from pipeline.qd.archives import archive_objective, grid_archive
 from pipeline.qd.base import Method
 from pipeline.qd.cma import LEARNING_RATES, CmaSearch
-from pipeline.qd.emitters import FILLS, SUCCESS_FIRST, ParentSelectionEmitter
+from pipeline.qd.emitters import APPROACH_SHARES, FILLS, SUCCESS_FIRST, ParentSelectionEmitter
 from pipeline.qd.population import PopulationSearch
 from pipeline.qd.results import Batch
 from pipeline.qd.ribs_state import archive_state, load_archive_state
@@ -31,7 +31,8 @@ class MethodParams:
 
     Beyond the paper (defaults keep it): ``success_sigma``, σ for children of successful
     parents (None: ``sigma``); ``fill``, what fills a success-first batch while there are fewer
-    than λ successes (``pipeline.qd.emitters.FILLS``).
+    than λ successes (``pipeline.qd.emitters.FILLS``); ``approach_shares``, which approach
+    family fresh genomes come from (``pipeline.qd.emitters.APPROACH_SHARES``).
     """
 
     batch_size: int = 100
@@ -40,6 +41,7 @@ class MethodParams:
     gene_probability: float = 0.3
     success_sigma: float | None = None
     fill: str = "elites"
+    approach_shares: str = "prior"
 
 
 class MapElites(Method):
@@ -53,12 +55,14 @@ class MapElites(Method):
             self.archive, selection=selection, sigma=params.sigma,
             gene_probability=params.gene_probability, batch_size=params.batch_size,
             initial_population=params.initial_population, seed=seed + 1, seeding=seeding,
-            success_sigma=params.success_sigma, fill=params.fill)
+            success_sigma=params.success_sigma, fill=params.fill,
+            approach_shares=params.approach_shares)
 
     def _ask(self) -> np.ndarray:
         return self.emitter.ask()
 
     def _tell(self, batch: Batch) -> None:
+        self.emitter.learn(batch.genomes, batch.success)
         mask = batch.eligible  # non-eligible evaluations never occupy a cell
         if mask.any():
             objective = archive_objective(batch.success[mask], batch.fitness[mask])
@@ -165,4 +169,10 @@ def check_options(name: str, params: MethodParams, seeded: bool = False) -> str:
         raise UserError(f"--fill must be one of {', '.join(FILLS)}, got {params.fill!r}")
     if params.fill != "elites" and key not in FILLED:
         raise UserError(f"--fill {params.fill} applies to {', '.join(FILLED)}, not {key}")
+    if params.approach_shares not in APPROACH_SHARES:
+        raise UserError(f"--approach-shares must be one of {', '.join(APPROACH_SHARES)}, got "
+                        f"{params.approach_shares!r}")
+    if params.approach_shares == "bandit" and params.fill != "fresh":
+        raise UserError("--approach-shares bandit adapts the fresh genomes of --fill fresh "
+                        f"({', '.join(FILLED)})")
     return key

@@ -71,15 +71,23 @@ class Seeding:
         """Whether this is the paper's: uniform genomes only."""
         return self.sampler is None and self.initial is None
 
-    def draw(self, rng: np.random.Generator, n: int, size: int) -> np.ndarray:
-        """``n`` fresh genomes.
+    @property
+    def has_families(self) -> bool:
+        """Whether the sampler draws approach families on request (``family_prior``):
+        ``sampler(rng, n, families)``, ``sampler.families(genomes)``, ``sampler.available``."""
+        return hasattr(self.sampler, "families")
+
+    def draw(self, rng: np.random.Generator, n: int, size: int,
+             families: np.ndarray | None = None) -> np.ndarray:
+        """``n`` fresh genomes (genome i of family ``families[i]`` where given).
 
         Raises:
             ValueError: the sampler returned another shape.
         """
         if self.sampler is None:
             return uniform_genomes(rng, n, size)
-        genomes = np.asarray(self.sampler(rng, n), dtype=float)
+        genomes = np.asarray(self.sampler(rng, n) if families is None else
+                             self.sampler(rng, n, families), dtype=float)
         if genomes.shape != (n, size):
             raise ValueError(f"genome sampler returned shape {genomes.shape}, not {(n, size)}")
         return np.clip(genomes, -1.0, 1.0)

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pipeline.seeding.families import long_axis
 from pipeline.seeding.gripper import GripperGeometry, gripper_geometry
 from pipeline.seeding.surface import first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
@@ -132,12 +133,15 @@ class GraspPrior:
         axes: (m, 3) their unit closing axes.
         widths: (m,) their widths (where the pinch goes for a fixed jaw).
         params: which approaches are kept, the layout and the noise.
+        long_axis: the object's long horizontal axis (``pipeline.seeding.families``), or None.
     """
 
     def __init__(self, cfg: RobotConfig, gripper: GripperGeometry, midpoints: np.ndarray,
                  axes: np.ndarray, widths: np.ndarray,
-                 params: PinchParams = PinchParams()) -> None:
+                 params: PinchParams = PinchParams(), long_axis: np.ndarray | None = None
+                 ) -> None:
         self.cfg, self.gripper, self.params = cfg, gripper, params
+        self.long_axis = long_axis
         self.midpoints, self.axes = np.asarray(midpoints, float), np.asarray(axes, float)
         self.widths = np.asarray(widths, float)
         self._pinch_points = gripper.pinch_points(self.widths)
@@ -246,6 +250,12 @@ class GraspPrior:
     def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` genomes in [-1, 1], drawn with ``rng``."""
         positions, quaternions, _ = self.waypoints(rng, n)
+        return self.genomes(rng, positions, quaternions)
+
+    def genomes(self, rng: np.random.Generator, positions: np.ndarray,
+                quaternions: np.ndarray) -> np.ndarray:
+        """Genomes of laid-out ``waypoints``, with the prior's noise drawn with ``rng``."""
+        n = len(positions)
         primitive = rng.uniform(-1.0, 1.0, size=n)  # ignored by encode for a parallel gripper
         genomes = encode(positions, quaternions, self.cfg, primitive)
         genomes = genomes + rng.normal(0.0, self.params.noise, size=genomes.shape)
@@ -268,11 +278,13 @@ def grasp_prior(manifest: dict, cfg: RobotConfig,
         raise UserError(f"{manifest.get('name', 'the object')}: no antipodal pair of its surface "
                         f"fits {cfg.name}'s opening ({gripper.max_opening * 100:.1f} cm); use "
                         f"--prior object or uniform")
-    prior = GraspPrior(cfg, gripper, midpoints, axes, pair_widths, params)
+    axis = long_axis(points)
+    prior = GraspPrior(cfg, gripper, midpoints, axes, pair_widths, params, axis)
     kept = prior.laid_out()
     if kept.all() or not kept.any():  # none: the draws say so (first_fitting's refusal)
         return prior
-    return GraspPrior(cfg, gripper, midpoints[kept], axes[kept], pair_widths[kept], params)
+    return GraspPrior(cfg, gripper, midpoints[kept], axes[kept], pair_widths[kept], params,
+                      axis)
 
 
 def grasp_prior_settings(params: PinchParams = PinchParams()) -> dict:

@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 from pipeline.qd.variation import Seeding
 from pipeline.seeding.antipodal import grasp_prior, grasp_prior_settings
+from pipeline.seeding.family_prior import FamilyPrior
 from pipeline.seeding.genome_tables import InitFrom, read_init_from
 from pipeline.seeding.priors import (
     PRIORS,
@@ -56,7 +57,8 @@ def make_seeding(prior: str, init_from: InitFrom | None, cfg: RobotConfig, manif
     Raises:
         UserError: the object prior cannot be built for this robot and object.
     """
-    sampler = {"object": object_prior, "grasp": grasp_prior}.get(prior)
+    sampler = {"object": object_prior,
+               "grasp": lambda m, c: FamilyPrior(grasp_prior(m, c))}.get(prior)
     sampler = None if sampler is None else sampler(manifest, cfg)
     initial = None
     if init_from is not None:

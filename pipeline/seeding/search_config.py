@@ -47,14 +47,16 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int | Non
                     batch_size: int = MethodParams.batch_size,
                     initial_population: int = MethodParams.initial_population,
                     success_sigma: float | None = None, fill: str = "elites",
-                    init_from: str | None = None, **options) -> GenerateConfig:
+                    init_from: str | None = None, approach_shares: str = "prior",
+                    **options) -> GenerateConfig:
     """A validated config (``init_from``: a run directory or genome table, read here; a
     ``budget`` of None: the robot's ``default_budget``, else ``GenerateConfig.budget``).
 
     Raises:
         UserError: unknown method, a negative seed, or a budget, batch size, initial population
             or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
-            unknown prior, an option the method has no use for, or an unusable --init-from.
+            unknown prior, an option the method has no use for (a bandit without the grasp
+            prior), or an unusable --init-from.
     """
     cfg = load_robot_config(robot)
     if budget is None:
@@ -67,8 +69,12 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int | Non
         if value <= 0:
             raise UserError(f"--{flag} must be positive, got {value}")
     params = MethodParams(batch_size=batch_size, initial_population=initial_population,
-                          success_sigma=success_sigma, fill=fill)
+                          success_sigma=success_sigma, fill=fill,
+                          approach_shares=approach_shares)
     prior = options.get("prior", "uniform")
+    if approach_shares == "bandit" and prior != "grasp":
+        raise UserError(f"--approach-shares bandit draws the grasp prior's approach families: "
+                        f"it needs --prior grasp, not {prior}")
     seeds = read_seeding_options(prior, init_from, cfg)
     # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
     key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)

@@ -68,7 +68,7 @@ def protocol_fidelity(args: argparse.Namespace) -> Fidelity:
 
 def add_search_arguments(group) -> None:
     """generate's options beyond the paper (their defaults are the paper's protocol)."""
-    from pipeline.qd.emitters import FILLS
+    from pipeline.qd.emitters import APPROACH_SHARES, FILLS
     from pipeline.seeding.priors import PRIORS
 
     group.add_argument("--prior", choices=PRIORS, default=None,
@@ -87,6 +87,11 @@ def add_search_arguments(group) -> None:
                        help="ME-scs while it has fewer than λ successes: mutants of random "
                             "elites (the paper) or fresh genomes (default: the protocol's, "
                             "fresh for fast)")
+    group.add_argument("--approach-shares", choices=APPROACH_SHARES, default=None,
+                       help="which approach family (top, oblique, side, along the long axis) "
+                            "fresh genomes come from: in the grasp prior's own shares, or "
+                            "following which families succeed in this run (a bandit; needs "
+                            "--prior grasp and --fill fresh); default: the protocol's, prior")
 
 
 def search_options(args: argparse.Namespace) -> dict:
@@ -99,11 +104,15 @@ def search_options(args: argparse.Namespace) -> dict:
     except UserError:
         key = None  # generate_config reports the unknown method
     options = {}
-    for name, applies in (("prior", SEEDABLE), ("success_sigma", SEEDABLE), ("fill", FILLED)):
+    for name, applies in (("prior", SEEDABLE), ("success_sigma", SEEDABLE), ("fill", FILLED),
+                          ("approach_shares", FILLED)):
         given = getattr(args, name)
         paper = PROTOCOLS["paper"][name]
         options[name] = given if given is not None else (
             protocol_option(args, name) if key in applies else paper)
+    if args.approach_shares is None and (options["prior"], options["fill"]) != ("grasp",
+                                                                                 "fresh"):
+        options["approach_shares"] = "prior"  # a protocol's bandit needs both: no refusal
     return options
 
 

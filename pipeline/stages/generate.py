@@ -69,6 +69,7 @@ class Generate(Stage):
         return generate_config(args.robot, args.object, args.method, args.budget, args.seed,
                                args.batch_size, args.initial_population,
                                search["success_sigma"], search["fill"], args.init_from,
+                               approach_shares=search["approach_shares"],
                                prior=search["prior"],
                                checkpoint_every=args.checkpoint_every, extend=args.extend,
                                execution=execution(args), fidelity=protocol_fidelity(args),

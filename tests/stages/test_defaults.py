@@ -39,7 +39,8 @@ CONFIG_DEFAULTS = {
 NOT_CONFIG = {"help", "robot", "object", "run_dir", "force", "protocol", "fidelity", "prior",
               "budget",
               "closing", "ed_precision",
-              "success_sigma", "fill", "robustness_trials", "init_from", "cameras",
+              "success_sigma", "fill", "approach_shares", "robustness_trials", "init_from",
+              "cameras",
               "pose_region", "dataset_dir"}
 STAGE_COMMANDS = ("ingest", "difficulty", "generate", "replay", "export", "dataset")
 

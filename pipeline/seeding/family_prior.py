@@ -1,0 +1,75 @@
+"""The grasp prior drawing the approach family it is asked for (``pipeline.seeding.families``).
+
+A search that adapts its prior (``--approach-shares bandit``, ``pipeline.qd.bandit``) asks for
+each fresh genome's family; this draws pinches of the grasp prior by rejection until each
+family's count is met. Asked for no family, it is the grasp prior itself, draw for draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.seeding.antipodal import FEASIBILITY_ANGLES, GraspPrior
+from pipeline.seeding.families import FAMILY_NAMES, approach_families, classify
+from pipeline.seeding.surface import first_fitting
+from pipeline.util.errors import UserError
+
+#: rounds of candidates per family before the rest of its count comes from any family (the arm
+#: may reach too few of a family's pinches); each round lays out 2n + 8 candidates
+FAMILY_ROUNDS = 20
+
+
+class FamilyPrior:
+    """``prior(rng, n, families=None)``: ``n`` genomes of ``GraspPrior`` ``grasps``, genome i of
+    approach family ``families[i]`` where given.
+
+    Attributes:
+        family_names: the families, in the order their indices count.
+        available: (len(family_names),) which families some pinch of the object is laid out
+            in (the table and box checks of ``GraspPrior.laid_out``, not the arm's reach).
+    """
+
+    family_names = FAMILY_NAMES
+
+    def __init__(self, grasps: GraspPrior) -> None:
+        self.grasps = grasps
+        m = len(grasps.midpoints)
+        k = np.repeat(np.arange(m), 2 * FEASIBILITY_ANGLES)
+        sign = np.tile(np.repeat([-1.0, 1.0], FEASIBILITY_ANGLES), m)
+        phi = np.tile(np.linspace(0.0, 2.0 * np.pi, FEASIBILITY_ANGLES, endpoint=False), 2 * m)
+        _, rot, fits = grasps.layout_at(k, sign, phi, np.zeros(len(k)))
+        laid = classify(rot.apply(grasps.gripper.approach), grasps.long_axis)[fits]
+        self.available = np.bincount(laid, minlength=len(FAMILY_NAMES)) > 0
+
+    def families(self, genomes: np.ndarray) -> np.ndarray:
+        """(n,) family index of each genome (drawn or not)."""
+        return approach_families(genomes, self.grasps.cfg, self.grasps.long_axis)
+
+    def __call__(self, rng: np.random.Generator, n: int,
+                 families: np.ndarray | None = None) -> np.ndarray:
+        if families is None:
+            return self.grasps(rng, n)
+        families = np.asarray(families, int)
+        positions, quaternions = np.empty((n, 3, 3)), np.empty((n, 3, 4))
+        for family in np.unique(families):
+            rows = np.flatnonzero(families == family)
+            positions[rows], quaternions[rows] = self._waypoints_of(rng, len(rows), family)
+        return self.grasps.genomes(rng, positions, quaternions)
+
+    def _waypoints_of(self, rng: np.random.Generator, n: int,
+                      family: int) -> tuple[np.ndarray, np.ndarray]:
+        g = self.grasps
+
+        def draw() -> tuple:
+            k = rng.integers(0, len(g.midpoints), size=2 * n + 8)
+            links, rot, fits = g.layout(rng, k)
+            fits &= classify(rot.apply(g.gripper.approach), g.long_axis) == family
+            if g.params.reach:
+                fits &= g.reached(links, rot, fits)
+            return links, rot, fits, k
+
+        try:
+            positions, quaternions, _ = first_fitting(n, FAMILY_ROUNDS, draw, "")
+        except UserError:  # too few of this family's pinches are reached: any family's
+            positions, quaternions, _ = g.waypoints(rng, n)
+        return positions, quaternions

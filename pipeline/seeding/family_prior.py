@@ -11,12 +11,14 @@ import numpy as np
 
 from pipeline.seeding.antipodal import FEASIBILITY_ANGLES, GraspPrior
 from pipeline.seeding.families import FAMILY_NAMES, approach_families, classify
-from pipeline.seeding.surface import first_fitting
-from pipeline.util.errors import UserError
 
-#: rounds of candidates per family before the rest of its count comes from any family (the arm
-#: may reach too few of a family's pinches); each round lays out 2n + 8 candidates
+#: rounds of ``FAMILY_CANDIDATES`` laid-out candidates per family before the rest of its count
+#: comes from any family (the arm may reach too few of a family's pinches). Laying out is
+#: cheap, the reach check is not: only as many of the family's fitting candidates as are
+#: still needed are checked. A rare family (the banana's oblique pinches: 2 % of layouts fit,
+#: half of those reached) still gets its count.
 FAMILY_ROUNDS = 20
+FAMILY_CANDIDATES = 500
 
 
 class FamilyPrior:
@@ -58,18 +60,25 @@ class FamilyPrior:
 
     def _waypoints_of(self, rng: np.random.Generator, n: int,
                       family: int) -> tuple[np.ndarray, np.ndarray]:
+        """(IK-link positions (n, 3, 3), quaternions (n, 3, 4)) of ``n`` pinches of ``family``;
+        those the rounds do not find, of any family."""
         g = self.grasps
-
-        def draw() -> tuple:
-            k = rng.integers(0, len(g.midpoints), size=2 * n + 8)
+        positions, quaternions = [], []
+        found = 0
+        for _ in range(FAMILY_ROUNDS):
+            k = rng.integers(0, len(g.midpoints), size=FAMILY_CANDIDATES)
             links, rot, fits = g.layout(rng, k)
             fits &= classify(rot.apply(g.gripper.approach), g.long_axis) == family
+            fits[np.flatnonzero(fits)[n - found:]] = False  # reach-check no more than needed
             if g.params.reach:
                 fits &= g.reached(links, rot, fits)
-            return links, rot, fits, k
-
-        try:
-            positions, quaternions, _ = first_fitting(n, FAMILY_ROUNDS, draw, "")
-        except UserError:  # too few of this family's pinches are reached: any family's
-            positions, quaternions, _ = g.waypoints(rng, n)
-        return positions, quaternions
+            positions.append(links[fits])
+            quaternions.append(np.repeat(rot.as_quat()[fits, None, :], 3, axis=1))
+            found += int(fits.sum())
+            if found >= n:
+                break
+        if found < n:  # the arm reaches too few of this family's pinches: any family's
+            rest, rest_quaternions, _ = g.waypoints(rng, n - found)
+            positions.append(rest)
+            quaternions.append(rest_quaternions)
+        return np.concatenate(positions)[:n], np.concatenate(quaternions)[:n]

@@ -49,9 +49,9 @@ grasp:
   max_payload: 3.0                          # kg (datasheet payload)
 episode_sim_steps: 2000                     # (kuka)
 hold_control_steps: 25                      # (kuka)
-# make dataset's evaluations when --budget is not given, sized for about 30 min on 2 cores: at
-# 1,500 the mug took 24.5 min (471 validated grasps) and the drill 19.5 min (323;
-# benchmarks/results/robots/); 5,000 takes about an hour.
+# make dataset's evaluations when --budget is not given, sized for about 30 min on 2 cores: the
+# mug, 418 validated grasps in 120 cells, 28.7 min; the drill, 320 in 83 cells, 16.9 min
+# (benchmarks/results/robots/); 5,000 takes about an hour.
 default_budget: 1500
 # The waypoint box, world frame, for the TCP (the finger tips, unlike the Kukas' flange): from
 # 1 cm above the table top to 45 cm above it, around the object.

@@ -4,9 +4,9 @@
 # STS3215 datasheet's, (kuka) kept from the paper's kuka_wsg50 so that search behaves as there,
 # (measured) measured in pybullet with the model (each note says how).
 # Objects: small ones, as SO-101 owners grasp (the open jaw spans 6 cm at the pinch point). A
-# golf ball (4.3 cm) at budget 1,500: 93 validated grasps in 50 cells, robustness 0.27, 205 per
-# CPU-hour (benchmarks/results/README.md, "Robots beyond the paper's"); a foam brick (5.3 cm)
-# is too wide.
+# golf ball (4.3 cm) at the default budget (2,500): 188 validated grasps in 66 cells, robustness
+# 0.29, 268 per CPU-hour (benchmarks/results/README.md, "Robots beyond the paper's"); a foam
+# brick (5.3 cm) is too wide.
 name: so101
 kind: parallel
 model: package://example-robot-data/robots/so_arm_description/urdf/so101.urdf
@@ -57,8 +57,9 @@ grasp:
   min_opening: 0.0                          # the jaws meet (measured)
 episode_sim_steps: 2000                     # (kuka)
 hold_control_steps: 50                      # 2.1 s: the jaw closes 1.7 rad at 1 rad/s
-# make dataset's evaluations when --budget is not given, sized for about 30 min on 2 cores: at
-# 5,000 a golf ball took 47 min (421 validated grasps; benchmarks/results/robots/).
+# make dataset's evaluations when --budget is not given, sized for about 30 min on 2 cores: a
+# golf ball, 188 validated grasps in 66 cells, 23.2 min (at 5,000: 421 in 47 min;
+# benchmarks/results/robots/).
 default_budget: 2500
 # The waypoint box, world frame, for the TCP: from 0.5 cm to 20 cm above the table top, around
 # the object.

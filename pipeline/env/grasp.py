@@ -21,6 +21,8 @@ Same as the exported datasets, by construction:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import gymnasium as gym
 import numpy as np
 
@@ -53,7 +55,9 @@ def _space(spec: dict) -> gym.spaces.Box:
 
 
 class GraspEnv(gym.Env):
-    """One robot and one object (a catalogue name or mesh, or an ingest ``manifest``).
+    """One robot and one object (a catalogue name or mesh, or an ingest ``manifest``), or
+    several (a list of either): ``reset(options={"object": name})`` picks one, a reset without
+    it draws one uniformly with the environment's generator; ``info["object"]`` names it.
 
     ``pose_region``: where ``reset`` places the object, uniformly (a ``PoseRegion`` or its
     text, ``"dx=-0.05:0.05,dy=…,dyaw=…"``); None keeps the resting pose. ``reset(options=
@@ -63,20 +67,33 @@ class GraspEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
-    def __init__(self, robot: str = "kuka_wsg50", object: str = "power_drill", *,  # noqa: A002
-                 manifest: dict | None = None, cameras: tuple[str, ...] | list[str] = (),
+    def __init__(self, robot: str = "kuka_wsg50",
+                 object: str | Sequence[str] = "power_drill", *,  # noqa: A002
+                 manifest: dict | Sequence[dict] | None = None,
+                 cameras: tuple[str, ...] | list[str] = (),
                  image_size: int = DEFAULT_SIZE, pose_region: PoseRegion | str | None = None,
                  primitive: int = 0, render_mode: str | None = None) -> None:
         from pipeline.objects.assets import asset_from_manifest, ingest_object
 
         cfg = load_robot_config(robot)
         if manifest is None:
-            manifest = ingest_object(object, robot=cfg, log=lambda *a: None)
+            names = [object] if isinstance(object, str) else list(object)
+            manifests = [ingest_object(name, robot=cfg, log=lambda *a: None) for name in names]
+        else:
+            manifests = [manifest] if isinstance(manifest, dict) else list(manifest)
+        if not manifests:
+            raise ValueError("GraspEnv needs at least one object")
+        #: object name → its manifest and its world (built at its first reset)
+        self.manifests = {m["name"]: m for m in manifests}
+        self._worlds: dict[str, World] = {}
+        manifest = manifests[0]
         self.cameras, self.image_size = check_cameras(tuple(cameras)), int(image_size)
         self.pose_region = (PoseRegion.parse(pose_region) if isinstance(pose_region, str)
                             else pose_region)
         self.render_mode, self.default_primitive = render_mode, int(primitive)
-        self.world = World(cfg, asset_from_manifest(manifest))
+        self.world = self._worlds.setdefault(manifest["name"],
+                                             World(cfg, asset_from_manifest(manifest)))
+        self._cfg = cfg
         robot_model, c = self.world.robot, self.world.client
         joints = [pb.getJointInfo(robot_model.body, j, physicsClientId=c)[1].decode()
                   for j in robot_model.movable_joints]
@@ -106,7 +123,7 @@ class GraspEnv(gym.Env):
         if pose is None and self.pose_region is not None:
             pose = self.pose_region.sample(self.np_random, 1)[0]
         self.pose, self.primitive = pose, int(options.get("primitive", self.default_primitive))
-        world = self.world
+        world = self._select(options.get("object"))
         world.reset(pose)  # None: the exact reset scene the demonstrations start from
         motors.command_hand(world, world.robot.open_targets)
         self._judge, self._step = EpisodeJudge(world), 0
@@ -140,9 +157,24 @@ class GraspEnv(gym.Env):
         row = {key: values[-1] for key, values in self.recorder.rows.items()}
         return observation(row, list(self.cameras))
 
+    def _select(self, name: str | None) -> World:
+        """The world of object ``name`` (None: drawn uniformly among several), made current."""
+        from pipeline.objects.assets import asset_from_manifest
+
+        names = list(self.manifests)
+        if name is None:
+            name = names[int(self.np_random.integers(len(names)))] if len(names) > 1 else names[0]
+        if name not in self.manifests:
+            raise ValueError(f"unknown object {name!r}; this environment has {', '.join(names)}")
+        if name not in self._worlds:
+            self._worlds[name] = World(self._cfg, asset_from_manifest(self.manifests[name]))
+        self.world, self.manifest = self._worlds[name], self.manifests[name]
+        self.task = f"grasp the {name.replace('_', ' ')} and lift it"
+        return self.world
+
     def _info(self) -> dict:
         pose = self.pose or Perturbation()
-        return {"is_success": False, "step": self._step,
+        return {"is_success": False, "step": self._step, "object": self.manifest["name"],
                 "pose": np.array([pose.dx, pose.dy, pose.dyaw]),
                 "invalid_reason": (self._judge.invalid_reason if self._judge else None) or ""}
 
@@ -156,4 +188,5 @@ class GraspEnv(gym.Env):
         return render(self.world, "front", self.image_size)
 
     def close(self) -> None:
-        self.world.close()
+        for world in self._worlds.values():
+            world.close()

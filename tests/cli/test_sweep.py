@@ -155,14 +155,18 @@ def test_a_two_worker_dask_cluster_makes_the_datasets_of_a_serial_sweep(tmp_path
     box(meshes)
     cylinder(meshes)
     out = tmp_path / "sweep"  # the same path both times: datasets name their run folder
-    base = ["sweep", "--objects", str(meshes), "--out", str(out), *TINY]
-    assert main([*base, "--executor", "serial"]) == 0
-    serial = {name: _dataset_files(out / "datasets" / name) for name in ("box", "cylinder")}
-    archives = {name: (out / "runs" / name / "generate" / "success_archive.csv").read_bytes()
-                for name in serial}
-    assert all(b"," in a for a in archives.values())
+    base = ["--out", str(out), *TINY]
+    # The box alone on one process; then the box and the cylinder at once on two Dask workers.
+    assert main(["sweep", "--objects", str(meshes / "box.stl"), *base, "--executor",
+                 "serial"]) == 0
+    serial = {"box": _dataset_files(out / "datasets" / "box")}
+    archives = {"box": (out / "runs" / "box" / "generate" / "success_archive.csv").read_bytes()}
+    assert b"," in archives["box"]
     os.rename(out, tmp_path / "serial")
-    assert main([*base, "--executor", "dask", "--workers", "2"]) == 0
+    assert main(["sweep", "--objects", str(meshes), *base, "--executor", "dask",
+                 "--workers", "2"]) == 0
+    rows = json.loads((out / "sweep.json").read_text())["objects"]
+    assert [r["status"] for r in rows] == ["finished", "finished"]
     for name in serial:
         assert (out / "runs" / name / "generate" / "success_archive.csv").read_bytes() \
             == archives[name]

@@ -19,7 +19,15 @@ pytestmark = pytest.mark.slow  # real physics
                                         ("franka_panda", "mug"), ("so101", "golf_ball")])
 def test_a_demonstrations_actions_replayed_through_the_env_reproduce_the_grasp(robot, obj):
     env = gym.make(ENV_ID, robot=robot, object=obj)
-    world = env.unwrapped.world
+    _assert_replays(env.unwrapped, robot, obj)
+    env.close()
+
+
+def _assert_replays(env, robot: str, obj: str, options: dict | None = None) -> None:
+    """The demo of ``obj``'s committed grasp, its actions stepped through ``env`` after a reset
+    with ``options``, gives the demo's states bit for bit and succeeds."""
+    obs, info = env.reset(options={**(options or {}), "primitive": 0})
+    world = env.world
     # The robots added as data grasp under the fast protocol's closing at waypoint 2: the
     # gripper command in the actions carries it, the env needs no rule of its own.
     waypoint = (robot, obj) in WAYPOINT_GRASPS
@@ -30,7 +38,8 @@ def test_a_demonstrations_actions_replayed_through_the_env_reproduce_the_grasp(r
     actions = np.column_stack([demo["arm_targets"], demo["gripper_closed"]])
     assert result.success and len(actions) == episode_steps(robot)
 
-    obs, info = env.reset(options={"primitive": result.primitive})
+    obs, info = env.reset(options={**(options or {}), "primitive": result.primitive})
+    assert info["object"] == obj
     rewards = []
     for t, action in enumerate(actions):
         obs, reward, terminated, truncated, info = env.step(action)
@@ -43,6 +52,20 @@ def test_a_demonstrations_actions_replayed_through_the_env_reproduce_the_grasp(r
         assert not terminated
     assert truncated and info["is_success"]
     assert rewards == demo["grasp_ok"].tolist()
+
+
+def test_one_env_of_several_objects_grasps_the_one_each_reset_picks():
+    env = gym.make(ENV_ID, robot="kuka_wsg50", object=["mug", "power_drill"]).unwrapped
+    _, info = env.reset(seed=0, options={"object": "mug"})
+    assert info["object"] == "mug" and env.task == "grasp the mug and lift it"
+    env.step(env.action_space.sample())  # an episode on the mug, then the drill's demo
+    _assert_replays(env, "kuka_wsg50", "power_drill", {"object": "power_drill"})
+    assert env.task == "grasp the power drill and lift it"
+    drawn = [env.reset(seed=seed)[1]["object"] for seed in range(8)]
+    assert set(drawn) == {"mug", "power_drill"}  # no option: drawn per reset
+    assert drawn == [env.reset(seed=seed)[1]["object"] for seed in range(8)]  # by the seed
+    with pytest.raises(ValueError, match="unknown object 'banana'; this environment has mug"):
+        env.reset(options={"object": "banana"})
     env.close()
 
 

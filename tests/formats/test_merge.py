@@ -233,36 +233,3 @@ def test_sweep_merge_merges_the_finished_objects_or_says_why_not(sources, tmp_pa
     (sweep / "sweep.json").write_text(json.dumps({"objects": [{**rows[0], "status": "failed"}]}))
     assert _merged(argparse.Namespace(out=sweep, merge=tmp_path / "none")) == 1
     assert "error: merge: --datasets" in capsys.readouterr().err
-
-
-def test_videos_in_lerobots_own_layout_merge_too(tmp_path, make_run_dir, run_replay):
-    """The SO-101's dataset (LeRobot's so_follower layout, a camera as video) and a copy of
-    it as a second object: lerobot re-encodes the cut-out valid episode and joins the videos."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    from tests.sim.grasps import WAYPOINT_GRASPS
-
-    genome = WAYPOINT_GRASPS[("so101", "golf_ball")]
-    run_dir = make_run_dir(tmp_path, [genome, genome], robot="so101", obj="golf_ball",
-                           closing="waypoint")
-    summary = run_replay(run_dir, robot="so101", obj="golf_ball", trials=0, cameras=("front",),
-                         image_size=32)
-    from pipeline.objects.assets import ingest_object
-    from pipeline.sim.robot_config import load_robot_config
-
-    manifest = ingest_object("golf_ball", robot=load_robot_config("so101"), log=lambda *a: None)
-    ball = tmp_path / "golf_ball"
-    out = write_formats(ball, Source(run_dir / "replay" / "grasps.h5", "so101", manifest,
-                                     valid_fraction=0.5), {})
-    info = {"robot": "so101", "object": "golf_ball", "demos": out["demos"],
-            "cameras": out["cameras"], "lerobot_layout": out["layout_info"]["lerobot_layout"],
-            "stages": {"replay": {"outputs": summary}}, "producer": compat.PRODUCER}
-    (ball / dataset_folder.INFO_NAME).write_text(json.dumps(info))
-    dataset_folder.seal(ball)
-    other = _edited(ball, tmp_path / "other_ball", object="other_ball")
-    merged = merge([ball, other], tmp_path / "all")
-    ds = LeRobotDataset(merged["lerobot_repo_id"], root=tmp_path / "all" / LEROBOT_NAME,
-                        video_backend="pyav")
-    assert ds.meta.total_episodes == 4 and ds.meta.video_keys == ["observation.images.front"]
-    assert ds[len(ds) - 1]["observation.images.front"].shape[-2:] == (32, 32)
-    assert "LeRobot's own `so_follower` layout" in (tmp_path / "all" / "README.md").read_text()

@@ -96,3 +96,35 @@ def test_pose_diverse_demos_retarget_the_grasp(robot, tmp_path, make_run_dir, ru
     out = run_replay(run_dir, robot=robot, obj=obj, trials=0, poses=options)
     assert out["reproduced"] == 1 and out["pose_transfer"]["attempts"] == 3
     assert out["posed_demos"] >= 1  # a 1 cm, 0.1 rad move of a robustness-1.0 grasp transfers
+
+
+def test_the_export_and_a_copy_as_another_object_merge_videos_too(exported, tmp_path):
+    """Merged with a copy of itself as a second object (``pipeline.formats.merge``): lerobot
+    re-encodes the cut-out valid episode and joins the SO-101's videos (its own layout)."""
+    import shutil
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from pipeline.core import compat
+    from pipeline.formats import dataset_folder
+    from pipeline.formats.merge import merge
+
+    robot, summary, data, out = exported
+    obj, _, cameras = ROBOTS[robot]
+    first = shutil.copytree(data, tmp_path / obj)
+    info = {"robot": robot, "object": obj, "demos": out["demos"], "cameras": out["cameras"],
+            "lerobot_layout": out.get("layout_info", {}).get("lerobot_layout"),
+            "stages": {"replay": {"outputs": summary}}, "producer": compat.PRODUCER}
+    for folder, name in ((first, obj), (tmp_path / "other", f"other_{obj}")):
+        if folder != first:
+            shutil.copytree(first, folder)
+        (folder / dataset_folder.INFO_NAME).write_text(json.dumps({**info, "object": name}))
+        dataset_folder.seal(folder)
+    merged = merge([first, tmp_path / "other"], tmp_path / "all")
+    ds = LeRobotDataset(merged["lerobot_repo_id"], root=tmp_path / "all" / LEROBOT_NAME,
+                        video_backend="pyav")
+    assert ds.meta.total_episodes == 4
+    assert ds.meta.video_keys == [f"observation.images.{c}" for c in cameras]
+    if cameras:
+        assert ds[len(ds) - 1]["observation.images.front"].shape[-2:] == (32, 32)
+        assert "LeRobot's own `so_follower` layout" in (tmp_path / "all" / "README.md").read_text()

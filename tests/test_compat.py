@@ -16,14 +16,16 @@ def test_old_generate_settings_read_with_the_defaults_they_searched_with():
     old = {"method": "CMA-MAE", "budget": 100, "params": {"batch_size": 10}}
     now = compat.generate_settings(old)
     assert now["method"] == "cma_mae" and now["prior"] == "uniform" and now["init_from"] is None
-    assert now["params"] == {"batch_size": 10, "success_sigma": None, "fill": "elites"}
+    assert now["params"] == {"batch_size": 10, "success_sigma": None, "fill": "elites",
+                             "approach_shares": "prior"}
     assert now["evaluation_version"] == 1
     assert compat.generate_settings({"method": "nope"})["method"] == "nope"  # left as it was
 
 
 def test_checkpoint_keys_drop_settings_that_hold_their_old_defaults():
     settings = {"budget": 5, "prior": "uniform", "init_from": None,
-                "params": {"batch_size": 4, "fill": "elites", "success_sigma": None}}
+                "params": {"batch_size": 4, "fill": "elites", "success_sigma": None,
+                           "approach_shares": "prior"}}
     assert compat.generate_checkpoint_key(settings) == {"budget": 5,
                                                         "params": {"batch_size": 4}}
     changed = {**settings, "prior": "object"}

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from pipeline.qd.bandit import EXPLORE, FamilyBandit
-from pipeline.qd.generation import load_checkpoint, new_state, run_generation
+from pipeline.qd.generation import new_state
 from pipeline.qd.methods import MethodParams, make_method
 from pipeline.qd.state import StateError
 from pipeline.qd.variation import Seeding
 from pipeline.util.errors import UserError
-from tests.qd.toy import CFG, ToyExecutor, assert_same_state, toy_batch
+from tests.qd.toy import CFG, resumed_and_reference, toy_batch
 
 FAMILIES = 4
 SUCCEEDING = 2  #: the toy sampler's family whose genomes land in the toy success corner
@@ -101,17 +101,7 @@ def test_a_search_with_the_bandit_resumes_bit_for_bit(tmp_path):
         return new_state("toy", make_method("me_scs", CFG, 7, BANDIT, Seeding(ToyFamilies())),
                          CFG, 7)
 
-    reference = run_generation(state(), ToyExecutor(), 300, tmp_path / "ref",
-                               checkpoint_every=10**6)
-    with pytest.raises(KeyboardInterrupt):
-        run_generation(state(), ToyExecutor(interrupt_on=6), 300, tmp_path,
-                       checkpoint_every=10**6)
-    resumed = load_checkpoint(tmp_path).restore(state())
-    assert 0 < resumed.evaluations < 300
-    resumed = run_generation(resumed, ToyExecutor(), 300, tmp_path, checkpoint_every=10**6)
-    assert resumed.rows == reference.rows and reference.tracker.successes > 0
-    assert_same_state(resumed.to_tree(), {**reference.to_tree(),
-                                          "wall_seconds": resumed.wall_seconds})
+    resumed_and_reference(state, tmp_path)
 
 
 def test_a_bandit_without_families_or_fresh_fill_is_refused():

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.qd.generation import load_checkpoint, new_state, run_generation
+from pipeline.qd.generation import new_state
 from pipeline.qd.methods import METHODS, SEEDABLE, MethodParams, make_method
 from pipeline.qd.variation import Seeding, mutate, parent_sigmas, uniform_genomes
 from pipeline.util.errors import UserError
-from tests.qd.toy import CFG, ToyExecutor, assert_same_state, restored, run
+from tests.qd.toy import CFG, restored, resumed_and_reference, run
 
 PARAMS = MethodParams(batch_size=20, initial_population=20)
 
@@ -114,16 +114,6 @@ def test_a_seeded_search_with_success_sigma_resumes_bit_for_bit(name, tmp_path):
     def state():
         return new_state("toy", make_method(name, CFG, 7, params, seeding), CFG, 7)
 
-    reference = run_generation(state(), ToyExecutor(), 300, tmp_path / "ref",
-                               checkpoint_every=10**6)
-    with pytest.raises(KeyboardInterrupt):
-        run_generation(state(), ToyExecutor(interrupt_on=6), 300, tmp_path,
-                       checkpoint_every=10**6)
-    resumed = load_checkpoint(tmp_path).restore(state())
-    assert 0 < resumed.evaluations < 300
-    resumed = run_generation(resumed, ToyExecutor(), 300, tmp_path, checkpoint_every=10**6)
-    assert resumed.rows == reference.rows and reference.tracker.successes > 0
-    assert_same_state(resumed.to_tree(), {**reference.to_tree(),
-                                          "wall_seconds": resumed.wall_seconds})
+    resumed, _ = resumed_and_reference(state, tmp_path)
     again = restored(resumed.method, make_method(name, CFG, 7, params, seeding))
     np.testing.assert_array_equal(again.ask(), resumed.method.ask())

@@ -95,3 +95,25 @@ class ToyExecutor:
                            touch_step=None, primitive=0, object_shift_at_touch=None,
                            object_tilt_at_touch=None)
                 for i in range(len(batch))]
+
+
+def resumed_and_reference(state, folder, budget: int = 300):
+    """(a search of ``state()`` interrupted after 6 batches and resumed from its checkpoint in
+    ``folder``, the same search run uninterrupted), after checking that they agree: rows, and
+    state bit for bit but the wall time."""
+    import pytest
+
+    from pipeline.qd.generation import load_checkpoint, run_generation
+
+    reference = run_generation(state(), ToyExecutor(), budget, folder / "ref",
+                               checkpoint_every=10**6)
+    with pytest.raises(KeyboardInterrupt):
+        run_generation(state(), ToyExecutor(interrupt_on=6), budget, folder,
+                       checkpoint_every=10**6)
+    resumed = load_checkpoint(folder).restore(state())
+    assert 0 < resumed.evaluations < budget
+    resumed = run_generation(resumed, ToyExecutor(), budget, folder, checkpoint_every=10**6)
+    assert resumed.rows == reference.rows and reference.tracker.successes > 0
+    assert_same_state(resumed.to_tree(), {**reference.to_tree(),
+                                          "wall_seconds": resumed.wall_seconds})
+    return resumed, reference

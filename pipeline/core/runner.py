@@ -102,6 +102,10 @@ def run_stage(stage: Stage, config: Any, context: StageContext) -> dict:
                             f"{stage.name} to replace it, or choose another --run-dir")
     folder.path.mkdir(parents=True, exist_ok=True)
     folder.manifest.unlink(missing_ok=True)  # outputs are about to change
+    # A kill -9 during an atomic write (pipeline.util.atomic) leaves its hidden temporary
+    # file; the run folder is locked, so no writer of ours still owns one.
+    for stale in folder.path.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
     started = time.time()
     outputs = stage.run(config, context)
     manifest = {"stage": stage.name, "config": settings, "config_hash": config_hash(settings),

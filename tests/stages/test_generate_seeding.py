@@ -81,7 +81,7 @@ def test_a_run_folder_from_before_the_options_reads_as_the_paper_defaults(tmp_pa
     manifest = json.loads(path.read_text())
     for key in ("prior", "init_from"):
         manifest["config"].pop(key)
-    for key in ("success_sigma", "fill"):
+    for key in ("success_sigma", "fill", "approach_shares"):
         manifest["config"]["params"].pop(key)
     path.write_text(json.dumps(manifest))  # as older code wrote it
     capsys.readouterr()

@@ -7,6 +7,8 @@ family's count is met. Asked for no family, it is the grasp prior itself, draw f
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from pipeline.seeding.antipodal import FEASIBILITY_ANGLES, GraspPrior
@@ -35,13 +37,18 @@ class FamilyPrior:
 
     def __init__(self, grasps: GraspPrior) -> None:
         self.grasps = grasps
+
+    @cached_property
+    def available(self) -> np.ndarray:
+        # Only a bandit asks: a search drawing in the prior's own shares never lays this out.
+        grasps = self.grasps
         m = len(grasps.midpoints)
         k = np.repeat(np.arange(m), 2 * FEASIBILITY_ANGLES)
         sign = np.tile(np.repeat([-1.0, 1.0], FEASIBILITY_ANGLES), m)
         phi = np.tile(np.linspace(0.0, 2.0 * np.pi, FEASIBILITY_ANGLES, endpoint=False), 2 * m)
         _, rot, fits = grasps.layout_at(k, sign, phi, np.zeros(len(k)))
         laid = classify(rot.apply(grasps.gripper.approach), grasps.long_axis)[fits]
-        self.available = np.bincount(laid, minlength=len(FAMILY_NAMES)) > 0
+        return np.bincount(laid, minlength=len(FAMILY_NAMES)) > 0
 
     def families(self, genomes: np.ndarray) -> np.ndarray:
         """(n,) family index of each genome (drawn or not)."""

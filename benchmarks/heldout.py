@@ -42,11 +42,12 @@ from pipeline.util.paths import REPO_ROOT
 from pipeline.util.provenance import code_version
 
 #: looked at while choosing the grasp prior and the waypoint closing (issue 31's diagnosis):
-#: flat fruit, flat tool, small box, tall bottle, the paper's drill
-TUNING = ("banana", "hammer", "rubiks_cube", "mustard_bottle", "power_drill")
+#: flat fruit, flat tool, small box, tall bottle, the paper's drill; and the foam brick, first
+#: held out, then used to choose the prior's hull-cover filter (1 cm, for its holes)
+TUNING = ("banana", "hammer", "rubiks_cube", "mustard_bottle", "power_drill", "foam_brick")
 #: never looked at before this benchmark: flat, long, round, small, boxy, with handles
 #: (in this order: the first few already span the classes)
-HELDOUT = ("knife", "tuna_fish_can", "apple", "foam_brick", "large_marker", "tomato_soup_can",
+HELDOUT = ("knife", "tuna_fish_can", "apple", "pudding_box", "large_marker", "tomato_soup_can",
            "sponge", "scissors", "medium_clamp", "lemon", "bleach_cleanser", "windex_bottle")
 OUT = REPO_ROOT / "benchmarks" / "results" / "heldout"
 WORK = REPO_ROOT / "runs" / "heldout"

@@ -49,6 +49,12 @@ class WorldTask:
     def run(self, world, items) -> list:
         raise NotImplementedError
 
+    def close(self) -> None:
+        """Drop the scene this process built (a next call builds it again)."""
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
 
 class EvaluateTask(WorldTask):
     """Genomes → :class:`EvalResult` (the search's evaluation), at the task's fidelity: its
@@ -92,6 +98,9 @@ class SerialExecutor(Executor):
 
     def map(self, items) -> list:
         return self._task(items)
+
+    def close(self) -> None:
+        self._task.close()
 
 
 def _worker_main(task: WorldTask, conn) -> None:

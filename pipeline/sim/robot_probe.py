@@ -40,7 +40,7 @@ class Bench:
         from pipeline.sim.scene import add_floor_and_table, configure_physics, connect
 
         self.robot_config = cfg
-        self.client = connect()
+        self.client = connect(self)
         configure_physics(self.client)
         self.plane, self.table = add_floor_and_table(self.client, cfg.table_top_z)
         self.robot = load_robot(cfg, self.client)
@@ -61,8 +61,9 @@ class Bench:
         return names
 
     def close(self) -> None:
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
+        from pipeline.sim.scene import disconnect
+
+        disconnect(self)
         self.client = -1
 
     def __enter__(self) -> Bench:

@@ -8,6 +8,7 @@ evaluation, with the object placed at the resting pose recorded at ingestion (no
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,9 +47,24 @@ def object_rest_position(cfg: RobotConfig, rest_height: float) -> np.ndarray:
     return np.array([x, y, cfg.table_top_z + rest_height])
 
 
-def connect() -> int:
-    """A headless pybullet client."""
-    return pb.connect(pb.DIRECT)
+def connect(owner: object) -> int:
+    """A headless pybullet client for ``owner``, disconnected by :func:`disconnect` or, at the
+    latest, once ``owner`` is garbage-collected: a dropped scene must not keep its memory (a
+    process that runs search after search would grow by a few hundred MB each)."""
+    client = pb.connect(pb.DIRECT)
+    owner._release_client = weakref.finalize(owner, _disconnect, client)
+    return client
+
+
+def disconnect(owner: object) -> None:
+    """Disconnect ``owner``'s client now; later calls, and the collection, do nothing (pybullet
+    reuses client numbers, so a late second disconnect would close somebody else's)."""
+    owner._release_client()
+
+
+def _disconnect(client: int) -> None:
+    if pb.isConnected(client):
+        pb.disconnect(client)
 
 
 def configure_physics(client: int, solver_iterations: int = FULL_SOLVER_ITERATIONS) -> None:
@@ -105,7 +121,7 @@ class World:
         self.asset = asset
         self.reset_mode = reset_mode
         self.fidelity = fidelity
-        self.client = connect()
+        self.client = connect(self)
         self._saved_state: int | None = None
         self._twin = None
         self.plane = self.table = self.object = -1
@@ -155,8 +171,7 @@ class World:
         if self._twin is not None:
             self._twin.close()
             self._twin = None
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
+        disconnect(self)
         self.client = -1
 
     def __enter__(self) -> World:

@@ -26,7 +26,7 @@ class KinematicArm:
         from pipeline.sim.scene import connect
 
         self.robot_config = robot_config
-        self.client = connect()
+        self.client = connect(self)
         self.robot = load_robot(robot_config, self.client)
 
     def set_arm(self, q: Sequence[float]) -> None:
@@ -51,8 +51,9 @@ class KinematicArm:
         return abs(turn) <= angle
 
     def close(self) -> None:
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
+        from pipeline.sim.scene import disconnect
+
+        disconnect(self)
         self.client = -1
 
 

@@ -55,11 +55,11 @@ def _six_joint_robot(tmp_path, drop: tuple[str, ...] = (), **changes) -> str:
 def test_upper_arm_links_and_the_ik_link_come_from_the_yaml(tmp_path):
     from pipeline.sim.bullet import pb
     from pipeline.sim.robots import load_robot
-    from pipeline.sim.scene import configure_physics, connect
+    from pipeline.sim.scene import configure_physics
 
     cfg = load_robot_config(_six_joint_robot(tmp_path, drop=("ik_link",),
                                              upper_arm_links=[-1, 0, 1]))
-    client = connect()
+    client = pb.connect(pb.DIRECT)
     configure_physics(client)
     robot = load_robot(cfg, client)
     pb.disconnect(client)

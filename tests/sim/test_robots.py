@@ -10,12 +10,12 @@ import pytest
 from pipeline.sim.bullet import pb
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.sim.robots import allegro_model_file, load_robot, wsg50_model_file
-from pipeline.sim.scene import configure_physics, connect
+from pipeline.sim.scene import configure_physics
 
 
 @pytest.fixture
 def client():
-    c = connect()
+    c = pb.connect(pb.DIRECT)
     configure_physics(c)
     yield c
     pb.disconnect(c)

@@ -40,8 +40,9 @@ def cost(run_dir: Path) -> dict:
         "difficulty": manifests["difficulty"]["outputs"].get(
             "n_ed", manifests["difficulty"]["config"]["n_ed"]),
         "generate": manifests["generate"]["outputs"]["summary"]["evaluations"],
-        # one reproduction rollout per elite, then the robustness trials of each reproduced one
-        "replay": elites + reproduced * trials,
+        # one reproduction rollout per elite (none where the search's own rollout was reused),
+        # then the robustness trials of each reproduced one
+        "replay": elites - replay["outputs"].get("reused", 0) + reproduced * trials,
     }
     total = sum(wall.values())
     return {"run_dir": str(run_dir), "robot": manifests["generate"]["config"]["robot"],

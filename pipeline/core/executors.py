@@ -32,9 +32,8 @@ class WorldTask:
         self.closing = closing  #: what closes the hand (``pipeline.sim.evaluation.CLOSINGS``)
         self._world = None
 
-    def __getstate__(self) -> dict:
-        return {"robot": self.robot, "manifest": self.manifest, "fidelity": self.fidelity,
-                "closing": self.closing, "_world": None}
+    def __getstate__(self) -> dict:  # every option travels; the scene is built where it runs
+        return {**self.__dict__, "_world": None}
 
     def __call__(self, items) -> list:
         if self._world is None:
@@ -49,8 +48,7 @@ class WorldTask:
     def run(self, world, items) -> list:
         raise NotImplementedError
 
-    def close(self) -> None:
-        """Drop the scene this process built (a next call builds it again)."""
+    def close(self) -> None:  # the scene this process built (a next call builds it again)
         if self._world is not None:
             self._world.close()
             self._world = None
@@ -60,13 +58,22 @@ class EvaluateTask(WorldTask):
     """Genomes → :class:`EvalResult` (the search's evaluation), at the task's fidelity: its
     solver iterations and its early-stop rules (``pipeline.sim.stopping``: ``exact`` gives every
     genome the result it would have without early stops; ``outcome`` is faster and judges
-    validity only up to the stop)."""
+    validity only up to the stop). With ``record_successes``, successes keep their trajectories
+    (``pipeline.core.search_records``), dropped here for the rest, before they cross a pipe."""
+
+    def __init__(self, robot: str, manifest: dict, fidelity: Fidelity = FULL,
+                 closing: str = "touch", record_successes: bool = False) -> None:
+        super().__init__(robot, manifest, fidelity, closing)
+        self.record_successes = record_successes
 
     def run(self, world, items) -> list[EvalResult]:
         from pipeline.sim.evaluation import evaluate
 
-        return [evaluate(world, g, stopping=self.fidelity.stopping, closing=self.closing)
-                for g in items]
+        results = [evaluate(world, g, stopping=self.fidelity.stopping, closing=self.closing,
+                            record=self.record_successes) for g in items]
+        for result in (r for r in results if not r.success):
+            result.trajectory = None
+        return results
 
 
 class Executor:

@@ -7,7 +7,7 @@ spelled out by hand: the layout lives here, and nowhere else. ::
       ingest/      object.json                          manifest.json
       difficulty/  difficulty.json  difficulty.partial.json    manifest.json
       generate/    metrics.csv  outcome_archive.csv  success_archive.csv  successes.csv
-                   summary.json
+                   summary.json  recorded/ (pipeline.core.search_records)
                    checkpoint (pipeline.qd.generation)  manifest.json
       replay/      grasps.h5  .grasps.h5.chunks/  .grasps.h5.progress.json  summary.json
                    manifest.json
@@ -77,6 +77,11 @@ class GenerateFolder(StageFolder):
     @property
     def summary(self) -> Path:
         return self.path / "summary.json"
+
+    @property
+    def recorded(self) -> Path:
+        """The successes' own rollouts, one file per generation (``core.search_records``)."""
+        return self.path / "recorded"
 
     @property
     def checkpoint(self) -> Path:

@@ -200,9 +200,12 @@ def _save_checkpoint(folder: Path, packed_state: bytes) -> None:
 
 def run_generation(state: GenerationState, executor, budget: int, folder: Path, *,
                    checkpoint_every: int = 500,
-                   progress: Callable[[GenerationState, float], None] | None = None
-                   ) -> GenerationState:
-    """Run until ``budget`` evaluations, checkpointing into ``folder``; returns ``state``."""
+                   progress: Callable[[GenerationState, float], None] | None = None,
+                   evaluated: Callable[[int, list], None] | None = None) -> GenerationState:
+    """Run until ``budget`` evaluations, checkpointing into ``folder``; returns ``state``.
+    ``evaluated(first, results)``, if given, sees each generation's results (evaluation
+    numbers ``first``, ``first + 1``, …) before the generation counts, so before any checkpoint
+    that includes it."""
     last_checkpoint = state.evaluations
     # (evaluations, packed state) after the last completed generation. An interrupt can land
     # mid-generation, after ask() has moved the RNGs, so only this copy is safe to save then.
@@ -213,7 +216,10 @@ def run_generation(state: GenerationState, executor, budget: int, folder: Path, 
             asked = np.asarray(state.method.ask())
             genomes = asked[: budget - state.evaluations]
             state.truncated = len(genomes) < len(asked)
-            batch = Batch.from_results(genomes, executor.map(genomes))
+            results = executor.map(genomes)
+            if evaluated is not None:
+                evaluated(state.evaluations + 1, results)
+            batch = Batch.from_results(genomes, results)
             state.method.tell(batch)
             state.tracker.add(batch)
             state.rows.append(state.tracker.row())

@@ -22,14 +22,17 @@ import numpy as np
 
 _ARRAY, _SCALAR = "__ndarray__", "__scalar__"
 _BIT_GENERATORS = {"PCG64": np.random.PCG64}
+_FIXED_DATE = (1980, 1, 1, 0, 0, 0)  #: the earliest a zip member can carry
 
 
 class StateError(ValueError):
     """A state file or tree that cannot be read: truncated, damaged, or not ours."""
 
 
-def pack(tree: dict) -> bytes:
-    """The npz bytes of ``tree`` (see the module doc).
+def pack(tree: dict, compress: bool = False) -> bytes:
+    """The npz bytes of ``tree`` (see the module doc), deflated with ``compress``. The same
+    tree gives the same bytes: members carry a fixed date, not the time they were written
+    (``np.savez`` stamps the clock's), so files of a rerun compare equal.
 
     Raises:
         TypeError: a value that is not plain data (an object, a set, an object array).
@@ -56,7 +59,13 @@ def pack(tree: dict) -> bytes:
 
     meta = json.dumps(encode(tree)).encode("utf-8")
     buffer = io.BytesIO()
-    np.savez(buffer, meta=np.frombuffer(meta, dtype=np.uint8), **arrays)
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buffer, "w", method) as archive:
+        for name, array in {"meta": np.frombuffer(meta, dtype=np.uint8), **arrays}.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_FIXED_DATE)
+            info.compress_type = method
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, array, allow_pickle=False)
     return buffer.getvalue()
 
 

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
 
-from pipeline.core import compat
+from pipeline.core import compat, search_records
 from pipeline.core.chunks import evaluating
 from pipeline.core.executors import EvaluateTask
 from pipeline.core.rundir import RunDir
@@ -112,7 +113,10 @@ class Generate(Stage):
                                config.params.initial_population, config.seed, context.log)
         method = make_method(config.method, cfg, config.seed, config.params, seeding)
         state = self._state(config, context, method)
-        task = EvaluateTask(config.robot, manifest, config.fidelity, config.closing)
+        recording = search_records.records_successes(config.fidelity)
+        recorded = files.recorded
+        search_records.prune(recorded, state.evaluations)
+        task = EvaluateTask(config.robot, manifest, config.fidelity, config.closing, recording)
         with evaluating(config.execution, task, total=config.budget, done=state.evaluations,
                         desc=config.method) as (executor, bar):
             def progress(s, rate: float) -> None:
@@ -122,8 +126,11 @@ class Generate(Stage):
                                 cvg_As=f"{row['cvg_success']:.4f}")
 
             # The search's generations are the chunks, checkpointed between them.
-            state = run_generation(state, executor, config.budget, files.path,
-                                   checkpoint_every=config.checkpoint_every, progress=progress)
+            state = run_generation(
+                state, executor, config.budget, files.path,
+                checkpoint_every=config.checkpoint_every, progress=progress,
+                evaluated=partial(search_records.write_generation, recorded) if recording
+                else None)
         summary = write_results(state, config, files, executor.workers, cfg.genome_size)
         context.log(f"generate: {state.evaluations} evaluations, {summary['successes']} "
                     f"successes, cvg(A_s) = {summary['cvg_success']:.4f}, "
@@ -133,4 +140,5 @@ class Generate(Stage):
                 "success_archive_sha256": file_sha256(files.success_archive),
                 "success_cells": int(len(success_elites(state.tracker.outcome)["fitness"])),
                 "successes_sha256": file_sha256(files.successes),
-                "successes": len(state.tracker.found)}
+                "successes": len(state.tracker.found),
+                **({"recorded": search_records.listing(recorded)} if recording else {})}

@@ -28,7 +28,7 @@ from pipeline.stages.arguments import (
 )
 from pipeline.util.atomic import write_json
 from pipeline.validation.candidates import GRASPS, replay_candidates, screen_verdict, search_closing
-from pipeline.validation.grasps_file import append_chunk, merge_chunks, open_partial
+from pipeline.validation.grasps_file import append_chunk, merge_chunks, open_partial, summary_line
 from pipeline.validation.poses import DEFAULT_REGION, PoseOptions, pose_options
 from pipeline.validation.validate import ReplayTask, RobustnessOptions, robustness_options
 
@@ -107,7 +107,7 @@ class Replay(Stage):
     def run(self, config: ReplayConfig, context: StageContext) -> dict:
         run, options, log = context.run, config.robustness, context.log
         manifest = ingested_object(run.ingest.object)
-        items = replay_candidates(run, config.grasps)
+        items = replay_candidates(run, config.grasps, options.cameras)
         # The upstream stages too: a partial file made on another object must not be resumed.
         digest = config_hash({**self.settings(config, run),
                               "upstream": upstream_sha256(run, self.requires, context.stages)})
@@ -122,10 +122,7 @@ class Replay(Stage):
         # Last: until the summary is written, a rerun merges the same chunks again.
         progress.clear()
         shutil.rmtree(folder)
-        rate, robust = summary["reproduction_rate"], summary["mean_robustness"]
-        log(f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
-            + (f" ({rate:.1%})" if rate is not None else "")
-            + (f", mean robustness {robust:.2f}" if robust is not None else ""))
+        log(summary_line(summary))
         verdict = screen_verdict(run, summary)
         if verdict is not None:
             log(verdict)

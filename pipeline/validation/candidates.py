@@ -4,6 +4,7 @@ what the replay's verdict says of the search's screen."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pandas as pd
 from pipeline.core import compat
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import read_manifest
+from pipeline.core.search_records import SearchRecords
 from pipeline.objects.catalogue import file_sha256
 from pipeline.util.errors import UserError
 
@@ -44,9 +46,36 @@ def checked_csv(path: Path, recorded: str | None, rows: int | None) -> pd.DataFr
     return frame
 
 
-def replay_candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarray]]:
-    """(key, cell, genome) of every grasp to replay: each success-archive elite (key: its
-    cell), or every distinct successful genome the search found (key: its evaluation).
+class WithRecords(Sequence):
+    """Replay's items as ``(key, cell, genome, recorded)``: the search's own rollout of each
+    success where generate kept one (``pipeline.core.search_records``), read as a chunk asks
+    for it; None elsewhere (the elites, whose keys are cells; runs that kept none; replays
+    that record camera images, which the search did not)."""
+
+    def __init__(self, run: RunDir, items: list[tuple[int, int, np.ndarray]], grasps: str,
+                 cameras: tuple) -> None:
+        listed = (read_manifest(run, "generate") or {}).get("outputs", {}).get("recorded")
+        self.items = items
+        self.records = (SearchRecords(run.generate.recorded, listed)
+                        if listed is not None and grasps == "all" and not cameras else None)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self._with(item) for item in self.items[index]]
+        return self._with(self.items[index])
+
+    def _with(self, item: tuple) -> tuple:
+        key, cell, genome = item
+        return key, cell, genome, None if self.records is None else self.records.get(key)
+
+
+def replay_candidates(run: RunDir, grasps: str, cameras: tuple = ()) -> WithRecords:
+    """(key, cell, genome, recorded) of every grasp to replay: each success-archive elite
+    (key: its cell), or every distinct successful genome the search found (key: its
+    evaluation); ``recorded``: see :class:`WithRecords`.
 
     Raises:
         UserError: the archive or the successes file is missing or damaged.
@@ -68,7 +97,7 @@ def replay_candidates(run: RunDir, grasps: str) -> list[tuple[int, int, np.ndarr
         if grasps == "elites" or genome.tobytes() not in seen:
             seen.add(genome.tobytes())
             items.append((int(key), int(cell), genome))
-    return items
+    return WithRecords(run, items, grasps, cameras)
 
 
 def search_closing(run: RunDir) -> str:

@@ -27,8 +27,9 @@ from pipeline.validation.poses import sample_poses, transfer_table
 from pipeline.validation.validate import ReplayRecord, write_grasp
 
 #: grasps replayed, groups written, keys dropped, grasps reproduced, [key, successes per pose],
-#: chunk files committed
-FRESH = {"done": 0, "kept": 0, "dropped": [], "reproduced": 0, "transfer": [], "chunks": 0}
+#: chunk files committed, grasps reproduced from the search's own rollout
+FRESH = {"done": 0, "kept": 0, "dropped": [], "reproduced": 0, "transfer": [], "chunks": 0,
+         "reused": 0}
 
 
 def chunk_path(folder: Path, index: int) -> Path:
@@ -73,7 +74,7 @@ def append_chunk(folder: Path, records: list[ReplayRecord], state: dict) -> dict
         DiskError: the disk refused the chunk (nothing of it is left).
     """
     kept, dropped = state["kept"], list(state["dropped"])
-    reproduced = state["reproduced"]
+    reproduced, reused = state["reproduced"], state.get("reused", 0)
     transfer = list(state["transfer"])
     path = chunk_path(folder, state["chunks"])
     with atomic_path(path) as tmp, H5Writer(tmp, shown=path) as writer:
@@ -84,11 +85,13 @@ def append_chunk(folder: Path, records: list[ReplayRecord], state: dict) -> dict
                 continue
             kept += len(write_grasp(h5, f"grasp_{reproduced:05d}", record))
             reproduced += 1
+            reused += record.reused
             if record.variants:
                 transfer.append([record.key, [v.result.success for v in record.variants]])
             writer.check()  # at the first refused write, not after the whole chunk
     return {"done": state["done"] + len(records), "kept": kept, "dropped": dropped,
-            "reproduced": reproduced, "transfer": transfer, "chunks": state["chunks"] + 1}
+            "reproduced": reproduced, "transfer": transfer, "chunks": state["chunks"] + 1,
+            "reused": reused}
 
 
 def merge_chunks(folder: Path, state: dict, destination: Path, attrs: dict, config) -> dict:
@@ -129,6 +132,8 @@ def grasps_summary(h5: h5py.File, progress: dict, config) -> dict:
                "cells": len({int(g.attrs["cell"]) for g in groups}),
                "reproduction_rate": len(groups) / candidates if candidates else None,
                "dropped": progress["dropped"],
+               # reproduced without a second simulation: the search's own full-physics rollout
+               "reused": progress.get("reused", 0),
                "mean_robustness": float(np.mean(robust)) if robust else None,
                "clean": int(sum(bool(g.attrs["clean"]) for g in groups)),
                "robustness": vars(config.robustness)}
@@ -141,3 +146,14 @@ def grasps_summary(h5: h5py.File, progress: dict, config) -> dict:
             **transfer_table([key for key, _ in rows], [row for _, row in rows],
                              sample_poses(poses.region, poses.count, poses.seed))}
     return summary
+
+
+def summary_line(summary: dict) -> str:
+    """The line replay logs of its summary."""
+    rate, robust, reused = (summary["reproduction_rate"], summary["mean_robustness"],
+                            summary["reused"])
+    return (f"replay: {summary['reproduced']}/{summary['candidates']} grasps reproduced"
+            + (f" ({rate:.1%})" if rate is not None else "")
+            + (f", mean robustness {robust:.2f}" if robust is not None else "")
+            + (f"; {reused} of them by the search's own rollout, not simulated again"
+               if reused else ""))

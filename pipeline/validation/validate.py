@@ -83,6 +83,7 @@ class ReplayRecord:
     key: int = -1  #: the cell of an elite, or the evaluation number of any success
     #: the grasp re-targeted to each pose of ``PoseOptions`` (trajectories of successes only)
     variants: list[Transferred] = field(default_factory=list)
+    reused: bool = False  #: validated by the search's own rollout, not simulated again
 
     @property
     def clean(self) -> bool:
@@ -131,24 +132,29 @@ def _group(h5: h5py.File, name: str, cell: int, key: int, genome, result: dict,
 
 
 class ReplayTask(WorldTask):
-    """Items ``(key, cell, genome)`` → :class:`ReplayRecord`; ``key`` seeds the grasp's
-    perturbations (its cell when only elites are replayed, its evaluation number otherwise)."""
+    """Items ``(key, cell, genome, recorded)`` → :class:`ReplayRecord`; ``key`` seeds the
+    grasp's perturbations (its cell when only elites are replayed, its evaluation number
+    otherwise). ``recorded``: the search's own (result dict, trajectory) of this success at
+    the paper's physics (``pipeline.core.search_records``), which is the validation; None:
+    simulate it."""
 
     def __init__(self, robot: str, manifest: dict, options: RobustnessOptions,
                  poses: PoseOptions | None = None, closing: str = "touch") -> None:
         super().__init__(robot, manifest, closing=closing)
         self.options, self.poses = options, poses or PoseOptions()
 
-    def __getstate__(self) -> dict:
-        return {**super().__getstate__(), "options": self.options, "poses": self.poses}
-
     def run(self, world, items) -> list[ReplayRecord]:
         records = []
-        for key, cell, genome in items:
-            result = evaluate(world, genome, record=True, cameras=self.options.cameras,
-                              image_size=self.options.image_size, closing=self.closing)
+        for key, cell, genome, recorded in items:
+            if recorded is None:
+                result = evaluate(world, genome, record=True, cameras=self.options.cameras,
+                                  image_size=self.options.image_size, closing=self.closing)
+                success, result_dict, trajectory = (result.success, result.to_dict(),
+                                                    result.trajectory)
+            else:
+                (result_dict, trajectory), success = recorded, True
             robustness, variants = None, []
-            if result.success:
+            if success:
                 # A trial only asks "success?": outcome stops give exactly that answer (they
                 # stop once success is impossible), at a fraction of the failed trials' cost.
                 trials = [evaluate(world, genome, perturbation=p, stopping="outcome",
@@ -156,9 +162,9 @@ class ReplayTask(WorldTask):
                           for p in perturbations(self.options, int(key))]
                 robustness = float(np.mean(trials)) if trials else None
                 variants = self._variants(world, genome)
-            records.append(ReplayRecord(int(cell), np.asarray(genome), result.success,
-                                        result.to_dict(), result.trajectory, robustness,
-                                        int(key), variants))
+            records.append(ReplayRecord(int(cell), np.asarray(genome), success, result_dict,
+                                        trajectory, robustness, int(key), variants,
+                                        reused=recorded is not None))
         return records
 
     def _variants(self, world, genome) -> list[Transferred]:

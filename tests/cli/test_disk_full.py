@@ -146,8 +146,10 @@ def test_difficulty_resumes_from_its_counts_after_a_full_disk(tmp_path, searched
 @pytest.mark.slow
 def test_generate_resumes_from_its_last_checkpoint_after_a_full_disk(tmp_path, searched, capsys):
     run_dir = _copy(searched, tmp_path, "ingest")
+    # At full fidelity the search keeps no rollouts (pipeline.core.search_records): the
+    # checkpoint is the only file a generation writes, so its size decides which one fails.
     argv = ["generate", *SEARCH, "--budget", "4", "--batch-size", "2", "--initial-population",
-            "2", "--checkpoint-every", "2", "--run-dir", str(run_dir)]
+            "2", "--checkpoint-every", "2", "--fidelity", "full", "--run-dir", str(run_dir)]
     assert main(argv) == 0
     folder = run_dir / "generate"
     tables = [folder / f"{name}.csv" for name in ("metrics", "outcome_archive",

@@ -139,8 +139,10 @@ def test_an_evaluate_task_takes_its_fidelity_and_stopping_rule_to_the_workers():
 
     from pipeline.sim.fidelity import Fidelity, fidelity
 
-    task = pickle.loads(pickle.dumps(EvaluateTask("kuka_wsg50", {}, fidelity("fast"))))
+    task = pickle.loads(pickle.dumps(EvaluateTask("kuka_wsg50", {}, fidelity("fast"),
+                                                  record_successes=True)))
     assert task.fidelity == fidelity("fast") and task._world is None
+    assert task.record_successes and not EvaluateTask("kuka_wsg50", {}).record_successes
     assert task.fidelity.stopping == "outcome"
     assert EvaluateTask("kuka_wsg50", {}).fidelity.stopping == "exact"
     with pytest.raises(ValueError, match="stopping"):

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from pipeline.objects.assets import ingest_object
 from pipeline.seeding.antipodal import PinchParams, antipodal_pairs, grasp_prior
-from pipeline.seeding.graspability import why_ungraspable
+from pipeline.seeding.graspability import assess, why_ungraspable
 from pipeline.seeding.gripper import gripper_geometry
 from pipeline.seeding.surface import oriented_surface
 from pipeline.sim.controller import decode
@@ -100,6 +100,17 @@ def test_a_smaller_opening_keeps_fewer_pairs(banana):
 
 def test_a_holdable_object_has_no_reason(banana):
     assert why_ungraspable(banana, WSG50) is None
+    assert assess(banana, WSG50) == (None, None)  # 97 % of its pinches fit
+
+
+def test_an_object_pinched_only_end_to_end_is_searched_with_a_warning(tmp_path):
+    rod = ingest_object(str(meshes.box(tmp_path, (0.12, 0.02, 0.02), name="rod.stl")),
+                        robot=WSG50, log=lambda *a: None)
+    reason, caveat = assess(rod, WSG50)
+    assert reason is None  # its 12 cm end-to-end pinch fits
+    assert caveat.startswith("only 8.3% of rod's pinches (two opposite faces) fit kuka_wsg50's "
+                             "fingers (2.5-18.0 cm; ")
+    assert caveat.endswith("are thinner): expect few grasps")
 
 
 def test_too_wide_too_heavy_and_undescribed_hands_are_told(tmp_path, banana):

@@ -12,7 +12,7 @@ from pipeline.core.stage import Stage, StageContext
 from pipeline.objects.assets import FORMAT
 from pipeline.objects.catalogue import file_sha256
 from pipeline.objects.ingestion import IngestConfig, asset_identity, ingest
-from pipeline.seeding.graspability import why_ungraspable
+from pipeline.seeding.graspability import assess
 from pipeline.sim.robot_check import robot_identity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.atomic import write_json
@@ -90,7 +90,9 @@ class Ingest(Stage):
 
     def run(self, config: IngestConfig, context: StageContext) -> dict:
         manifest = ingest(config, force=context.forced(self.name), log=context.log)
-        reason = why_ungraspable(manifest, load_robot_config(config.robot))
+        reason, caveat = assess(manifest, load_robot_config(config.robot))
+        if caveat is not None:
+            context.log(f"ingest: WARNING {caveat}")
         if reason is not None and not config.force_search:
             raise UserError(f"{reason}; {NOTHING_SEARCHED} (--force-search searches anyway)")
         if reason is not None:

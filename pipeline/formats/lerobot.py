@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -126,6 +127,25 @@ def _discard(dataset) -> None:
         buffer.clear()
 
 
+@contextmanager
+def _images_embedded_only_if_any(features: dict) -> Iterator[None]:
+    """lerobot 0.4.4's ``save_episode`` embeds image bytes into each episode's table row by row
+    (``datasets.map``), image features or not: 70 % of the writer's CPU for 60 drill episodes
+    without cameras (cProfile). Without an image feature that embedding returns its table
+    unchanged, so it is skipped there: the same tables, and only the ``fingerprint`` of that
+    ``map`` is missing from the data files' schema metadata (tested)."""
+    import lerobot.datasets.lerobot_dataset as module
+
+    if any(spec["dtype"] == "image" for spec in features.values()):
+        yield
+        return
+    embed, module.embed_images = module.embed_images, lambda dataset: dataset
+    try:
+        yield
+    finally:
+        module.embed_images = embed
+
+
 def write_lerobot(root: Path, episodes: Iterable[Episode], *, repo_id: str, fps: int,
                   robot_type: str, task: str, joint_names: list[str], arm_joints: int,
                   cameras: list[str] = (), image_size: int | None = None) -> int:
@@ -151,7 +171,7 @@ def write_episodes(root: Path, episodes: Iterable[Episode],
 
     root = Path(root)
     rows = []
-    with quiet_third_party():
+    with quiet_third_party(), _images_embedded_only_if_any(features):
         dataset = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=root,
                                         robot_type=robot_type, use_videos=use_videos)
         try:

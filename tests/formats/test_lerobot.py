@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 
 import numpy as np
 import pandas as pd
@@ -12,6 +13,7 @@ import torch
 from pipeline.formats.hdf5 import write_robomimic
 from pipeline.formats.lerobot import EPISODES_META, SPLITS
 from pipeline.formats.loaders import LeRobotFrames, RobomimicFrames
+from tests.formats.conftest import JOINTS, REPO
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
@@ -75,3 +77,43 @@ def test_stats_follow_the_features_order(lerobot_root):
     stats = json.loads((lerobot_root / "meta" / "stats.json").read_text())
     features = json.loads((lerobot_root / "meta" / "info.json").read_text())["features"]
     assert list(stats) == [k for k in features if k in stats]
+
+
+def test_skipping_the_image_embedding_without_images_writes_the_same_data(
+        lerobot_root, grasps_h5, initial, tmp_path, monkeypatch):
+    """The writer skips lerobot's row-by-row image embedding when there is no image feature
+    (``pipeline.formats.lerobot._images_embedded_only_if_any``). With lerobot's embedding forced
+    back, every file is byte for byte the same but the data parquet, whose table is equal: only
+    the ``fingerprint`` that ``datasets.map`` leaves in its schema metadata is missing."""
+    import hashlib
+
+    import pyarrow.parquet as pq
+
+    from pipeline.formats import lerobot
+    from pipeline.formats.episodes import read_replay
+
+    @contextmanager
+    def untouched(features):
+        yield
+
+    monkeypatch.setattr(lerobot, "_images_embedded_only_if_any", untouched)
+    root = tmp_path / "lerobot"
+    lerobot.write_lerobot(root, read_replay(grasps_h5, initial, valid_fraction=0.5),
+                          repo_id=REPO, fps=24, robot_type="kuka_wsg50",
+                          task="grasp the power drill and lift it", joint_names=JOINTS,
+                          arm_joints=7)
+
+    def contents(folder):
+        return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in sorted(folder.rglob("*")) if p.is_file() and "data/" not in str(p)}
+
+    assert contents(root) == contents(lerobot_root)
+    data = sorted(p.relative_to(root) for p in root.glob("data/**/*.parquet"))
+    assert data == sorted(p.relative_to(lerobot_root)
+                          for p in lerobot_root.glob("data/**/*.parquet"))
+    for name in data:
+        embedded, skipped = pq.ParquetFile(root / name), pq.ParquetFile(lerobot_root / name)
+        assert embedded.read().equals(skipped.read())
+        meta = json.loads(embedded.schema_arrow.metadata[b"huggingface"])
+        assert meta.pop("fingerprint")
+        assert meta == json.loads(skipped.schema_arrow.metadata[b"huggingface"])

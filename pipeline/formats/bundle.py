@@ -2,16 +2,18 @@
 
 One freshly reset scene gives the initial observation (frame 0 of every episode) and the joint
 limits that normalise the robomimic actions, then renders the card's grasp gallery and writes
-the self-contained ``scene/`` folder; one progress bar covers the three writers.
+the self-contained ``scene/`` folder; one progress bar covers the three writers. A large
+export writes its LeRobot copy in a second process meanwhile, from a scene of its own
+(``SIDE_FROM``): the two halves cost about the same, so the export takes about half the time.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+import contextlib
+import os
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-
-from tqdm import tqdm
 
 from pipeline.formats.episodes import (
     Episode,
@@ -28,9 +30,14 @@ from pipeline.formats.robot_layout import joint_map, write_robot_layout
 from pipeline.formats.scene_folder import SCENE_DIR, write_scene
 from pipeline.util.disk import writing
 from pipeline.util.progress import progress
+from pipeline.util.side_process import SideProcess
 
 HDF5_NAME, MCAP_NAME, LEROBOT_NAME = "grasps_robomimic.hdf5", "grasps.mcap", "lerobot"
 DECOMPOSITION_PNG = "decomposition.png"
+#: Exports of at least this many grasps write the LeRobot copy in a second process beside
+#: robomimic, MCAP and the pictures (420 drill episodes: 38 CPU-s against 54). A smaller one
+#: does not pay for the process's start (importing lerobot, building a scene: about 4 s).
+SIDE_FROM = 50
 
 
 @dataclass(frozen=True)
@@ -45,56 +52,84 @@ class Source:
     seed: int = 0
 
 
-def _ticking(episodes: Iterable[Episode], bar: tqdm) -> Iterator[Episode]:
+def _ticking(episodes: Iterable[Episode], tick: Callable[[], object]) -> Iterator[Episode]:
     for episode in episodes:
         yield episode
-        bar.update(1)
+        tick()
 
 
-def write_formats(folder: Path, source: Source, env_kwargs: dict) -> dict:
-    """Write the three formats into ``folder``; returns what the card and the info file say.
-
-    ``env_kwargs`` are the scene settings recorded in the HDF5 ``env_args``.
-    """
+@contextlib.contextmanager
+def _scene(source: Source) -> Iterator[tuple]:
+    """(robot config, freshly reset world, its initial observation, cameras, image size)."""
     from pipeline.objects.assets import asset_from_manifest
-    from pipeline.sim.bullet import pb
     from pipeline.sim.robot_config import load_robot_config
     from pipeline.sim.scene import World
 
     cameras, image_size = replay_cameras(source.grasps)
+    cfg = load_robot_config(source.robot)
+    with World(cfg, asset_from_manifest(source.manifest)) as world, quiet_third_party():
+        yield cfg, world, initial_observation(world, cameras, image_size), cameras, image_size
+
+
+def _episodes(source: Source, initial: dict, tick: Callable[[], object]) -> Iterator[Episode]:
+    return _ticking(read_replay(source.grasps, initial, clean_only=source.clean_only,
+                                valid_fraction=source.valid_fraction, seed=source.seed), tick)
+
+
+def _lerobot_copy(folder: Path, source: Source, repo_id: str,
+                  tick: Callable[[], object]) -> dict | None:
+    """The LeRobot copy, from a scene of its own (in the side process, or here)."""
+    with _scene(source) as (cfg, world, initial, cameras, image_size):
+        name = source.manifest["name"]
+        # LeRobot's writers (pyarrow, PIL) name no file when the disk refuses a write.
+        with writing(folder / LEROBOT_NAME):
+            return _write_lerobot(folder / LEROBOT_NAME, _episodes(source, initial, tick),
+                                  world, repo_id=repo_id, robot_type=cfg.name,
+                                  task=f"grasp the {name.replace('_', ' ')} and lift it",
+                                  cameras=cameras, image_size=image_size)
+
+
+def write_formats(folder: Path, source: Source, env_kwargs: dict,
+                  side: bool | None = None) -> dict:
+    """Write the three formats into ``folder``; returns what the card and the info file say.
+
+    ``env_kwargs`` are the scene settings recorded in the HDF5 ``env_args``. ``side``: write
+    the LeRobot copy in a second process while this one writes the rest (None: for exports of
+    ``SIDE_FROM`` grasps or more, on a machine with two cores or more).
+    """
+    from pipeline.sim.bullet import pb
+
     order = grasp_order(source.grasps, source.clean_only, source.valid_fraction, source.seed)
     n = len(order)
     name = source.manifest["name"]
-    cfg = load_robot_config(source.robot)
-    # The YAML's name, not --robot: that may be a path (a user's robot), no repo id or env id.
-    repo_id = f"qd-grasp/{cfg.name}_{name}"
-    with (World(cfg, asset_from_manifest(source.manifest)) as world,
-          quiet_third_party(), progress(total=3 * n, unit="episode", desc="export",
-                                    dynamic_ncols=True) as bar):
-        initial = initial_observation(world, cameras, image_size)
+    if side is None:
+        side = n >= SIDE_FROM and (os.cpu_count() or 1) > 1
+    with (_scene(source) as (cfg, world, initial, cameras, image_size),
+          progress(total=3 * n, unit="episode", desc="export", dynamic_ncols=True) as bar,
+          contextlib.ExitStack() as stack):
+        # The YAML's name, not --robot: that may be a path (a user's robot), no repo id or env id.
+        repo_id = f"qd-grasp/{cfg.name}_{name}"
+        lerobot = (stack.enter_context(SideProcess(_lerobot_copy, folder, source, repo_id))
+                   if side else None)
 
-        def episodes() -> Iterator[Episode]:
-            return _ticking(read_replay(source.grasps, initial, clean_only=source.clean_only,
-                                        valid_fraction=source.valid_fraction,
-                                        seed=source.seed), bar)
+        def tick() -> None:
+            bar.update(1 + (lerobot.ticks() if lerobot else 0))
 
-        demos = write_robomimic(folder / HDF5_NAME, episodes(),
+        demos = write_robomimic(folder / HDF5_NAME, _episodes(source, initial, tick),
                                 env_args(cfg.name, name,
                                          {**env_kwargs, "scene": f"{SCENE_DIR}/scene.json"}),
                                 action_limits(world))
-        messages = write_mcap(folder / MCAP_NAME, episodes(), world,
+        messages = write_mcap(folder / MCAP_NAME, _episodes(source, initial, tick), world,
                               Path(source.manifest["urdf"]).with_name("visual.obj"))
         robot, c = world.robot, world.client
         ee_link = pb.getJointInfo(robot.body, robot.ik_link, physicsClientId=c)[12].decode()
-        # LeRobot's writers (pyarrow, PIL) name no file when the disk refuses a write.
-        with writing(folder / LEROBOT_NAME):
-            layout = _write_lerobot(folder / LEROBOT_NAME, episodes(), world, repo_id=repo_id,
-                                    robot_type=cfg.name,
-                                    task=f"grasp the {name.replace('_', ' ')} and lift it",
-                                    cameras=cameras, image_size=image_size)
+        if lerobot is None:
+            layout = _lerobot_copy(folder, source, repo_id, lambda: bar.update(1))
         pictures = _pictures(folder, world, source, [name for name, _ in order])
         with writing(folder / SCENE_DIR):
             write_scene(folder, world, source.manifest)
+        if lerobot is not None:
+            layout = lerobot.result(bar.update)
     return {"demos": demos, "valid_demos": sum(part == "valid" for _, part in order),
             "mcap_messages": messages, "cameras": cameras, "lerobot_repo_id": repo_id,
             "ee_link": ee_link, "arm_joints": len(robot.arm_joints), "pictures": pictures,

@@ -1,0 +1,66 @@
+"""``pipeline.util.side_process``: a function in a spawned process, its value, ticks and
+errors brought back, and no child left running."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from pipeline.util.errors import UserError
+from pipeline.util.side_process import SideProcess
+
+
+def _count(n: int, tick) -> int:
+    for _ in range(n):
+        tick()
+    return os.getpid()
+
+
+def _refuse(message: str, tick) -> None:
+    raise UserError(message)
+
+
+def _crash(tick) -> None:
+    raise ValueError("a bug in the child")
+
+
+def _die(tick) -> None:
+    os._exit(3)
+
+
+def _sleep(tick) -> None:
+    time.sleep(60)
+
+
+def test_returns_the_value_and_every_tick_from_another_process():
+    heard = []
+    with SideProcess(_count, 25) as side:
+        pid = side.result(heard.append)
+    assert pid != os.getpid()
+    assert sum(heard) == 25
+
+
+def test_a_user_error_comes_back_as_one():
+    with SideProcess(_refuse, "no space left on /data") as side, \
+            pytest.raises(UserError, match="^no space left on /data$"):
+        side.result()
+
+
+def test_a_bug_comes_back_with_the_childs_traceback():
+    with SideProcess(_crash) as side, pytest.raises(RuntimeError) as caught:
+        side.result()
+    assert "ValueError: a bug in the child" in str(caught.value)
+    assert "_crash" in str(caught.value)
+
+
+def test_a_child_that_dies_without_a_word_is_an_error():
+    with SideProcess(_die) as side, pytest.raises(RuntimeError, match="exit code 3"):
+        side.result()
+
+
+def test_leaving_the_block_ends_a_child_still_running():
+    with SideProcess(_sleep) as side:
+        process = side._process
+    assert not process.is_alive()

@@ -12,7 +12,8 @@ so each part's share shows on its own. The objects are the tuning set of
 ``benchmarks/heldout.py`` (these measurements chose the defaults).
 
 Usage: QDGRASP_ASSETS=../shared/assets python -m benchmarks.grasp_prior [--n 100]
-       [--objects banana,…] [--configs object_touch_fast,…] [--table]
+       [--objects banana,…] [--configs object_touch_fast,…] [--pinch clearance=0.005,…]
+       [--table]
 Output: benchmarks/results/grasp_prior/<object>__<config>.json (one per pair, resumable; ``--out``
         elsewhere), summary.json, and a Markdown table (successes that held / n, 95 % Wilson
         interval).
@@ -23,13 +24,14 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from benchmarks.heldout import TUNING
 from pipeline.objects.assets import asset_from_manifest, ingest_object
-from pipeline.seeding.antipodal import grasp_prior
+from pipeline.seeding.antipodal import PinchParams, grasp_prior
 from pipeline.seeding.priors import object_prior
 from pipeline.sim.evaluation import evaluate
 from pipeline.sim.fidelity import FULL, fidelity
@@ -53,13 +55,25 @@ CONFIGS = {
 PRIORS = {"object": object_prior, "grasp": grasp_prior}
 
 
-def run_pair(obj: str, name: str, n: int) -> dict:
+def pinch_params(text: str) -> PinchParams:
+    """``--pinch`` ("clearance=0.005,depth_spread=0.01") as the grasp prior's settings."""
+    pairs = [item.split("=", 1) for item in text.split(",") if item]
+    def parsed(key: str, value: str):
+        kind = type(getattr(PinchParams(), key))
+        return value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+
+    return replace(PinchParams(), **{key: parsed(key, value) for key, value in pairs})
+
+
+def run_pair(obj: str, name: str, n: int, pinch: str = "") -> dict:
     """N genomes of one configuration on one object: searched, then validated."""
     prior_name, closing, search = CONFIGS[name]
     cfg = load_robot_config(ROBOT)
     manifest = ingest_object(obj, robot=cfg, log=lambda *a: None)
     start = time.process_time()
-    genomes = PRIORS[prior_name](manifest, cfg)(np.random.default_rng(0), n)
+    prior = (grasp_prior(manifest, cfg, pinch_params(pinch)) if prior_name == "grasp" and pinch
+             else PRIORS[prior_name](manifest, cfg))
+    genomes = prior(np.random.default_rng(0), n)
     draw_cpu = time.process_time() - start
     screen = fidelity(search)
     asset = asset_from_manifest(manifest)
@@ -75,7 +89,7 @@ def run_pair(obj: str, name: str, n: int) -> dict:
             if result.success:
                 held += evaluate(full, genome, closing=closing).success
     return {"object": obj, "config": name, "prior": prior_name, "closing": closing,
-            "fidelity": search, "n": n, "seed": 0, "touched": touched,
+            "fidelity": search, "pinch": pinch, "n": n, "seed": 0, "touched": touched,
             "successes": successes, "held": held, "held_ci95": wilson_interval(held, n),
             "search_cpu_s_per_eval": cpu / n, "draw_cpu_s": draw_cpu}
 
@@ -103,17 +117,23 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=100)
     parser.add_argument("--objects", default=",".join(TUNING))
     parser.add_argument("--configs", default=",".join(CONFIGS))
+    parser.add_argument("--pinch", default="",
+                        help="grasp prior settings other than PinchParams' defaults, e.g. "
+                             "clearance=0.005 (results go to <out>/<settings>/)")
     parser.add_argument("--table", action="store_true", help="print the table and stop")
     parser.add_argument("--out", type=Path, default=OUT,
                         help="results folder (default %(default)s)")
     args = parser.parse_args()
     objects, configs = args.objects.split(","), args.configs.split(",")
+    if args.pinch:
+        pinch_params(args.pinch)  # a misspelt setting fails before any simulation
+        args.out = args.out / args.pinch.replace(",", "__")
     rows = []
     for obj in objects:
         for name in configs:
             path = args.out / f"{obj}__{name}.json"
             if not path.exists() and not args.table:
-                write_json(path, run_pair(obj, name, args.n))
+                write_json(path, run_pair(obj, name, args.n, args.pinch))
                 print(path.read_text(), flush=True)
             if path.exists():
                 rows.append(json.loads(path.read_text()))

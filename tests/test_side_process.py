@@ -64,3 +64,24 @@ def test_leaving_the_block_ends_a_child_still_running():
     with SideProcess(_sleep) as side:
         process = side._process
     assert not process.is_alive()
+
+
+def _side_by_default(n: int, answers) -> None:
+    from pipeline.formats.bundle import side_by_default
+
+    answers.put(side_by_default(n))
+
+
+def test_export_starts_no_side_process_inside_a_daemonic_one():
+    import multiprocessing as mp
+
+    from pipeline.formats.bundle import SIDE_FROM, side_by_default
+
+    assert not side_by_default(SIDE_FROM - 1)
+    assert side_by_default(SIDE_FROM) == ((os.cpu_count() or 1) > 1)
+    ctx = mp.get_context("spawn")
+    answers = ctx.Queue()
+    worker = ctx.Process(target=_side_by_default, args=(SIDE_FROM, answers), daemon=True)
+    worker.start()
+    assert answers.get(timeout=120) is False
+    worker.join()

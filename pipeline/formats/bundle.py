@@ -10,6 +10,7 @@ export writes its LeRobot copy in a second process meanwhile, from a scene of it
 from __future__ import annotations
 
 import contextlib
+import multiprocessing as mp
 import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -89,6 +90,13 @@ def _lerobot_copy(folder: Path, source: Source, repo_id: str,
                                   cameras=cameras, image_size=image_size)
 
 
+def side_by_default(n: int) -> bool:
+    """Whether an export of ``n`` grasps writes its LeRobot copy in a second process: from
+    ``SIDE_FROM`` grasps on two cores or more, and never inside a daemonic process (a
+    multiprocessing pool's worker), which may not start one."""
+    return n >= SIDE_FROM and (os.cpu_count() or 1) > 1 and not mp.current_process().daemon
+
+
 def write_formats(folder: Path, source: Source, env_kwargs: dict,
                   side: bool | None = None) -> dict:
     """Write the three formats into ``folder``; returns what the card and the info file say.
@@ -103,7 +111,7 @@ def write_formats(folder: Path, source: Source, env_kwargs: dict,
     n = len(order)
     name = source.manifest["name"]
     if side is None:
-        side = n >= SIDE_FROM and (os.cpu_count() or 1) > 1
+        side = side_by_default(n)
     with (_scene(source) as (cfg, world, initial, cameras, image_size),
           progress(total=3 * n, unit="episode", desc="export", dynamic_ncols=True) as bar,
           contextlib.ExitStack() as stack):

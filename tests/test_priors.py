@@ -127,3 +127,17 @@ def test_a_robot_without_its_tool_geometry_is_one_line(domain):
     bare = replace(cfg, approach_axis=None)
     with pytest.raises(UserError, match="approach_axis / grasp_centre"):
         object_prior(manifest, bare)
+
+
+def test_a_hand_the_table_blocks_is_told_so_with_the_shares(tmp_path):
+    # The Allegro's layout (waypoint 1 low and outside, the hand's clear points above the
+    # table) fits no approach to an object 3 cm tall: the refusal names the table, not the box.
+    from tests.meshes import box
+
+    cfg = load_robot_config("kuka_allegro")
+    manifest = ingest_object(str(box(tmp_path, extents=(0.12, 0.08, 0.03))), robot=cfg,
+                             log=lambda *a: None)
+    with pytest.raises(UserError, match=r"put the hand in the table: of 1,000 laid out on this "
+                                        r"object \(3\.\d cm tall\), 1000 fit the workspace box "
+                                        r"and 0 keep"):
+        object_prior(manifest, cfg)(np.random.default_rng(0), 10)

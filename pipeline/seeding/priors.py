@@ -157,8 +157,27 @@ class ObjectPrior:
                               for v in n_out])
             return (*self._layout(rng, k, n_out, Rotation.from_matrix(align)), k)
 
-        return first_fitting(n, 100, draw, f"{self.cfg.name}: the object's approaches do not "
-                                           f"fit its workspace box; use --prior uniform")
+        return first_fitting(n, 100, draw, self._refusal)
+
+    def _refusal(self) -> str:
+        """Why no approach fits, with the shares of 1,000 laid out (seed 0): the workspace box,
+        or the hand's ``clear_points`` in the table (the Allegro over an object under 4 cm)."""
+        rng, cfg, p = np.random.default_rng(0), self.cfg, self.params
+        k = rng.integers(0, len(self.points), size=1000)
+        n_out = self.normals[k]
+        align = Rotation.from_matrix(np.stack(
+            [Rotation.align_vectors([-v], [self.axis])[0].as_matrix() for v in n_out]))
+        height = (self.points[:, 2].max() - cfg.table_top_z) * 100
+        links, _, clear = self._layout(rng, k, n_out, align)
+        low, high = cfg.workspace.low, cfg.workspace.high
+        boxed = np.all((links >= low) & (links <= high), axis=(1, 2))
+        if p.table_clearance is not None and boxed.mean() > 2 * max(clear.mean(), 0.005):
+            return (f"{cfg.name}: the object prior's approaches put the hand in the table: of "
+                    f"1,000 laid out on this object ({height:.1f} cm tall), {boxed.sum()} fit "
+                    f"the workspace box and {clear.sum()} keep the hand's prior: clear_points "
+                    f"{p.table_clearance * 100:g} cm above the table top; use --prior uniform")
+        return (f"{cfg.name}: the object's approaches do not fit its workspace box ({boxed.sum()} "
+                f"of 1,000 laid out do); use --prior uniform")
 
     def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
                 align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:

@@ -58,13 +58,15 @@ def oriented_surface(manifest: dict, cfg: RobotConfig) -> tuple[np.ndarray, np.n
 
 
 def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
-                  refusal: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                  refusal: str | Callable[[], str]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(IK-link positions (n, 3, 3), quaternions (n, 3, 4), candidate index (n,)) of the first
     ``n`` laid-out grasps that fit, by rejection: each ``draw()`` gives (positions, rotations,
     which fit, candidate indices) of a batch.
 
     Raises:
-        UserError: ``refusal``, when ``rounds`` draws do not give ``n``.
+        UserError: ``refusal`` (or what it returns, for a callable: the reason measured only
+            then), when ``rounds`` draws do not give ``n``.
     """
     positions, quaternions, chosen = [], [], []
     for _ in range(rounds):
@@ -75,4 +77,4 @@ def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
         if sum(len(c) for c in chosen) >= n:
             return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
                     np.concatenate(chosen)[:n])
-    raise UserError(refusal)
+    raise UserError(refusal if isinstance(refusal, str) else refusal())

@@ -85,3 +85,39 @@ def test_export_starts_no_side_process_inside_a_daemonic_one():
     worker.start()
     assert answers.get(timeout=120) is False
     worker.join()
+
+
+def test_the_child_dies_with_its_parent(tmp_path):
+    # kill -9 of the export's process must not leave its side process writing on.
+    import signal
+    import subprocess
+    import sys
+
+    script = ("import sys, time\n"
+              "from pipeline.util.side_process import SideProcess\n"
+              "from tests.test_side_process import _sleep\n"
+              "side = SideProcess(_sleep)\n"
+              "print(side.pid, flush=True)\n"
+              "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    for _ in range(200):
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            return
+        if _zombie(child):
+            return
+        time.sleep(0.05)
+    os.kill(child, signal.SIGKILL)
+    raise AssertionError("the side process outlived its parent")
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True

@@ -6,12 +6,16 @@ and open files. The function is called with its arguments and a ``tick(n=1)`` it
 advances; :meth:`SideProcess.result` passes those ticks on to the caller's progress bar while
 it waits. A :class:`UserError` in the child (a full disk, bad input) is raised again in the
 parent as one; any other error carries the child's traceback. Leaving the ``with`` block ends
-a child still running (the caller failed), so no process outlives the stage that started it.
+a child still running (the caller failed), and on Linux the child is sent SIGTERM when its
+parent dies (``kill -9``): no process outlives the stage that started it.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import signal
+import sys
 import traceback
 from collections.abc import Callable
 from typing import Any
@@ -21,7 +25,20 @@ from pipeline.util.errors import UserError
 POLL = 0.2  #: s between two looks at the child's progress while waiting for its result
 
 
-def _child(conn, counter, target: Callable[..., Any], args: tuple) -> None:
+def _die_with(parent: int) -> None:
+    """Have this process sent SIGTERM once ``parent`` dies (Linux's PR_SET_PDEATHSIG)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it died before the signal was armed
+        os._exit(1)
+
+
+def _child(conn, counter, parent: int, target: Callable[..., Any], args: tuple) -> None:
+    _die_with(parent)
+
     def tick(n: int = 1) -> None:
         with counter.get_lock():
             counter.value += n
@@ -44,10 +61,15 @@ class SideProcess:
         self._counter = ctx.Value("q", 0)
         self._seen = 0
         self._conn, there = ctx.Pipe(duplex=False)
-        self._process = ctx.Process(target=_child, args=(there, self._counter, target, args),
-                                    daemon=True)
+        self._process = ctx.Process(target=_child, daemon=True,
+                                    args=(there, self._counter, os.getpid(), target, args))
         self._process.start()
         there.close()
+
+    @property
+    def pid(self) -> int | None:
+        """The child's process id."""
+        return self._process.pid
 
     def ticks(self) -> int:
         """Ticks the child made since the last call."""

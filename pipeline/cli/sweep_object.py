@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.util.errors import NOTHING_SEARCHED
+from pipeline.util.side_process import die_with
 
 FINISHED, REFUSED, FAILED = "finished", "refused", "failed"
 INTERRUPTED = 130  #: the command's exit status after SIGTERM or Ctrl-C (pipeline.cli)
@@ -92,14 +93,7 @@ def _die_with(parent: int):
     import ctypes
 
     prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up now, not in the forked child
-    return functools.partial(_set_death_signal, prctl, parent)
-
-
-def _set_death_signal(prctl, parent: int) -> None:
-    pr_set_pdeathsig = 1
-    prctl(pr_set_pdeathsig, signal.SIGTERM)
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(INTERRUPTED)
+    return functools.partial(die_with, parent, prctl, INTERRUPTED)
 
 
 def _tail(log: Path, offset: int) -> list[str]:

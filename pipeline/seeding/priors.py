@@ -152,10 +152,7 @@ class ObjectPrior:
         stops at the box's top)."""
         def draw() -> tuple:
             k = rng.integers(0, len(self.points), size=2 * n + 8)
-            n_out = self.normals[k]
-            align = np.stack([Rotation.align_vectors([-v], [self.axis])[0].as_matrix()
-                              for v in n_out])
-            return (*self._layout(rng, k, n_out, Rotation.from_matrix(align)), k)
+            return (*self._layout(rng, k, self.normals[k], self._aligned(k)), k)
 
         return first_fitting(n, 100, draw, self._refusal)
 
@@ -164,11 +161,8 @@ class ObjectPrior:
         or the hand's ``clear_points`` in the table (the Allegro over an object under 4 cm)."""
         rng, cfg, p = np.random.default_rng(0), self.cfg, self.params
         k = rng.integers(0, len(self.points), size=1000)
-        n_out = self.normals[k]
-        align = Rotation.from_matrix(np.stack(
-            [Rotation.align_vectors([-v], [self.axis])[0].as_matrix() for v in n_out]))
         height = (self.points[:, 2].max() - cfg.table_top_z) * 100
-        links, _, clear = self._layout(rng, k, n_out, align)
+        links, _, clear = self._layout(rng, k, self.normals[k], self._aligned(k))
         low, high = cfg.workspace.low, cfg.workspace.high
         boxed = np.all((links >= low) & (links <= high), axis=(1, 2))
         if p.table_clearance is not None and boxed.mean() > 2 * max(clear.mean(), 0.005):
@@ -178,6 +172,12 @@ class ObjectPrior:
                     f"{p.table_clearance * 100:g} cm above the table top; use --prior uniform")
         return (f"{cfg.name}: the object's approaches do not fit its workspace box ({boxed.sum()} "
                 f"of 1,000 laid out do); use --prior uniform")
+
+    def _aligned(self, k: np.ndarray) -> Rotation:
+        """Per candidate ``k``, the rotation that points the robot's approach axis against its
+        surface normal (before the roll)."""
+        return Rotation.from_matrix(np.stack(
+            [Rotation.align_vectors([-v], [self.axis])[0].as_matrix() for v in self.normals[k]]))
 
     def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
                 align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:

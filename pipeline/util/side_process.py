@@ -25,19 +25,24 @@ from pipeline.util.errors import UserError
 POLL = 0.2  #: s between two looks at the child's progress while waiting for its result
 
 
-def _die_with(parent: int) -> None:
-    """Have this process sent SIGTERM once ``parent`` dies (Linux's PR_SET_PDEATHSIG)."""
+def die_with(parent: int, prctl: Callable[..., int] | None = None, status: int = 1) -> None:
+    """Have this process sent SIGTERM once ``parent`` dies (Linux's PR_SET_PDEATHSIG;
+    elsewhere nothing). ``prctl``: libc's, looked up beforehand where this runs between fork
+    and exec (a ``preexec_fn``); ``status``: this process's exit status if ``parent`` is gone
+    already."""
     if not sys.platform.startswith("linux"):
         return
-    import ctypes
+    if prctl is None:
+        import ctypes
 
-    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1: PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    prctl(1, signal.SIGTERM)  # 1: PR_SET_PDEATHSIG
     if os.getppid() != parent:  # it died before the signal was armed
-        os._exit(1)
+        os._exit(status)
 
 
 def _child(conn, counter, parent: int, target: Callable[..., Any], args: tuple) -> None:
-    _die_with(parent)
+    die_with(parent)
 
     def tick(n: int = 1) -> None:
         with counter.get_lock():

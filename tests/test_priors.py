@@ -137,7 +137,44 @@ def test_a_hand_the_table_blocks_is_told_so_with_the_shares(tmp_path):
     cfg = load_robot_config("kuka_allegro")
     manifest = ingest_object(str(box(tmp_path, extents=(0.12, 0.08, 0.03))), robot=cfg,
                              log=lambda *a: None)
+    unraised = replace(approach_params(cfg), raise_to_clear=0.0)
     with pytest.raises(UserError, match=r"put the hand in the table: of 1,000 laid out on this "
                                         r"object \(3\.\d cm tall\), 1000 fit the workspace box "
                                         r"and 0 keep"):
-        object_prior(manifest, cfg)(np.random.default_rng(0), 10)
+        object_prior(manifest, cfg, unraised)(np.random.default_rng(0), 10)
+
+
+def test_a_low_object_gets_approaches_raised_just_clear_of_the_table(tmp_path):
+    # The Allegro's open thumb reaches 13 cm past its palm: on an object 3 cm tall every
+    # approach as laid out puts it in the table. Raised by at most raise_to_clear, each waypoint
+    # by its own shortfall, the hand's clear points end just above the table top.
+    from tests.meshes import box
+
+    cfg = load_robot_config("kuka_allegro")
+    manifest = ingest_object(str(box(tmp_path, extents=(0.12, 0.08, 0.03))), robot=cfg,
+                             log=lambda *a: None)
+    exact = replace(approach_params(cfg), noise=0.0)
+    assert exact.raise_to_clear > 0
+    prior = object_prior(manifest, cfg, exact)
+    assert prior.raise_by == exact.raise_to_clear
+    positions, quats, picked = prior.waypoints(np.random.default_rng(0), 30)
+    up = np.array([0.0, 0.0, 1.0])
+    floor = cfg.table_top_z + exact.table_clearance
+    raised = []
+    for w, q, point, normal in zip(positions, quats, prior.points[picked],
+                                   prior.normals[picked], strict=True):
+        rotation = Rotation.from_quat(q)
+        lowest = [w[k][2] + rotation[k].apply(prior.clear_points)[:, 2].min() for k in (0, 1)]
+        assert min(lowest) >= floor - 1e-6
+        centre = w[0] + rotation[0].apply(prior.centre)
+        unraised = point + exact.far * normal - exact.drop * up
+        np.testing.assert_allclose(centre[:2], unraised[:2], atol=1e-9)  # only raised
+        lift = centre[2] - unraised[2]
+        assert -1e-9 <= lift <= exact.raise_to_clear + 1e-9
+        if lift > 1e-6:  # raised just enough: the lowest clear point on the table top
+            assert lowest[0] == pytest.approx(floor, abs=1e-6)
+        raised.append(lift)
+    assert max(raised) > 0.01
+    # The mug has enough approaches that clear the table as laid out: none is raised.
+    mug = object_prior(ingest_object("mug", robot=cfg, log=lambda *a: None), cfg, exact)
+    assert mug.raise_by == 0.0

@@ -26,6 +26,11 @@ prior:
   extra_lift: 0.08
   roll_spread: 0.5                          # rad about the roll nearest the start orientation
   table_clearance: 0.0                      # clear_points above the table top at waypoints 1, 2
+  raise_to_clear: 0.1                       # an object under ~4 cm (fewer than 0.5 % of the
+                                            # approaches clear the table): raised up to 10 cm
+                                            # instead (outcome fidelity, 150 genomes: banana,
+                                            # hammer, foam brick 0 -> 4, 3, 6 successes; a flat
+                                            # 3 cm box needs 8 cm)
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)

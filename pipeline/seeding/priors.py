@@ -20,7 +20,10 @@ nothing. Its YAML's ``prior:`` block (:func:`approach_params`) then lays the gra
 already lifted (the line between them meets the surface near the sampled point, so the touch
 comes as the hand arrives), waypoint 3 higher still; rolls near the one that turns the hand
 least from its start pose (its 0.5 rad/s joints lag far behind a large turn, and swing the hand
-about after the hold); and approaches whose hand points would be under the table dropped.
+about after the hold); and approaches whose hand points would be under the table dropped. On an
+object too low for that to leave enough (under about 4 cm for the Allegro, whose open thumb
+reaches 13 cm past its palm), those approaches are raised just clear of the table instead
+(``raise_to_clear``); on the others raising measured worse, so they keep the layout.
 
 The geometry needs the mesh, so it lives here, outside ``pipeline.qd``: an ``ObjectPrior`` is a
 plain callable ``(rng, n) → (n, genome_size)`` that a method draws its fresh genomes from with
@@ -67,6 +70,16 @@ class ApproachParams:
     #: m: the robot's ``prior.clear_points`` (IK link frame) must be this far above the table top
     #: at waypoints 1 and 2; None: not checked.
     table_clearance: float | None = None
+    #: m: on an object where fewer than ``raise_below`` of the approaches as laid out keep the
+    #: ``clear_points`` out of the table (too few to draw from: ``first_fitting`` needs about
+    #: 0.5 %), an approach in the table at waypoint 1 or 2 is raised by up to this much (each
+    #: waypoint by its own shortfall, waypoint 3 with waypoint 2) instead of dropped; 0: never.
+    #: The Allegro's open thumb reaches 13 cm past its palm: raised, it still comes down on an
+    #: object lower than that. Where enough approaches clear the table, raising them costs
+    #: grasps (kuka_allegro, 150 genomes: mug 24 → 11 raised up to 5 cm, drill 7 → 1 up to
+    #: 10 cm), so they are not raised.
+    raise_to_clear: float = 0.0
+    raise_below: float = 0.005
 
 
 _BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
@@ -144,6 +157,10 @@ class ObjectPrior:
                                        float).reshape(-1, 3)
         if params.table_clearance is not None and not len(self.clear_points):
             raise UserError(f"robot {cfg.name}: prior: table_clearance needs clear_points")
+        #: m each approach may be raised by on this object (``ApproachParams.raise_to_clear``)
+        self.raise_by = 0.0
+        if params.raise_to_clear > 0 and self._sample()[1].mean() < params.raise_below:
+            self.raise_by = params.raise_to_clear
 
     def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
                                                                    np.ndarray]:
@@ -152,24 +169,32 @@ class ObjectPrior:
         stops at the box's top)."""
         def draw() -> tuple:
             k = rng.integers(0, len(self.points), size=2 * n + 8)
-            return (*self._layout(rng, k, self.normals[k], self._aligned(k)), k)
+            return (*self._layout(rng, k, self.normals[k], self._aligned(k), self.raise_by), k)
 
         return first_fitting(n, 100, draw, self._refusal)
+
+    def _sample(self, raise_by: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(IK link positions, which fit) of 1,000 approaches laid out with seed 0."""
+        rng = np.random.default_rng(0)
+        k = rng.integers(0, len(self.points), size=1000)
+        links, _, fits = self._layout(rng, k, self.normals[k], self._aligned(k), raise_by)
+        return links, fits
 
     def _refusal(self) -> str:
         """Why no approach fits, with the shares of 1,000 laid out (seed 0): the workspace box,
         or the hand's ``clear_points`` in the table (the Allegro over an object under 4 cm)."""
-        rng, cfg, p = np.random.default_rng(0), self.cfg, self.params
-        k = rng.integers(0, len(self.points), size=1000)
+        cfg, p = self.cfg, self.params
         height = (self.points[:, 2].max() - cfg.table_top_z) * 100
-        links, _, clear = self._layout(rng, k, self.normals[k], self._aligned(k))
+        links, clear = self._sample(self.raise_by)
         low, high = cfg.workspace.low, cfg.workspace.high
         boxed = np.all((links >= low) & (links <= high), axis=(1, 2))
+        raised = f" (raised by up to {self.raise_by * 100:g} cm)" if self.raise_by else ""
         if p.table_clearance is not None and boxed.mean() > 2 * max(clear.mean(), 0.005):
             return (f"{cfg.name}: the object prior's approaches put the hand in the table: of "
-                    f"1,000 laid out on this object ({height:.1f} cm tall), {boxed.sum()} fit "
-                    f"the workspace box and {clear.sum()} keep the hand's prior: clear_points "
-                    f"{p.table_clearance * 100:g} cm above the table top; use --prior uniform")
+                    f"1,000 laid out on this object ({height:.1f} cm tall){raised}, "
+                    f"{boxed.sum()} fit the workspace box and {clear.sum()} keep the hand's "
+                    f"prior: clear_points {p.table_clearance * 100:g} cm above the table top; "
+                    f"use --prior uniform")
         return (f"{cfg.name}: the object's approaches do not fit its workspace box ({boxed.sum()} "
                 f"of 1,000 laid out do); use --prior uniform")
 
@@ -180,9 +205,10 @@ class ObjectPrior:
             [Rotation.align_vectors([-v], [self.axis])[0].as_matrix() for v in self.normals[k]]))
 
     def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
-                align: Rotation) -> tuple[np.ndarray, Rotation, np.ndarray]:
+                align: Rotation, raise_by: float) -> tuple[np.ndarray, Rotation, np.ndarray]:
         """(IK link positions (m, 3, 3), orientations, which fit) of the candidates ``k`` in the
-        robot's own layout (``early_lift``, ``roll_spread``, ``table_clearance``)."""
+        robot's own layout (``early_lift``, ``roll_spread``, ``table_clearance``), each raised by
+        up to ``raise_by`` to clear the table."""
         p, low, high = self.params, self.cfg.workspace.low, self.cfg.workspace.high
         if p.roll_spread is None:
             roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
@@ -200,13 +226,18 @@ class ObjectPrior:
         else:
             first, inside = point + p.far * n_out - centre, point - p.depth * n_out - centre
             links = np.stack([first, inside, np.minimum(inside + p.lift * up, high)], axis=1)
-        fits = np.all((links >= low) & (links <= high), axis=(1, 2))
+        clear = np.ones(len(k), bool)
         if p.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
             lowest = np.min([rot.apply(np.tile(h, (len(k), 1)))[:, 2]
                              for h in self.clear_points], axis=0)
             floor = self.cfg.table_top_z + p.table_clearance
-            fits &= np.all(links[:, :2, 2] + lowest[:, None] > floor, axis=1)
-        return links, rot, fits
+            short = np.maximum(floor - (links[:, :2, 2] + lowest[:, None]), 0.0)
+            clear = np.all(short <= raise_by, axis=1)
+            links[:, :, 2] += np.where(clear[:, None], short[:, [0, 1, 1]], 0.0)
+            links[:, :, 2] = np.minimum(links[:, :, 2], high[2])
+            clear &= np.all(links[:, :2, 2] + lowest[:, None] > floor - 1e-9, axis=1)
+        fits = np.all((links >= low) & (links <= high), axis=(1, 2))
+        return links, rot, fits & clear
 
     def _nearest_roll(self, n_out: np.ndarray, align: Rotation) -> np.ndarray:
         """Per candidate, the roll about its normal (on a 5° grid) that brings the IK link

@@ -147,8 +147,10 @@ def main() -> None:
         if r["exit"] != 0:
             r["refused"] = r["exit"] == REFUSED and REFUSAL_TEXT in str(r["reason"])
     for obj in [] if args.table else objects:
-        # A failure is the product's, and may be fixed since: run it again.
-        if obj not in rows or (rows[obj]["exit"] != 0 and not rows[obj]["refused"]):
+        # A failure is the product's, and may be fixed since: run it again at a newer commit
+        # (at the same one it would only fail again).
+        if obj not in rows or (rows[obj]["exit"] != 0 and not rows[obj]["refused"]
+                               and rows[obj].get("code_version") != code_version()):
             rows[obj] = run_object(obj, shlex.split(flags), args)
             write_json(path, {"robot": args.robot, "config": args.config_name, "flags": flags,
                               "budget": args.budget, "n_ed": args.n_ed,

@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pipeline.seeding.hand_shape import open_hand_points, start_orientation
 from pipeline.seeding.surface import CANDIDATES, first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
 from pipeline.sim.robot_config import RobotConfig
@@ -153,10 +154,10 @@ class ObjectPrior:
         self.points, self.normals = np.asarray(points, float), np.asarray(normals, float)
         self.axis, self.centre = robot_tool(cfg)
         self.start = start_orientation(cfg) if params.roll_spread is not None else None
-        self.clear_points = np.asarray(cfg.prior.get("clear_points", []),
+        self.clear_points = np.asarray(cfg.prior.get("clear_points") or [],
                                        float).reshape(-1, 3)
         if params.table_clearance is not None and not len(self.clear_points):
-            raise UserError(f"robot {cfg.name}: prior: table_clearance needs clear_points")
+            self.clear_points = open_hand_points(cfg)  # none in the YAML: the model's
         #: m each approach may be raised by on this object (``ApproachParams.raise_to_clear``)
         self.raise_by = 0.0
         if params.raise_to_clear > 0 and self._sample()[1].mean() < params.raise_below:
@@ -228,8 +229,9 @@ class ObjectPrior:
             links = np.stack([first, inside, np.minimum(inside + p.lift * up, high)], axis=1)
         clear = np.ones(len(k), bool)
         if p.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
-            lowest = np.min([rot.apply(np.tile(h, (len(k), 1)))[:, 2]
-                             for h in self.clear_points], axis=0)
+            # z of every clear point under every rotation (the sum as Rotation.apply does it)
+            lowest = np.einsum("ij,kj->ik", rot.as_matrix()[:, 2, :],
+                               self.clear_points).min(axis=1)
             floor = self.cfg.table_top_z + p.table_clearance
             short = np.maximum(floor - (links[:, :2, 2] + lowest[:, None]), 0.0)
             clear = np.all(short <= raise_by, axis=1)
@@ -256,21 +258,6 @@ class ObjectPrior:
         genomes = encode(positions, quaternions, self.cfg, primitive)
         genomes = genomes + rng.normal(0.0, self.params.noise, size=genomes.shape)
         return np.clip(genomes, -1.0, 1.0)
-
-
-def start_orientation(cfg: RobotConfig) -> Rotation:
-    """The IK link's orientation at the start of every episode (the robot's initial pose)."""
-    from pipeline.sim.bullet import pb
-    from pipeline.sim.robots import load_robot
-
-    client = pb.connect(pb.DIRECT)
-    try:
-        robot = load_robot(cfg, client)
-        state = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
-                                physicsClientId=client)
-    finally:
-        pb.disconnect(client)
-    return Rotation.from_quat(state[5])
 
 
 def object_prior(manifest: dict, cfg: RobotConfig,

@@ -28,6 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from benchmarks.grasp_prior import overridden
 from pipeline.core.executors import EvaluateTask
 from pipeline.objects.assets import ingest_object
 from pipeline.seeding.priors import approach_params, object_prior
@@ -84,13 +85,7 @@ def main() -> None:
 
 def layout_params(cfg, text: str):
     """The robot's ``prior:`` layout with ``text``'s settings ("raise_to_clear=0.05,drop=0")."""
-    base = approach_params(cfg)
-    pairs = [item.split("=", 1) for item in text.split(",") if item]
-    def parsed(key: str, value: str):
-        kind = type(getattr(base, key))
-        return value.lower() in ("1", "true", "yes") if kind is bool else float(value)
-
-    return replace(base, **{key: parsed(key, value) for key, value in pairs})
+    return overridden(approach_params(cfg), text)
 
 
 if __name__ == "__main__":

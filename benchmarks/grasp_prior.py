@@ -55,14 +55,23 @@ CONFIGS = {
 PRIORS = {"object": object_prior, "grasp": grasp_prior}
 
 
-def pinch_params(text: str) -> PinchParams:
-    """``--pinch`` ("clearance=0.005,depth_spread=0.01") as the grasp prior's settings."""
+def overridden(base, text: str):
+    """The settings dataclass ``base`` with ``text``'s ("clearance=0.005,noise=0") changed:
+    booleans from 1/true/yes, integers as integers, anything else (a float or a None default)
+    as a float."""
     pairs = [item.split("=", 1) for item in text.split(",") if item]
     def parsed(key: str, value: str):
-        kind = type(getattr(PinchParams(), key))
-        return value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+        default = getattr(base, key)
+        if isinstance(default, bool):
+            return value.lower() in ("1", "true", "yes")
+        return int(value) if isinstance(default, int) else float(value)
 
-    return replace(PinchParams(), **{key: parsed(key, value) for key, value in pairs})
+    return replace(base, **{key: parsed(key, value) for key, value in pairs})
+
+
+def pinch_params(text: str) -> PinchParams:
+    """``--pinch`` ("clearance=0.005,depth_spread=0.01") as the grasp prior's settings."""
+    return overridden(PinchParams(), text)
 
 
 def run_pair(obj: str, name: str, n: int, pinch: str = "") -> dict:

@@ -19,6 +19,12 @@ and export writes what grasps. A few similar grasps at many poses is one graspin
 small policy can learn; the archive's many different grasps at one pose each would ask it to
 average strategies.
 
+Several objects (issue 29, item 3): ``--from-run`` once per object, as ``RUN:203,1012,1332``
+or just ``RUN`` (its ``--grasps-per-object`` most robust validated grasps, in distinct cells):
+each object's grasps are re-targeted to ``--poses`` poses into ``OUT/data/<object>``, merged
+into one dataset (``python -m pipeline merge``, ``OUT/data/merged``), one policy trains on the
+merged train split, and it is evaluated on every object apart: a row per (subset, object).
+
 Resumable: each n trains into ``OUT/n<n>/train`` with checkpoints every ``--save-freq`` steps;
 a rerun resumes lerobot-train from ``checkpoints/last`` (``--resume=true``) and skips what is
 finished (a training that reached ``--steps``, an evaluation whose report exists).
@@ -26,7 +32,9 @@ finished (a training that reached ``--steps``, an evaluation whose report exists
 Usage: python -m benchmarks.policy_from_data (DATASET_DIR | --from-run RUN --evaluations 1,2)
            [--poses 100] --demos 12,48,229 --steps 12000 --episodes 50 [--fixed-pose] [--out DIR]
            [--policy-args "--policy.chunk_size=24 ..."]
-Output: OUT/results.json and a table (n, episodes, success rate, interval).
+       python -m benchmarks.policy_from_data --from-run RUN_A[:E1,E2] --from-run RUN_B ...
+           [--grasps-per-object 3] [--poses 50] --demos all --episodes 30 --out DIR
+Output: OUT/results.json and a table (n, object, episodes, success rate, interval).
 """
 
 from __future__ import annotations
@@ -88,13 +96,16 @@ def train(dataset: Path, info: dict, episodes: list[int], out: Path, args) -> fl
     return time.time() - started
 
 
-def evaluate(dataset: Path, info: dict, out: Path, args) -> dict:
-    """policy-eval of ``out``'s trained policy (skipped when its report is there)."""
+def evaluate(dataset: Path, info: dict, out: Path, args, obj: str | None = None) -> dict:
+    """policy-eval of ``out``'s trained policy on ``obj`` (default: the dataset's one object),
+    skipped when its report is there."""
     folder = out / f"eval_step{args.steps}"  # a longer training is evaluated again
+    if obj is not None:
+        folder = folder / obj
     report = folder / "report.json"
     if not report.is_file():
         subprocess.run([sys.executable, "-m", "pipeline", "policy-eval", "--robot",
-                        info["robot"], "--object", info["object"], "--policy",
+                        info["robot"], "--object", obj or info["object"], "--policy",
                         str(out / "train"), "--episodes", str(args.episodes), "--seed",
                         str(args.eval_seed), "--pose-region", args.pose_region, "--dataset",
                         str(dataset), "--record", "2", "--device", args.device, "--out",
@@ -130,6 +141,59 @@ def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -
     return folder / "dataset"
 
 
+def most_robust(run: Path, k: int) -> list[int]:
+    """The search evaluations of ``run``'s ``k`` most robust validated grasps (then fittest),
+    one per success cell."""
+    import h5py
+    import pandas as pd
+
+    from pipeline.core.rundir import RunDir
+
+    folder = RunDir(run)
+    grasps = []
+    with h5py.File(folder.replay.grasps, "r") as h5:
+        for name in sorted(h5):
+            attrs = h5[name].attrs
+            grasps.append((-float(attrs["robustness"]), -float(attrs["fitness"]),
+                           int(attrs["cell"]), np.asarray(attrs["genome"])))
+    successes = pd.read_csv(folder.generate.successes)
+    genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
+    chosen, cells = [], set()
+    for _, _, cell, genome in sorted(grasps, key=lambda g: g[:3]):
+        if cell in cells:
+            continue
+        match = np.flatnonzero(np.all(np.abs(genes - genome) < 1e-12, axis=1))
+        if not len(match):
+            continue  # a grasp the successes table does not hold (an --init-from seed)
+        chosen.append(int(successes["evaluation"].iloc[match[0]]))
+        cells.add(cell)
+        if len(chosen) == k:
+            break
+    if not chosen:
+        raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5)")
+    return chosen
+
+
+def build_merged(specs: list[str], k: int, poses: int, folder: Path) -> Path:
+    """``folder/merged``: each ``RUN[:EVALS]`` of ``specs`` re-targeted into
+    ``folder/<object>`` (``build_dataset``), merged into one dataset by ``pipeline merge``."""
+    datasets = []
+    for spec in specs:
+        run_text, _, evals_text = spec.partition(":")
+        run = Path(run_text)
+        manifest = json.loads((run / "generate" / "manifest.json").read_text())
+        evaluations = ([int(e) for e in evals_text.split(",") if e] if evals_text
+                       else most_robust(run, k))
+        obj = manifest["config"]["object"]
+        print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
+        datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
+    merged = folder / "merged"
+    if not (merged / "dataset_info.json").is_file():
+        subprocess.run([sys.executable, "-m", "pipeline", "merge", "--datasets",
+                        ",".join(str(d) for d in datasets), "--out", str(merged)], check=True)
+    return merged
+
+
 def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
     """The train episodes that start from the object's resting pose (not re-targeted)."""
     import pandas as pd
@@ -141,10 +205,11 @@ def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
 
 
 def _rows(results: Path) -> dict[str, dict]:
-    """The rows of ``results.json`` by subset (none yet: empty)."""
+    """The rows of ``results.json`` by subset, and object where several (none yet: empty)."""
     if not results.is_file():
         return {}
-    return {row["subset"]: row for row in json.loads(results.read_text())["rows"]}
+    return {f"{row['subset']}/{row.get('object')}": row
+            for row in json.loads(results.read_text())["rows"]}
 
 
 def main() -> None:
@@ -152,10 +217,17 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("dataset", type=Path, nargs="?", help="an exported dataset folder")
-    parser.add_argument("--from-run", type=Path, help="build the dataset from this run's grasps")
-    parser.add_argument("--evaluations", default="", help="with --from-run: which successes")
+    parser.add_argument("--from-run", action="append", default=[], metavar="RUN[:E1,E2]",
+                        help="build the dataset from this run's grasps; once per object for "
+                             "a dataset of several (RUN:evaluations, or RUN alone: its "
+                             "--grasps-per-object most robust)")
+    parser.add_argument("--evaluations", default="", help="with one --from-run: which successes")
+    parser.add_argument("--grasps-per-object", type=int, default=3,
+                        help="with several --from-run: grasps re-targeted per object when "
+                             "RUN names none (default %(default)s)")
     parser.add_argument("--poses", type=int, default=100, help="with --from-run: poses per grasp")
-    parser.add_argument("--demos", default="4,16,64", help="numbers of train episodes")
+    parser.add_argument("--demos", default="4,16,64",
+                        help="numbers of train episodes ('all': the whole train split)")
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--save-freq", type=int, default=1000)
     parser.add_argument("--log-freq", type=int, default=100)
@@ -173,19 +245,30 @@ def main() -> None:
                         help="lerobot-train policy flags (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    if (args.dataset is None) == (args.from_run is None):
+    if (args.dataset is None) == (not args.from_run):
         parser.error("give one of DATASET_DIR and --from-run RUN --evaluations ...")
     evaluations = [int(e) for e in args.evaluations.split(",") if e]
-    if args.from_run is not None and not evaluations:
+    several = len(args.from_run) > 1
+    if several and evaluations:
+        parser.error("with several --from-run, give each its evaluations as RUN:E1,E2")
+    if len(args.from_run) == 1 and not evaluations:
         parser.error("--from-run needs --evaluations: the run's successes to re-target")
     out = args.out or Path("runs") / "policy_from_data" / (
-        args.dataset.name if args.dataset else args.from_run.parent.name)
-    dataset = args.dataset or build_dataset(args.from_run, evaluations, args.poses, out / "data")
+        args.dataset.name if args.dataset else Path(args.from_run[0]).parent.name)
+    if args.dataset is not None:
+        dataset = args.dataset
+    elif several:
+        dataset = build_merged(args.from_run, args.grasps_per_object, args.poses, out / "data")
+    else:
+        dataset = build_dataset(Path(args.from_run[0]), evaluations, args.poses, out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())
+    #: a merged dataset's objects, each evaluated apart (None: the dataset's one object)
+    objects = [row["object"] for row in info["objects"]] if "objects" in info else [None]
     train_split = json.loads((dataset / "lerobot" / "splits.json").read_text())["train"]
     order = [int(i) for i in np.random.default_rng(args.seed).permutation(train_split)]
-    subsets = [(f"n{n}", sorted(order[:n]))
-               for n in sorted({min(int(k), len(order)) for k in args.demos.split(",") if k})]
+    counts = {len(order) if k == "all" else min(int(k), len(order))
+              for k in args.demos.split(",") if k}
+    subsets = [(f"n{n}", sorted(order[:n])) for n in sorted(counts)]
     if args.fixed_pose:
         subsets.append(("fixed", resting_pose_episodes(dataset, train_split)))
     results = out / "results.json"
@@ -193,19 +276,23 @@ def main() -> None:
     for name, episodes in subsets:
         folder = out / name
         seconds = train(dataset, info, episodes, folder, args)
-        report = evaluate(dataset, info, folder, args)
-        row = {"subset": name, "demos": len(episodes), "steps": args.steps,
-               "train_seconds_this_run": round(seconds),
-               "settings": vars(args) | {"dataset": str(dataset), "out": str(out)},
-               **{k: report[k] for k in ("episodes", "successes", "success_rate",
-                                         "success_ci95")}}
-        rows = _rows(results) | {name: row}  # re-read: another process may have written
-        write_json(results, {"dataset": str(dataset), "rows": list(rows.values())})
+        for obj in objects:
+            report = evaluate(dataset, info, folder, args, obj)
+            row = {"subset": name, "object": report["object"], "demos": len(episodes),
+                   "steps": args.steps, "train_seconds_this_run": round(seconds),
+                   "settings": vars(args) | {"dataset": str(dataset), "out": str(out),
+                                             "from_run": [str(r) for r in args.from_run]},
+                   **{k: report[k] for k in ("episodes", "successes", "success_rate",
+                                             "success_ci95")}}
+            # Re-read: another process may have written rows meanwhile.
+            rows = _rows(results) | {f"{name}/{report['object']}": row}
+            write_json(results, {"dataset": str(dataset), "rows": list(rows.values())})
     rows = list(rows.values())
-    print("\n| subset | demos | steps | successes | rate | 95 % Wilson |\n" + "|---" * 6 + "|")
+    print("\n| subset | object | demos | steps | successes | rate | 95 % Wilson |\n"
+          + "|---" * 7 + "|")
     for row in rows:
         low, high = row["success_ci95"]
-        print(f"| {row['subset']} | {row['demos']} | {row['steps']} | "
+        print(f"| {row['subset']} | {row.get('object', '')} | {row['demos']} | {row['steps']} | "
               f"{row['successes']}/{row['episodes']} | {row['success_rate']:.0%} | "
               f"[{low:.0%}, {high:.0%}] |")
 

@@ -85,8 +85,9 @@ def rollout(env: Any, policy: Any, pre: Any, post: Any, seed: int) -> dict:
                     "invalid_reason": info["invalid_reason"] or None}
 
 
-def training_poses(dataset: Path) -> np.ndarray:
-    """(dx, dy, dyaw) of every train episode of an exported dataset (zeros: resting pose)."""
+def training_poses(dataset: Path, object_name: str | None = None) -> np.ndarray:
+    """(dx, dy, dyaw) of every train episode of an exported dataset (zeros: resting pose); of
+    a merged dataset of several objects (``pipeline merge``), only those of ``object_name``."""
     import json
 
     import pandas as pd
@@ -95,6 +96,8 @@ def training_poses(dataset: Path) -> np.ndarray:
     frame = pd.read_parquet(root / "episodes_qd.parquet")
     train = set(json.loads((root / "splits.json").read_text())["train"])
     frame = frame[frame["episode_index"].isin(train)]
+    if object_name is not None and "object" in frame:  # another object's poses are not near
+        frame = frame[frame["object"] == object_name]
     if "pose" not in frame:  # exported before pose-diverse demos: all at the resting pose
         return np.zeros((len(frame), 3))
     return np.array([list(p) for p in frame["pose"]], dtype=float).reshape(-1, 3)
@@ -132,7 +135,8 @@ def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
     cameras, size = policy_cameras(config)
     env = gym.make(pipeline.env.ENV_ID, robot=robot, manifest=manifest, cameras=cameras,
                    image_size=size or 128, pose_region=options.region).unwrapped
-    seen = training_poses(dataset) if dataset is not None else np.zeros((0, 3))
+    seen = (training_poses(dataset, manifest["name"]) if dataset is not None
+            else np.zeros((0, 3)))
     episodes, recorded = [], []
     try:
         check_features(loaded, env.observation_space, env.action_space, robot)  # before a step

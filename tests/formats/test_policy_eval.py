@@ -48,3 +48,20 @@ def test_policy_eval_names_a_folder_without_a_policy(tmp_path, capsys):
 
     status = main(["policy-eval", "--object", "power_drill", "--policy", str(tmp_path)])
     assert status == 2 and "no LeRobot policy" in capsys.readouterr().err
+
+
+def test_a_merged_datasets_training_poses_are_those_of_the_evaluated_object(tmp_path):
+    # In a dataset of several objects, another object's poses say nothing about how far an
+    # evaluation pose is from this object's training.
+    import pandas as pd
+
+    from pipeline.env.policy_eval import training_poses
+
+    root = tmp_path / "lerobot"
+    root.mkdir()
+    pd.DataFrame({"episode_index": [0, 1, 2, 3], "object": ["mug", "banana", "mug", "mug"],
+                  "pose": [[0.01, 0.0, 0.1], [0.02, 0.0, 0.2], [0.03, 0.0, 0.3],
+                           [0.04, 0.0, 0.4]]}).to_parquet(root / "episodes_qd.parquet")
+    (root / "splits.json").write_text(json.dumps({"train": [0, 1, 2], "valid": [3]}))
+    assert training_poses(tmp_path, "mug").tolist() == [[0.01, 0.0, 0.1], [0.03, 0.0, 0.3]]
+    assert len(training_poses(tmp_path)) == 3  # no object named: every train episode

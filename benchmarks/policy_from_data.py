@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.objects.catalogue import file_sha256
 from pipeline.util.atomic import write_json
 
 #: A 1.5 M-parameter ACT on the state features only: one action chunk of 1 s (24 control steps),
@@ -188,10 +189,26 @@ def build_merged(specs: list[str], k: int, poses: int, folder: Path) -> Path:
         print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
         datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
     merged = folder / "merged"
-    if not (merged / "dataset_info.json").is_file():
+    sources = [(str(d.resolve()), file_sha256(d / "export_files.json")) for d in datasets]
+    if _merged_from(merged) != sources:
+        trained = sorted(str(t.parent) for t in folder.parent.glob("*/train"))
+        if trained:  # resuming them on other data would mix two datasets in one policy
+            raise SystemExit(f"the merged dataset would change, but {', '.join(trained)} "
+                             f"trained on the one at {merged}: move them away or use "
+                             f"another --out")
         subprocess.run([sys.executable, "-m", "pipeline", "merge", "--datasets",
                         ",".join(str(d) for d in datasets), "--out", str(merged)], check=True)
     return merged
+
+
+def _merged_from(merged: Path) -> list[tuple[str, str]]:
+    """The (dataset, its file list's SHA-256) a finished merge at ``merged`` was made of (none
+    yet: empty), so a merge of other datasets or of re-exported ones is done again."""
+    info = merged / "dataset_info.json"
+    if not info.is_file():
+        return []
+    return [(str(Path(row["dataset"]).resolve()), row["export_files_sha256"])
+            for row in json.loads(info.read_text())["sources"]]
 
 
 def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
@@ -205,7 +222,7 @@ def resting_pose_episodes(dataset: Path, train_split: list[int]) -> list[int]:
 
 
 def _rows(results: Path) -> dict[str, dict]:
-    """The rows of ``results.json`` by subset, and object where several (none yet: empty)."""
+    """The rows of ``results.json`` by subset and object (none yet: empty)."""
     if not results.is_file():
         return {}
     return {f"{row['subset']}/{row.get('object')}": row
@@ -251,8 +268,12 @@ def main() -> None:
     several = len(args.from_run) > 1
     if several and evaluations:
         parser.error("with several --from-run, give each its evaluations as RUN:E1,E2")
-    if len(args.from_run) == 1 and not evaluations:
-        parser.error("--from-run needs --evaluations: the run's successes to re-target")
+    if len(args.from_run) == 1:
+        run_text, _, inline = args.from_run[0].partition(":")
+        args.from_run[0], evaluations = run_text, evaluations or [
+            int(e) for e in inline.split(",") if e]
+        if not evaluations:
+            parser.error("--from-run needs --evaluations: the run's successes to re-target")
     out = args.out or Path("runs") / "policy_from_data" / (
         args.dataset.name if args.dataset else Path(args.from_run[0]).parent.name)
     if args.dataset is not None:

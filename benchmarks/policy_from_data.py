@@ -175,16 +175,20 @@ def most_robust(run: Path, k: int) -> list[int]:
     return chosen
 
 
+def run_spec(spec: str) -> tuple[Path, list[int]]:
+    """``RUN[:E1,E2]`` → (the run folder, the evaluations it names; empty: none)."""
+    run, _, evaluations = spec.partition(":")
+    return Path(run), [int(e) for e in evaluations.split(",") if e]
+
+
 def build_merged(specs: list[str], k: int, poses: int, folder: Path) -> Path:
     """``folder/merged``: each ``RUN[:EVALS]`` of ``specs`` re-targeted into
     ``folder/<object>`` (``build_dataset``), merged into one dataset by ``pipeline merge``."""
     datasets = []
     for spec in specs:
-        run_text, _, evals_text = spec.partition(":")
-        run = Path(run_text)
+        run, evaluations = run_spec(spec)
         manifest = json.loads((run / "generate" / "manifest.json").read_text())
-        evaluations = ([int(e) for e in evals_text.split(",") if e] if evals_text
-                       else most_robust(run, k))
+        evaluations = evaluations or most_robust(run, k)
         obj = manifest["config"]["object"]
         print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
         datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
@@ -269,9 +273,8 @@ def main() -> None:
     if several and evaluations:
         parser.error("with several --from-run, give each its evaluations as RUN:E1,E2")
     if len(args.from_run) == 1:
-        run_text, _, inline = args.from_run[0].partition(":")
-        args.from_run[0], evaluations = run_text, evaluations or [
-            int(e) for e in inline.split(",") if e]
+        run, inline = run_spec(args.from_run[0])
+        args.from_run[0], evaluations = str(run), evaluations or inline
         if not evaluations:
             parser.error("--from-run needs --evaluations: the run's successes to re-target")
     out = args.out or Path("runs") / "policy_from_data" / (
@@ -301,8 +304,7 @@ def main() -> None:
             report = evaluate(dataset, info, folder, args, obj)
             row = {"subset": name, "object": report["object"], "demos": len(episodes),
                    "steps": args.steps, "train_seconds_this_run": round(seconds),
-                   "settings": vars(args) | {"dataset": str(dataset), "out": str(out),
-                                             "from_run": [str(r) for r in args.from_run]},
+                   "settings": vars(args) | {"dataset": str(dataset), "out": str(out)},
                    **{k: report[k] for k in ("episodes", "successes", "success_rate",
                                              "success_ci95")}}
             # Re-read: another process may have written rows meanwhile.

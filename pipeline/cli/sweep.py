@@ -49,7 +49,9 @@ Resumable object by object: rerun the same command (after Ctrl-C, a crash or kil
 finished object is not run again, an unfinished one resumes from its checkpoints. An object that
 fails (or that the robot's hand cannot hold: refused) is listed with its one-line reason and
 the others go on; the next sweep tries it again. The index lists, per object, validated grasps,
-success cells, mean robustness, eta_o, CPU and wall seconds and why it holds nothing.
+success cells, mean robustness, eta_o, CPU and wall seconds and, for an object with fewer
+than 50 validated grasps, why (how often the search touched and lifted it, its height, the
+budget this run's rate would need).
 
 Parallel on Dask (the default, --executor dask): one task per object on a LocalCluster of
 --workers workers, or on an existing cluster with --scheduler tcp://HOST:8786 (README: "Many

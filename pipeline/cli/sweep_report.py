@@ -2,11 +2,12 @@
 index and the table printed at the end (the same Markdown in both).
 
 A row holds what the object's run folder delivered (``pipeline.core.run_results``: validated
-grasps, success cells, mean robustness, η_o) and what it cost. CPU and wall seconds are summed
-over the attempts that made the current dataset: an object resumed after a failure or an
-interrupt adds its attempts, an object found up to date keeps what its earlier attempts cost, and
-one whose dataset was made again (``--force``, other flags) counts from that attempt. An attempt
-cut off by ``kill -9`` of the sweep is not seen.
+grasps, success cells, mean robustness, η_o), what it cost, and, for an object that shipped
+fewer than ``FEW_GRASPS`` validated grasps, why in measured numbers (``why_few``). CPU and wall
+seconds are summed over the attempts that made the current dataset: an object resumed after a
+failure or an interrupt adds its attempts, an object found up to date keeps what its earlier
+attempts cost, and one whose dataset was made again (``--force``, other flags) counts from that
+attempt. An attempt cut off by ``kill -9`` of the sweep is not seen.
 """
 
 from __future__ import annotations
@@ -45,13 +46,13 @@ def object_row(job: Job, spec: str, attempt: dict | None, previous: dict | None)
         results = {"nothing": str(exc)}
     row.update({key: results.get(key) for key in RESULT_KEYS})
     if attempt is None:
-        status, reason, exit_code, reused = FINISHED, results.get("nothing"), 0, True
+        status, reason, exit_code, reused = FINISHED, results.get("few"), 0, True
     else:
         status, reason, exit_code = attempt["status"], attempt["reason"], attempt["exit"]
         reused = status == FINISHED and all(
             started < attempt["started"] for started in results["stage_started"].values())
         if status == FINISHED:
-            reason = results.get("nothing")
+            reason = results.get("few")
     row.update({"status": status, "reason": reason, "exit": exit_code, "reused": reused,
                 **_costs(attempt, previous, reused)})
     return row
@@ -87,7 +88,7 @@ def write_index(out: Path, header: dict, rows: list[dict]) -> None:
 def table(rows: list[dict], out: Path | None = None) -> str:
     """The Markdown table of ``rows``: with ``out``, each dataset linked relative to it."""
     lines = ["| object | status | grasps | cells | robustness | η_o | CPU-s | wall-s | dataset "
-             "| reason for nothing |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| why few (< 50) or none |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         where = r["dataset_dir"]
         if out is not None:

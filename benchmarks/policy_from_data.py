@@ -20,7 +20,8 @@ small policy can learn; the archive's many different grasps at one pose each wou
 average strategies.
 
 Several objects (issue 29, item 3): ``--from-run`` once per object, as ``RUN:203,1012,1332``
-or just ``RUN`` (its ``--grasps-per-object`` most robust validated grasps, in distinct cells):
+or just ``RUN`` (its ``--grasps-per-object`` most robust validated grasps, in distinct cells, or
+with ``--one-cell`` all from its most robust cell):
 each object's grasps are re-targeted to ``--poses`` poses into ``OUT/data/<object>``, merged
 into one dataset (``python -m pipeline merge``, ``OUT/data/merged``), one policy trains on the
 merged train split, and it is evaluated on every object apart: a row per (subset, object).
@@ -142,37 +143,39 @@ def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -
     return folder / "dataset"
 
 
-def most_robust(run: Path, k: int) -> list[int]:
+def most_robust(run: Path, k: int, one_cell: bool = False) -> list[int]:
     """The search evaluations of ``run``'s ``k`` most robust validated grasps (then fittest),
-    one per success cell."""
+    one per success cell; with ``one_cell``, all ``k`` from one cell: the cell whose ``k`` best
+    grasps are the most robust (one grasping strategy per object, as in the drill's study)."""
     import h5py
     import pandas as pd
 
     from pipeline.core.rundir import RunDir
 
     folder = RunDir(run)
-    grasps = []
+    successes = pd.read_csv(folder.generate.successes)
+    genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
+    by_cell: dict[int, list[tuple[float, float, int]]] = {}
     with h5py.File(folder.replay.grasps, "r") as h5:
         for name in sorted(h5):
             attrs = h5[name].attrs
-            grasps.append((-float(attrs["robustness"]), -float(attrs["fitness"]),
-                           int(attrs["cell"]), np.asarray(attrs["genome"])))
-    successes = pd.read_csv(folder.generate.successes)
-    genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
-    chosen, cells = [], set()
-    for _, _, cell, genome in sorted(grasps, key=lambda g: g[:3]):
-        if cell in cells:
-            continue
-        match = np.flatnonzero(np.all(np.abs(genes - genome) < 1e-12, axis=1))
-        if not len(match):
-            continue  # a grasp the successes table does not hold (an --init-from seed)
-        chosen.append(int(successes["evaluation"].iloc[match[0]]))
-        cells.add(cell)
-        if len(chosen) == k:
-            break
-    if not chosen:
+            match = np.flatnonzero(np.all(np.abs(genes - np.asarray(attrs["genome"])) < 1e-12,
+                                          axis=1))
+            if not len(match):
+                continue  # a grasp the successes table does not hold (an --init-from seed)
+            by_cell.setdefault(int(attrs["cell"]), []).append(
+                (-float(attrs["robustness"]), -float(attrs["fitness"]),
+                 int(successes["evaluation"].iloc[match[0]])))
+    if not by_cell:
         raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5)")
-    return chosen
+    ranked = {cell: sorted(grasps) for cell, grasps in by_cell.items()}
+    if one_cell:
+        def score(cell: int) -> tuple:  # fuller cells first, then their k best most robust
+            best = ranked[cell][:k]
+            return (-len(best), sum(g[0] for g in best) / len(best), cell)
+        return [g[2] for g in ranked[min(ranked, key=score)][:k]]
+    best = sorted((grasps[0][:2], cell, grasps[0][2]) for cell, grasps in ranked.items())
+    return [evaluation for _, _, evaluation in best[:k]]
 
 
 def run_spec(spec: str) -> tuple[Path, list[int]]:
@@ -181,14 +184,15 @@ def run_spec(spec: str) -> tuple[Path, list[int]]:
     return Path(run), [int(e) for e in evaluations.split(",") if e]
 
 
-def build_merged(specs: list[str], k: int, poses: int, folder: Path) -> Path:
+def build_merged(specs: list[str], k: int, poses: int, folder: Path,
+                 one_cell: bool = False) -> Path:
     """``folder/merged``: each ``RUN[:EVALS]`` of ``specs`` re-targeted into
     ``folder/<object>`` (``build_dataset``), merged into one dataset by ``pipeline merge``."""
     datasets = []
     for spec in specs:
         run, evaluations = run_spec(spec)
         manifest = json.loads((run / "generate" / "manifest.json").read_text())
-        evaluations = evaluations or most_robust(run, k)
+        evaluations = evaluations or most_robust(run, k, one_cell)
         obj = manifest["config"]["object"]
         print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
         datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
@@ -246,6 +250,9 @@ def main() -> None:
     parser.add_argument("--grasps-per-object", type=int, default=3,
                         help="with several --from-run: grasps re-targeted per object when "
                              "RUN names none (default %(default)s)")
+    parser.add_argument("--one-cell", action="store_true",
+                        help="with several --from-run: an object's grasps all from one success "
+                             "cell (its most robust), not one per cell")
     parser.add_argument("--poses", type=int, default=100, help="with --from-run: poses per grasp")
     parser.add_argument("--demos", default="4,16,64",
                         help="numbers of train episodes ('all': the whole train split)")
@@ -282,7 +289,8 @@ def main() -> None:
     if args.dataset is not None:
         dataset = args.dataset
     elif several:
-        dataset = build_merged(args.from_run, args.grasps_per_object, args.poses, out / "data")
+        dataset = build_merged(args.from_run, args.grasps_per_object, args.poses, out / "data",
+                               args.one_cell)
     else:
         dataset = build_dataset(Path(args.from_run[0]), evaluations, args.poses, out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())

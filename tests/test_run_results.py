@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pipeline.core.run_results import FEW_GRASPS, why_few, why_nothing
+from pipeline.cli import main
+from pipeline.core.run_results import FEW_GRASPS, run_results, why_few, why_nothing
+from tests import meshes
 
 #: the numbers of the held-out large marker (kuka_wsg50, budget 1,500), as run_results reads them
 MARKER = {"validated_grasps": 1, "evaluations": 1500, "search_successes": 1, "search_cells": 1,
@@ -37,3 +39,18 @@ def test_an_older_manifest_without_the_searchs_shares_still_says_how_many():
                               "in 20 of 1500 evaluations (20 successes in 9 cells); 1 of 1 held "
                               "when replayed at full fidelity; at this run's rate 50 would need "
                               "a --budget of about 6300")
+
+
+def test_ingests_warning_of_few_fitting_pinches_is_repeated():
+    warned = {**MARKER, "few_pinches": "only 0.6% of large_marker's pinches fit"}
+    assert why_few(warned).endswith("2.5 cm high; only 0.6% of large_marker's pinches fit; at "
+                                    "this run's rate 50 would need a --budget of about 75000")
+
+
+def test_the_ingest_stage_records_its_warning_for_the_sweeps_row(tmp_path):
+    rod = meshes.box(tmp_path, (0.12, 0.02, 0.02), name="rod.stl")
+    run_dir = tmp_path / "run"
+    assert main(["ingest", "--robot", "kuka_wsg50", "--object", str(rod),
+                 "--run-dir", str(run_dir)]) == 0
+    warning = run_results(run_dir)["few_pinches"]
+    assert warning.startswith("only 8.3% of rod's pinches (two opposite faces) fit kuka_wsg50's")

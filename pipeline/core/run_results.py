@@ -58,6 +58,7 @@ def run_results(run_dir: Path) -> dict:
         "first_success_at": summary.get("first_success_at"),
         "search_cells": _outputs(manifests, "generate").get("success_cells"),
         "resting_height": _resting_height(_outputs(manifests, "ingest")),
+        "few_pinches": _outputs(manifests, "ingest").get("few_pinches"),
         "candidates": replay.get("candidates"), "reproduced": replay.get("reproduced"),
         "reproduction_rate": replay.get("reproduction_rate"),
         "success_cells": replay.get("cells"), "mean_robustness": replay.get("mean_robustness"),
@@ -96,7 +97,8 @@ def why_nothing(results: dict) -> str | None:
 def why_few(results: dict) -> str | None:
     """Why a finished run shipped fewer than ``FEW_GRASPS`` validated grasps, in one line of
     measured numbers: how often the search touched and lifted the object, how late it first
-    succeeded, how many successes held on replay, the object's height on the table (low objects
+    succeeded, how many successes held on replay, ingest's warning that few of its pinches fit
+    the fingers (``pipeline.seeding.graspability``), the object's height on the table (low objects
     are the class the search finds hardest: benchmarks/results/heldout), and the budget that
     this run's rate would need (None when it shipped more, or has not finished)."""
     shipped = results["validated_grasps"]
@@ -123,6 +125,8 @@ def why_few(results: dict) -> str | None:
                      f"at full fidelity")
     if results["resting_height"] is not None:
         said[-1] += f"; the object stands {results['resting_height'] * 100:.1f} cm high"
+    if results.get("few_pinches"):  # ingest's warning: few of its pinches fit the fingers
+        said[-1] += f"; {results['few_pinches']}"
     need = math.ceil(evaluations * FEW_GRASPS / shipped / 100) * 100
     said[-1] += f"; at this run's rate {FEW_GRASPS} would need a --budget of about {need}"
     return " ".join(said)

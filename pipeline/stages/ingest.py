@@ -100,4 +100,5 @@ class Ingest(Stage):
         path = context.run.ingest.object
         write_json(path, manifest)
         return {"object": str(path), "name": manifest["name"],
-                "hulls": manifest["decomposition"]["hulls"], "mass": manifest["mass"]}
+                "hulls": manifest["decomposition"]["hulls"], "mass": manifest["mass"],
+                "few_pinches": caveat}  # a sweep's row repeats it for an object of few grasps

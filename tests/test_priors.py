@@ -157,9 +157,11 @@ def test_a_low_object_gets_approaches_raised_just_clear_of_the_table(tmp_path):
     assert exact.raise_to_clear > 0
     prior = object_prior(manifest, cfg, exact)
     assert prior.raise_by == exact.raise_to_clear
+    # a low object's clear points may go low_table_clearance into the table (the YAML: -2 cm)
+    assert prior.table_clearance == exact.low_table_clearance < exact.table_clearance
     positions, quats, picked = prior.waypoints(np.random.default_rng(0), 30)
     up = np.array([0.0, 0.0, 1.0])
-    floor = cfg.table_top_z + exact.table_clearance
+    floor = cfg.table_top_z + prior.table_clearance
     raised = []
     for w, q, point, normal in zip(positions, quats, prior.points[picked],
                                    prior.normals[picked], strict=True):
@@ -175,6 +177,7 @@ def test_a_low_object_gets_approaches_raised_just_clear_of_the_table(tmp_path):
             assert lowest[0] == pytest.approx(floor, abs=1e-6)
         raised.append(lift)
     assert max(raised) > 0.01
-    # The mug has enough approaches that clear the table as laid out: none is raised.
+    # The mug has enough approaches that clear the table as laid out: none is raised, and its
+    # hand stays above the table.
     mug = object_prior(ingest_object("mug", robot=cfg, log=lambda *a: None), cfg, exact)
-    assert mug.raise_by == 0.0
+    assert mug.raise_by == 0.0 and mug.table_clearance == exact.table_clearance

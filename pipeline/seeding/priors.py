@@ -81,6 +81,12 @@ class ApproachParams:
     #: 10 cm), so they are not raised.
     raise_to_clear: float = 0.0
     raise_below: float = 0.005
+    #: m: on such a low object the clear points need only be this far above the table top
+    #: instead of ``table_clearance`` (negative: that far into it; the fingers meet the table
+    #: and slide on it, as physics lets them), and the approaches are raised only if still too
+    #: few clear it; None: ``table_clearance`` everywhere. The objects with enough clear
+    #: approaches (the mug, the drill) keep theirs.
+    low_table_clearance: float | None = None
 
 
 _BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
@@ -160,8 +166,13 @@ class ObjectPrior:
             self.clear_points = open_hand_points(cfg)  # none in the YAML: the model's
         #: m each approach may be raised by on this object (``ApproachParams.raise_to_clear``)
         self.raise_by = 0.0
+        #: m above the table top the clear points must stay on this object (None: unchecked)
+        self.table_clearance = params.table_clearance
         if params.raise_to_clear > 0 and self._sample()[1].mean() < params.raise_below:
-            self.raise_by = params.raise_to_clear
+            if params.low_table_clearance is not None:  # a low object (the field's comment)
+                self.table_clearance = params.low_table_clearance
+            if self._sample()[1].mean() < params.raise_below:
+                self.raise_by = params.raise_to_clear
 
     def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,
                                                                    np.ndarray]:
@@ -184,17 +195,17 @@ class ObjectPrior:
     def _refusal(self) -> str:
         """Why no approach fits, with the shares of 1,000 laid out (seed 0): the workspace box,
         or the hand's ``clear_points`` in the table (the Allegro over an object under 4 cm)."""
-        cfg, p = self.cfg, self.params
+        cfg = self.cfg
         height = (self.points[:, 2].max() - cfg.table_top_z) * 100
         links, clear = self._sample(self.raise_by)
         low, high = cfg.workspace.low, cfg.workspace.high
         boxed = np.all((links >= low) & (links <= high), axis=(1, 2))
         raised = f" (raised by up to {self.raise_by * 100:g} cm)" if self.raise_by else ""
-        if p.table_clearance is not None and boxed.mean() > 2 * max(clear.mean(), 0.005):
+        if self.table_clearance is not None and boxed.mean() > 2 * max(clear.mean(), 0.005):
             return (f"{cfg.name}: the object prior's approaches put the hand in the table: of "
                     f"1,000 laid out on this object ({height:.1f} cm tall){raised}, "
                     f"{boxed.sum()} fit the workspace box and {clear.sum()} keep the hand's "
-                    f"prior: clear_points {p.table_clearance * 100:g} cm above the table top; "
+                    f"prior: clear_points {self.table_clearance * 100:g} cm above the table top; "
                     f"use --prior uniform")
         return (f"{cfg.name}: the object's approaches do not fit its workspace box ({boxed.sum()} "
                 f"of 1,000 laid out do); use --prior uniform")
@@ -228,11 +239,11 @@ class ObjectPrior:
             first, inside = point + p.far * n_out - centre, point - p.depth * n_out - centre
             links = np.stack([first, inside, np.minimum(inside + p.lift * up, high)], axis=1)
         clear = np.ones(len(k), bool)
-        if p.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
+        if self.table_clearance is not None:  # the hand's lowest point at waypoints 1 and 2
             # z of every clear point under every rotation (the sum as Rotation.apply does it)
             lowest = np.einsum("ij,kj->ik", rot.as_matrix()[:, 2, :],
                                self.clear_points).min(axis=1)
-            floor = self.cfg.table_top_z + p.table_clearance
+            floor = self.cfg.table_top_z + self.table_clearance
             short = np.maximum(floor - (links[:, :2, 2] + lowest[:, None]), 0.0)
             clear = np.all(short <= raise_by, axis=1)
             links[:, :, 2] += np.where(clear[:, None], short[:, [0, 1, 1]], 0.0)

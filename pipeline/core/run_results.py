@@ -107,9 +107,10 @@ def why_few(results: dict) -> str | None:
     if shipped == 0:
         return why_nothing(results)
     evaluations, successes = results["evaluations"], results["search_successes"]
+    shipped_said = f"{shipped} validated grasp{'s' * (shipped != 1)} (fewer than {FEW_GRASPS})"
     if not evaluations or not successes:  # an older manifest without the search's numbers
-        return f"{shipped} validated grasps (fewer than {FEW_GRASPS})"
-    said = [f"{shipped} validated grasp{'s' * (shipped != 1)} (fewer than {FEW_GRASPS}):"]
+        return shipped_said
+    said = [f"{shipped_said}:"]
     if results["touched_ratio"] is not None:
         said.append(f"the search touched the object in {results['touched_ratio']:.0%} of its "
                     f"{evaluations} evaluations and lifted it in {successes / evaluations:.2%}")

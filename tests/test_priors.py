@@ -157,8 +157,9 @@ def test_a_low_object_gets_approaches_raised_just_clear_of_the_table(tmp_path):
     assert exact.raise_to_clear > 0
     prior = object_prior(manifest, cfg, exact)
     assert prior.raise_by == exact.raise_to_clear
-    # a low object's clear points may go low_table_clearance into the table (the YAML: -2 cm)
-    assert prior.table_clearance == exact.low_table_clearance < exact.table_clearance
+    # with low_table_clearance, a low object's clear points may go that far into the table
+    lower = object_prior(manifest, cfg, replace(exact, low_table_clearance=-0.02))
+    assert lower.table_clearance == -0.02 < exact.table_clearance == prior.table_clearance
     positions, quats, picked = prior.waypoints(np.random.default_rng(0), 30)
     up = np.array([0.0, 0.0, 1.0])
     floor = cfg.table_top_z + prior.table_clearance

@@ -31,14 +31,10 @@ prior:
                                             # instead (outcome fidelity, 150 genomes: banana,
                                             # hammer, foam brick 0 -> 4, 3, 6 successes; a flat
                                             # 3 cm box needs 8 cm)
-  low_table_clearance: -0.02                # on such a low object the clear points may go 2 cm
-                                            # into the table (the fingers slide on it) and are
-                                            # raised only if still too few clear it. Tuning
-                                            # objects, 150 genomes (seed 21, outcome fidelity),
-                                            # successes with 0 / -2 / -4 cm: banana 4/9/3,
-                                            # foam_brick 6/9/16, hammer 3/1/0, rubiks_cube
-                                            # 7/20/11 (not raised at -2 cm). Everywhere, it cost
-                                            # the mug 24 -> 18 (drill 7 -> 11): so low objects only
+  # prior: low_table_clearance: -0.02 (the hand's points 2 cm into the table on such a low
+  # object) doubled the successes on the four low tuning objects (150 genomes: 20 -> 39) but did
+  # not carry to held-out ones (budget 1,500: lemon 13 -> 47 validated grasps, tuna can 20 -> 8,
+  # pudding box 31 search successes -> 17): off by default (benchmarks/results/README.md)
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)

@@ -50,7 +50,6 @@ def test_a_hand_without_clear_points_gets_them_from_its_model():
         rotation = Rotation.from_quat(q)
         for k in (0, 1):
             z = w[k][2] + rotation[k].apply(prior.clear_points)[:, 2]
-            # no lower than the object's floor: the table top, or low_table_clearance on an
-            # object that fewer than raise_below of the approaches clear (the model's points,
-            # more of them than the YAML's, make the mug one)
+            # no lower than the object's floor: the table top, or a YAML's low_table_clearance
+            # on an object that fewer than raise_below of the approaches clear
             assert np.all(z >= cfg.table_top_z + prior.table_clearance - 1e-6)

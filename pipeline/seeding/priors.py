@@ -169,9 +169,10 @@ class ObjectPrior:
         #: m above the table top the clear points must stay on this object (None: unchecked)
         self.table_clearance = params.table_clearance
         if params.raise_to_clear > 0 and self._sample()[1].mean() < params.raise_below:
-            if params.low_table_clearance is not None:  # a low object (the field's comment)
-                self.table_clearance = params.low_table_clearance
-            if self._sample()[1].mean() < params.raise_below:
+            lower = params.low_table_clearance  # a low object (the field's comment)
+            if lower is not None:
+                self.table_clearance = lower
+            if lower is None or self._sample()[1].mean() < params.raise_below:
                 self.raise_by = params.raise_to_clear
 
     def waypoints(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray,

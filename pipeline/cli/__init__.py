@@ -141,6 +141,7 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     Raises:
         UserError: another command holds the run folder, or a stage refused to run.
     """
+    from pipeline.core.attempts import recorded_attempt
     from pipeline.core.rundir import RunDir
     from pipeline.core.runner import run_stage
     from pipeline.core.stage import StageContext
@@ -149,7 +150,9 @@ def run_chain(names: tuple[str, ...], configs: dict, run_dir: Path,
     _, by_name = _registry()
     context = StageContext(RunDir(run_dir), force, log, by_name)
     manifests: dict[str, dict] = {}
-    with exclusive(Path(run_dir), "run folder"):
+    # The journal line is written inside the lock: an attempt that found the folder busy did
+    # nothing to it.
+    with exclusive(Path(run_dir), "run folder"), recorded_attempt(Path(run_dir), names):
         for name in names:  # every refusal that can be known now, before the first stage runs
             by_name[name].preflight(configs[name], context)
         for name in names:

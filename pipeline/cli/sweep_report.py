@@ -7,7 +7,9 @@ fewer than ``FEW_GRASPS`` validated grasps, why in measured numbers (``why_few``
 seconds are summed over the attempts that made the current dataset: an object resumed after a
 failure or an interrupt adds its attempts, an object found up to date keeps what its earlier
 attempts cost, and one whose dataset was made again (``--force``, other flags) counts from that
-attempt. An attempt cut off by ``kill -9`` of the sweep is not seen.
+attempt. Those costs come from the run folder's own journal (``pipeline.core.attempts``), which
+each attempt's command writes on its way out, so an attempt cut off by ``kill -9`` of the sweep
+counts too; a run folder without a journal (older versions) falls back to what the sweep saw.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import os
 from pathlib import Path
 
 from pipeline.cli.sweep_object import FAILED, FINISHED, REFUSED, Job
+from pipeline.core.attempts import cost_since
 from pipeline.core.run_results import run_results
 from pipeline.util.atomic import write_json, write_text
 from pipeline.util.errors import UserError
@@ -53,8 +56,12 @@ def object_row(job: Job, spec: str, attempt: dict | None, previous: dict | None)
             started < attempt["started"] for started in results["stage_started"].values())
         if status == FINISHED:
             reason = results.get("few")
+    journal = cost_since(Path(job.run_dir), min(results.get("stage_started", {}).values(),
+                                                default=0.0))
+    costs = _costs(attempt, previous, reused) if journal is None else \
+        {k: journal[k] for k in ("cpu_seconds", "wall_seconds", "attempts")}
     row.update({"status": status, "reason": reason, "exit": exit_code, "reused": reused,
-                **_costs(attempt, previous, reused)})
+                **costs})
     return row
 
 

@@ -3,7 +3,7 @@
 ``run.generate.success_archive`` instead of ``run_dir / "generate" / "success_archive.csv"``
 spelled out by hand: the layout lives here, and nowhere else. ::
 
-    <run-dir>/
+    <run-dir>/     attempts.jsonl (every command's cost, pipeline.core.attempts)
       ingest/      object.json                          manifest.json
       difficulty/  difficulty.json  difficulty.partial.json    manifest.json
       generate/    metrics.csv  outcome_archive.csv  success_archive.csv  successes.csv

@@ -19,9 +19,10 @@ from tests.sim.grasps import GRASPS
 
 pytestmark = pytest.mark.slow  # real physics end to end, several runs
 
-#: What differs between two uninterrupted runs: timings, process ids, provenance.
+#: What differs between two uninterrupted runs: timings, process ids, provenance (and the
+#: journal of attempts, which holds the timings of each command: pipeline.core.attempts).
 VARYING = {".qd-grasp.lock", "manifest.json", "checkpoint.npz", "summary.json",
-           "dataset_info.json", "export_files.json"}
+           "dataset_info.json", "export_files.json", "attempts.jsonl"}
 STAGES = ("ingest", "difficulty", "generate", "replay", "export")
 
 

@@ -16,6 +16,7 @@ import pytest
 from pipeline.cli import build_parser, main
 from pipeline.cli.sweep import dataset_flags
 from pipeline.cli.sweep_object import verdict
+from pipeline.core.attempts import attempts
 from pipeline.core.rundir import RunDir
 from pipeline.util.errors import UserError
 from pipeline.util.lock import exclusive
@@ -212,5 +213,13 @@ def test_after_kill_9_a_rerun_redoes_nothing(tmp_path, capsys):
     for stage in ("ingest", "difficulty"):
         assert f"{stage}: up to date" in log
     assert "generate: resuming at" in log
-    assert {r["status"] for r in json.loads((out / "sweep.json").read_text())["objects"]} \
-        == {"finished"}
+    rows = {r["name"]: r for r in json.loads((out / "sweep.json").read_text())["objects"]}
+    assert {r["status"] for r in rows.values()} == {"finished"}
+    # The killed attempt wrote its own line on the way out (SIGTERMed by the sweep's death), so
+    # the cylinder's cost is both attempts', not only the one the rerun saw.
+    journal = attempts(second.root)
+    assert [a["outcome"] for a in journal] == ["interrupted", "finished"]
+    assert rows["cylinder"]["attempts"] == 2
+    assert rows["cylinder"]["cpu_seconds"] == pytest.approx(
+        sum(a["cpu_seconds"] for a in journal), abs=0.02)
+    assert journal[0]["cpu_seconds"] > 0

@@ -17,7 +17,6 @@ from pipeline.seeding.priors import (
     prior_settings,
     start_orientation,
 )
-from pipeline.seeding.surface import footprint_width
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.errors import UserError
@@ -161,11 +160,6 @@ def test_a_low_object_gets_approaches_raised_just_clear_of_the_table(tmp_path):
     # with low_table_clearance, a low object's clear points may go that far into the table
     lower = object_prior(manifest, cfg, replace(exact, low_table_clearance=-0.02))
     assert lower.table_clearance == -0.02 < exact.table_clearance == prior.table_clearance
-    # ... unless it is wider seen from above than low_clearance_max_width (the box: 8 cm)
-    assert footprint_width(prior.points) == pytest.approx(0.08, abs=0.003)
-    for width, floor in ((0.09, -0.02), (0.07, exact.table_clearance)):
-        gated = replace(exact, low_table_clearance=-0.02, low_clearance_max_width=width)
-        assert object_prior(manifest, cfg, gated).table_clearance == floor
     positions, quats, picked = prior.waypoints(np.random.default_rng(0), 30)
     up = np.array([0.0, 0.0, 1.0])
     floor = cfg.table_top_z + prior.table_clearance

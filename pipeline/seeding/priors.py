@@ -87,9 +87,6 @@ class ApproachParams:
     #: few clear it; None: ``table_clearance`` everywhere. The objects with enough clear
     #: approaches (the mug, the drill) keep theirs.
     low_table_clearance: float | None = None
-    #: m: ``low_table_clearance`` only on a low object at most this wide seen from above
-    #: (``surface.footprint_width``); None: on every low object.
-    low_clearance_max_width: float | None = None
 
 
 _BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
@@ -173,10 +170,6 @@ class ObjectPrior:
         self.table_clearance = params.table_clearance
         if params.raise_to_clear > 0 and self._sample()[1].mean() < params.raise_below:
             lower = params.low_table_clearance  # a low object (the field's comment)
-            from pipeline.seeding.surface import footprint_width
-            if params.low_clearance_max_width is not None and \
-                    footprint_width(self.points) > params.low_clearance_max_width:
-                lower = None  # too wide for the fingers to slide under it from both sides
             if lower is not None:
                 self.table_clearance = lower
             if lower is None or self._sample()[1].mean() < params.raise_below:

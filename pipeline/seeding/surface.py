@@ -78,15 +78,3 @@ def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
             return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
                     np.concatenate(chosen)[:n])
     raise UserError(refusal if isinstance(refusal, str) else refusal())
-
-
-def footprint_width(points: np.ndarray) -> float:
-    """m: how narrow the object is seen from above: the smallest width of its surface ``points``
-    (n, 3, world frame) across any horizontal direction (the rotating-calipers minimum over the
-    footprint's convex hull edges)."""
-    xy = np.asarray(points, float)[:, :2]
-    hull = xy[ConvexHull(xy).vertices]
-    edges = np.roll(hull, -1, axis=0) - hull
-    across = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-    across /= np.linalg.norm(across, axis=1, keepdims=True)
-    return float(np.ptp(hull @ across.T, axis=0).min())

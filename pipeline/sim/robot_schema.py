@@ -42,7 +42,6 @@ _PRIOR = mapping({}, {
     "extra_lift": number(ge=0), "roll_spread": nullable(number(ge=0)),
     "table_clearance": nullable(number()), "raise_to_clear": number(ge=0),
     "raise_below": number(ge=0), "low_table_clearance": nullable(number()),
-    "low_clearance_max_width": nullable(number(gt=0)),
     "clear_points": vector(item=VEC3, min_length=0)})
 _GRASP = mapping({"centre": VEC3, "approach_axis": VEC3, "closing_axis": VEC3,
                   "max_opening": number(gt=0)},

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from pathlib import Path
 
 from pipeline.cli.sweep_object import FAILED, FINISHED, REFUSED, Job
@@ -58,6 +59,11 @@ def object_row(job: Job, spec: str, attempt: dict | None, previous: dict | None)
             reason = results.get("few")
     journal = cost_since(Path(job.run_dir), min(results.get("stage_started", {}).values(),
                                                 default=0.0))
+    if journal is not None and attempt is not None and attempt["exit"] == -signal.SIGKILL:
+        # SIGKILLed itself (the OOM killer): it wrote no line, but the sweep saw what it used
+        journal = {"attempts": journal["attempts"] + 1,
+                   **{k: round(journal[k] + attempt[k], 2) for k in ("cpu_seconds",
+                                                                      "wall_seconds")}}
     costs = _costs(attempt, previous, reused) if journal is None else \
         {k: journal[k] for k in ("cpu_seconds", "wall_seconds", "attempts")}
     row.update({"status": status, "reason": reason, "exit": exit_code, "reused": reused,

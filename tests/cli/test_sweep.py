@@ -15,8 +15,9 @@ import pytest
 
 from pipeline.cli import build_parser, main
 from pipeline.cli.sweep import dataset_flags
-from pipeline.cli.sweep_object import verdict
-from pipeline.core.attempts import attempts
+from pipeline.cli.sweep_object import Job, verdict
+from pipeline.cli.sweep_report import object_row
+from pipeline.core.attempts import ATTEMPTS, attempts
 from pipeline.core.rundir import RunDir
 from pipeline.util.errors import UserError
 from pipeline.util.lock import exclusive
@@ -121,6 +122,23 @@ def test_a_failed_object_is_listed_the_others_finish_and_a_rerun_redoes_nothing(
     assert _manifest_times(out / "runs" / "box") == before  # nothing of box ran again
     again = {r["name"]: r for r in json.loads((out / "sweep.json").read_text())["objects"]}
     assert again["box"]["reused"] and again["box"]["cpu_seconds"] == rows["box"]["cpu_seconds"]
+
+
+def test_an_object_killed_by_sigkill_adds_what_the_sweep_saw_to_its_journal(tmp_path):
+    # The journal holds the attempts that wrote their line; one SIGKILLed (the OOM killer)
+    # could not, but the sweep measured it.
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / ATTEMPTS).write_text(json.dumps({"started": 1.0, "ended": 2.0, "wall_seconds": 1.0,
+                                            "cpu_seconds": 0.5, "outcome": "interrupted"})
+                                + "\n")
+    job = Job("box", (), str(run), str(tmp_path / "data"), str(tmp_path / "box.log"))
+    killed = {"status": "failed", "reason": "killed by SIGKILL", "exit": -signal.SIGKILL,
+              "started": 3.0, "cpu_seconds": 7.25, "wall_seconds": 9.0}
+    row = object_row(job, "box", killed, None)
+    assert (row["cpu_seconds"], row["wall_seconds"], row["attempts"]) == (7.75, 10.0, 2)
+    interrupted = {**killed, "exit": 130}  # it wrote its own line: not counted twice
+    assert object_row(job, "box", interrupted, None)["cpu_seconds"] == 0.5
 
 
 def _without_timings(value):

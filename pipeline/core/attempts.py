@@ -7,6 +7,9 @@ object's command used (that command is SIGTERMed by the sweep's death, ``pipelin
 sweep_object``), but the command writes its own line on the way out. A ``kill -9`` of the command
 itself loses that attempt's line: nothing can record it.
 
+An attempt is timed from when it holds the run folder: the interpreter's start and imports
+before that (about 6 CPU-s for ``dataset``) are not in it.
+
 The file is data only, appended a line at a time; a torn last line (a crash in mid-write) is
 skipped when read.
 """

@@ -50,3 +50,18 @@ def test_the_executor_is_closed_when_a_callback_is_interrupted(monkeypatch):
         chunks.evaluate_in_chunks(Execution("serial"), Doubles(), [1, 2, 3], done=0, size=2,
                                   after=interrupted)
     assert closed == [True]
+
+
+def test_a_log_file_gets_a_line_per_redraw_not_one_more_per_postfix(monkeypatch):
+    # Written to a file, the bar prints at most every LOG_INTERVAL s; a postfix that forced its
+    # own redraw printed a second line for every chunk (a search's log: two per generation).
+    import io
+    import sys
+
+    log = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", log)
+    chunks.evaluate_in_chunks(Execution("serial"), Doubles(), list(range(40)), done=0, size=2,
+                              after=lambda chunk, results: {"last": results[-1]}, desc="replay")
+    lines = log.getvalue().splitlines()
+    assert 1 <= len(lines) <= 3, lines  # the first and the last state: far under 10 s
+    assert "40/40" in lines[-1] and "last=78" in lines[-1]

@@ -50,6 +50,6 @@ def evaluate_in_chunks(execution: Execution, task: WorldTask, items: Sequence, *
                 break
             chunk = items[start:start + size]
             postfix = after(chunk, executor.map(chunk))
+            if postfix:  # shown by the update's redraw: one line per redraw in a log file
+                bar.set_postfix(**postfix, refresh=False)
             bar.update(len(chunk))
-            if postfix:
-                bar.set_postfix(**postfix)

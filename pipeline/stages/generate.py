@@ -121,9 +121,10 @@ class Generate(Stage):
                         desc=config.method) as (executor, bar):
             def progress(s, rate: float) -> None:
                 row = s.rows[-1]
-                bar.update(s.evaluations - bar.n)
+                # The postfix first, shown by the update's redraw: one line per redraw in a log
                 bar.set_postfix(evals_s=f"{rate:.1f}", successes=row["successes"],
-                                cvg_As=f"{row['cvg_success']:.4f}")
+                                cvg_As=f"{row['cvg_success']:.4f}", refresh=False)
+                bar.update(s.evaluations - bar.n)
 
             # The search's generations are the chunks, checkpointed between them.
             state = run_generation(

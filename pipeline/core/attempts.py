@@ -24,7 +24,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-ATTEMPTS = "attempts.jsonl"
+from pipeline.core.rundir import RunDir
+
+ATTEMPTS = RunDir(".").attempts.name  #: the journal's file name in a run folder
 FINISHED, INTERRUPTED, FAILED = "finished", "interrupted", "failed"
 
 
@@ -53,7 +55,7 @@ def recorded_attempt(run_dir: Path, stages: tuple[str, ...]) -> Iterator[None]:
                 "ended": round(time.time(), 3),
                 "wall_seconds": round(time.time() - started, 2),
                 "cpu_seconds": round(_cpu_seconds() - cpu_before, 2), "outcome": outcome}
-        _append(Path(run_dir) / ATTEMPTS, json.dumps(line) + "\n")
+        _append(RunDir(run_dir).attempts, json.dumps(line) + "\n")
 
 
 def _append(path: Path, line: str) -> None:
@@ -75,7 +77,7 @@ def _append(path: Path, line: str) -> None:
 def attempts(run_dir: Path) -> list[dict]:
     """The journal's readable lines, oldest first (none when there is no journal)."""
     try:
-        text = (Path(run_dir) / ATTEMPTS).read_text(errors="replace")
+        text = RunDir(run_dir).attempts.read_text(errors="replace")
     except OSError:
         return []
     lines = []

@@ -139,6 +139,11 @@ class RunDir:
         folder = getattr(self, name, None)
         return folder if isinstance(folder, StageFolder) else StageFolder(self.root / name)
 
+    @property
+    def attempts(self) -> Path:
+        """Every command's line: when it ran, its CPU time, how it ended (``core.attempts``)."""
+        return self.root / "attempts.jsonl"
+
     def __repr__(self) -> str:
         return f"RunDir({str(self.root)!r})"
 

@@ -7,7 +7,13 @@ import json
 
 import pytest
 
-from pipeline.core.attempts import ATTEMPTS, attempts, cost_since, recorded_attempt
+from pipeline.core.attempts import (
+    ATTEMPTS,
+    attempts,
+    busy_seconds,
+    cost_since,
+    recorded_attempt,
+)
 
 
 def _burn() -> None:
@@ -42,5 +48,13 @@ def test_a_torn_line_is_skipped_and_only_attempts_that_made_the_outputs_count(tm
     (tmp_path / ATTEMPTS).write_text(text)
     assert len(attempts(tmp_path)) == 3
     assert cost_since(tmp_path, since=31.0) == {"cpu_seconds": 23.5, "wall_seconds": 30.0,
-                                                "attempts": 2}
+                                                "attempts": 2,
+                                                "spans": [[30.0, 40.0], [50.0, 70.0]]}
     assert cost_since(tmp_path / "elsewhere", since=0.0) is None  # no journal: nothing known
+
+
+def test_a_sweeps_wall_time_is_the_union_of_its_objects_attempts():
+    # two objects side by side (0-10 and 5-12), then one alone after a pause (20-25)
+    assert busy_seconds([[20.0, 25.0], [0.0, 10.0], [5.0, 12.0]]) == 17.0
+    assert busy_seconds([[0.0, 10.0], [2.0, 3.0]]) == 10.0  # one inside another
+    assert busy_seconds([]) == 0.0

@@ -20,7 +20,7 @@ import signal
 from pathlib import Path
 
 from pipeline.cli.sweep_object import FAILED, FINISHED, REFUSED, Job
-from pipeline.core.attempts import cost_since
+from pipeline.core.attempts import busy_seconds, cost_since
 from pipeline.core.run_results import run_results
 from pipeline.util.atomic import write_json, write_text
 from pipeline.util.errors import UserError
@@ -62,10 +62,12 @@ def object_row(job: Job, spec: str, attempt: dict | None, previous: dict | None)
     if journal is not None and attempt is not None and attempt["exit"] == -signal.SIGKILL:
         # SIGKILLed itself (the OOM killer): it wrote no line, but the sweep saw what it used
         journal = {"attempts": journal["attempts"] + 1,
+                   "spans": [*journal["spans"], [attempt["started"],
+                                                 attempt["started"] + attempt["wall_seconds"]]],
                    **{k: round(journal[k] + attempt[k], 2) for k in ("cpu_seconds",
                                                                       "wall_seconds")}}
     costs = _costs(attempt, previous, reused) if journal is None else \
-        {k: journal[k] for k in ("cpu_seconds", "wall_seconds", "attempts")}
+        {k: journal[k] for k in ("cpu_seconds", "wall_seconds", "attempts", "spans")}
     row.update({"status": status, "reason": reason, "exit": exit_code, "reused": reused,
                 **costs})
     return row
@@ -86,11 +88,15 @@ def write_index(out: Path, header: dict, rows: list[dict]) -> None:
     counts = {s: sum(r["status"] == s for r in rows) for s in (FINISHED, REFUSED, FAILED)}
     summary = {**counts, "objects": len(rows),
                "validated_grasps": sum(r.get("validated_grasps") or 0 for r in rows),
-               "cpu_seconds": round(sum(r.get("cpu_seconds") or 0 for r in rows), 2)}
+               "cpu_seconds": round(sum(r.get("cpu_seconds") or 0 for r in rows), 2),
+               # objects ran side by side: the sweep's wall time is the union of their attempts
+               "wall_seconds": busy_seconds([span for r in rows for span in r.get("spans", [])])}
     write_json(out / SWEEP_JSON, {**header, "summary": summary, "objects": rows})
     lines = [f"# Sweep: {header['robot']}, {len(rows)} objects", "",
              f"{counts[FINISHED]} finished, {counts[REFUSED]} refused, {counts[FAILED]} failed; "
-             f"{summary['validated_grasps']} validated grasps in all. Dataset flags: "
+             f"{summary['validated_grasps']} validated grasps in all, "
+             f"{summary['cpu_seconds']:.0f} CPU-s, {summary['wall_seconds']:.0f} s of wall time "
+             f"while objects ran. Dataset flags: "
              f"`{' '.join(header['dataset_flags']) or '(defaults)'}`; code "
              f"{header['code_version']}. Each object's run folder is `runs/<object>/`, its log "
              f"`logs/<object>.log`; `sweep.json` holds these rows and the settings.", "",

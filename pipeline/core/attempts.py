@@ -103,4 +103,15 @@ def cost_since(run_dir: Path, since: float) -> dict | None:
     made = [a for a in journal if a["ended"] >= since]
     return {"cpu_seconds": round(sum(a["cpu_seconds"] for a in made), 2),
             "wall_seconds": round(sum(a["wall_seconds"] for a in made), 2),
-            "attempts": len(made)}
+            "attempts": len(made), "spans": [[a["started"], a["ended"]] for a in made]}
+
+
+def busy_seconds(spans: list[list[float]]) -> float:
+    """s during which at least one of the ``[started, ended]`` spans ran (their union): the wall
+    time of a sweep whose objects ran side by side, over however many invocations."""
+    busy, reach = 0.0, float("-inf")
+    for started, ended in sorted(spans):
+        if ended > reach:
+            busy += ended - max(started, reach)
+            reach = ended
+    return round(busy, 2)

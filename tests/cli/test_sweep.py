@@ -231,8 +231,11 @@ def test_after_kill_9_a_rerun_redoes_nothing(tmp_path, capsys):
     for stage in ("ingest", "difficulty"):
         assert f"{stage}: up to date" in log
     assert "generate: resuming at" in log
-    rows = {r["name"]: r for r in json.loads((out / "sweep.json").read_text())["objects"]}
+    index = json.loads((out / "sweep.json").read_text())
+    rows = {r["name"]: r for r in index["objects"]}
     assert {r["status"] for r in rows.values()} == {"finished"}
+    # the sweep's wall time: while any object ran, over both invocations
+    assert 0 < index["summary"]["wall_seconds"] <= sum(r["wall_seconds"] for r in rows.values())
     # The killed attempt wrote its own line on the way out (SIGTERMed by the sweep's death), so
     # the cylinder's cost is both attempts', not only the one the rerun saw.
     journal = attempts(second.root)

@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from pipeline.objects import assets as objects
-from pipeline.objects.assets import ingest_object
+from pipeline.objects.assets import ingest_object, resting_height
 from pipeline.objects.catalogue import catalogue_names, resolve
 from pipeline.objects.mesh import read_obj_groups
 from pipeline.sim.bullet import pb
@@ -67,6 +67,9 @@ def test_user_box_gets_exact_mass_properties_and_rests_flat(tmp_path):
     rest = manifest["resting_pose"]
     assert rest["tilt_degrees"] < 1.0
     assert rest["com_height_above_table"] == pytest.approx(0.06, abs=0.003)
+    # how high it stands, from its mesh (pybullet's AABB adds the collision margin)
+    assert resting_height(manifest) == pytest.approx(0.12, abs=0.002)
+    assert resting_height({**manifest, "urdf": str(tmp_path / "gone" / "object.urdf")}) is None
     # The URDF loads and its base frame is the COM frame.
     client = pb.connect(pb.DIRECT)
     try:

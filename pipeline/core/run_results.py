@@ -13,6 +13,7 @@ from pathlib import Path
 
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import read_manifest
+from pipeline.objects.assets import resting_height
 
 STAGES = ("ingest", "difficulty", "generate", "replay", "export")  #: the ``dataset`` chain
 #: issue 29: a sweep's object the hand can hold ships at least this many validated grasps, or
@@ -72,12 +73,13 @@ def run_results(run_dir: Path) -> dict:
 
 
 def _resting_height(ingest: dict) -> float | None:
-    """How high the object stands on the table (m), from the ingest stage's ``object.json``."""
+    """How high the object stands on the table (m), from the ingest stage's ``object.json``
+    and its mesh."""
     try:
         described = json.loads(Path(ingest["object"]).read_text())
-        return float(described["resting_pose"]["resting_extents"][2])
-    except (KeyError, TypeError, ValueError, OSError, IndexError):
+    except (KeyError, TypeError, ValueError, OSError):
         return None
+    return resting_height(described) if isinstance(described, dict) else None
 
 
 def why_nothing(results: dict) -> str | None:

@@ -265,3 +265,18 @@ def asset_from_manifest(manifest: dict) -> ObjectAsset:
     return ObjectAsset(manifest["name"], Path(manifest["urdf"]), tuple(rest["orientation"]),
                        float(rest["com_height_above_table"]), float(manifest["mass"]),
                        tuple(manifest["extents"]))
+
+
+def resting_height(manifest: dict) -> float | None:
+    """m: how high the ingested object stands on the table, from its visual mesh in the resting
+    orientation (``resting_extents`` is pybullet's AABB, which adds the collision margin: about
+    1 cm more); None when the mesh cannot be read."""
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    try:
+        mesh = trimesh.load(Path(manifest["urdf"]).with_name("visual.obj"), force="mesh")
+        rotation = Rotation.from_quat(manifest["resting_pose"]["orientation"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(np.ptp(rotation.apply(mesh.vertices)[:, 2]))

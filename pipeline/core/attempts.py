@@ -8,7 +8,7 @@ sweep_object``), but the command writes its own line on the way out. A ``kill -9
 itself loses that attempt's line: nothing can record it.
 
 An attempt is timed from when it holds the run folder: the interpreter's start and imports
-before that (about 6 CPU-s for ``dataset``) are not in it.
+before that (6-8 CPU-s for ``dataset``: imports and the robot check) are not in it.
 
 The file is data only, appended a line at a time; a torn last line (a crash in mid-write) is
 skipped when read.

@@ -57,17 +57,17 @@ def object_row(job: Job, spec: str, attempt: dict | None, previous: dict | None)
             started < attempt["started"] for started in results["stage_started"].values())
         if status == FINISHED:
             reason = results.get("few")
-    journal = cost_since(Path(job.run_dir), min(results.get("stage_started", {}).values(),
-                                                default=0.0))
-    if journal is not None and attempt is not None and attempt["exit"] == -signal.SIGKILL:
+    costs = cost_since(Path(job.run_dir), min(results.get("stage_started", {}).values(),
+                                              default=0.0))
+    if costs is None:  # no journal: a run folder of an older version
+        costs = _costs(attempt, previous, reused)
+    elif attempt is not None and attempt["exit"] == -signal.SIGKILL:
         # SIGKILLed itself (the OOM killer): it wrote no line, but the sweep saw what it used
-        journal = {"attempts": journal["attempts"] + 1,
-                   "spans": [*journal["spans"], [attempt["started"],
-                                                 attempt["started"] + attempt["wall_seconds"]]],
-                   **{k: round(journal[k] + attempt[k], 2) for k in ("cpu_seconds",
-                                                                      "wall_seconds")}}
-    costs = _costs(attempt, previous, reused) if journal is None else \
-        {k: journal[k] for k in ("cpu_seconds", "wall_seconds", "attempts", "spans")}
+        costs = {"cpu_seconds": round(costs["cpu_seconds"] + attempt["cpu_seconds"], 2),
+                 "wall_seconds": round(costs["wall_seconds"] + attempt["wall_seconds"], 2),
+                 "attempts": costs["attempts"] + 1,
+                 "spans": [*costs["spans"], [attempt["started"],
+                                             attempt["started"] + attempt["wall_seconds"]]]}
     row.update({"status": status, "reason": reason, "exit": exit_code, "reused": reused,
                 **costs})
     return row

@@ -51,9 +51,9 @@ def recorded_attempt(run_dir: Path, stages: tuple[str, ...]) -> Iterator[None]:
         outcome = INTERRUPTED
         raise
     finally:
-        line = {"stages": list(stages), "started": round(started, 3),
-                "ended": round(time.time(), 3),
-                "wall_seconds": round(time.time() - started, 2),
+        ended = time.time()
+        line = {"stages": list(stages), "started": round(started, 3), "ended": round(ended, 3),
+                "wall_seconds": round(ended - started, 2),
                 "cpu_seconds": round(_cpu_seconds() - cpu_before, 2), "outcome": outcome}
         _append(RunDir(run_dir).attempts, json.dumps(line) + "\n")
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import resource
+import signal
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -51,11 +52,16 @@ def recorded_attempt(run_dir: Path, stages: tuple[str, ...]) -> Iterator[None]:
         outcome = INTERRUPTED
         raise
     finally:
+        # A second Ctrl-C while the line is made waits until it is written.
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         ended = time.time()
         line = {"stages": list(stages), "started": round(started, 3), "ended": round(ended, 3),
                 "wall_seconds": round(ended - started, 2),
                 "cpu_seconds": round(_cpu_seconds() - cpu_before, 2), "outcome": outcome}
-        _append(RunDir(run_dir).attempts, json.dumps(line) + "\n")
+        try:
+            _append(RunDir(run_dir).attempts, json.dumps(line) + "\n")
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def _append(path: Path, line: str) -> None:

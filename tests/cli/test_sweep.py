@@ -234,8 +234,11 @@ def test_after_kill_9_a_rerun_redoes_nothing(tmp_path, capsys):
     index = json.loads((out / "sweep.json").read_text())
     rows = {r["name"]: r for r in index["objects"]}
     assert {r["status"] for r in rows.values()} == {"finished"}
-    # the sweep's wall time: while any object ran, over both invocations
-    assert 0 < index["summary"]["wall_seconds"] <= sum(r["wall_seconds"] for r in rows.values())
+    # the sweep's wall time: while any object ran, over both invocations (an attempt's span is
+    # kept to the ms, its wall_seconds to 10 ms: 5 ms of rounding each)
+    attempts_made = sum(r["attempts"] for r in rows.values())
+    assert 0 < index["summary"]["wall_seconds"] <= sum(
+        r["wall_seconds"] for r in rows.values()) + 0.005 * attempts_made
     # The killed attempt wrote its own line on the way out (SIGTERMed by the sweep's death), so
     # the cylinder's cost is both attempts', not only the one the rerun saw.
     journal = attempts(second.root)

@@ -188,6 +188,39 @@ def test_sigterm_saves_the_last_generation_and_the_rerun_resumes_there(tmp_path,
     assert _outputs(tmp_path / "r") == _outputs(tmp_path / "fresh")
 
 
+def test_a_burst_of_sigterms_still_saves_the_last_generation_and_journals_it(tmp_path, capsys,
+                                                                             monkeypatch):
+    # A sweep's object gets one SIGTERM per exiting thread of its dead Dask worker
+    # (PR_SET_PDEATHSIG): the second lands while the first one's save is under way.
+    import pipeline.qd.generation as generation
+    import pipeline.stages.generate as generate_stage
+    from pipeline.core.attempts import attempts
+
+    real_run, real_save = generate_stage.run_generation, generation._save_checkpoint
+
+    def terminated_at_20(state, executor, budget, folder, progress=None, **kw):
+        def progress_then_kill(s, rate):
+            progress(s, rate)
+            if s.evaluations == 20:
+                os.kill(os.getpid(), signal.SIGTERM)
+        return real_run(state, executor, budget, folder, progress=progress_then_kill, **kw)
+
+    def save_under_a_second_sigterm(folder, packed_state):
+        os.kill(os.getpid(), signal.SIGTERM)
+        real_save(folder, packed_state)
+
+    monkeypatch.setattr(generate_stage, "run_generation", terminated_at_20)
+    monkeypatch.setattr(generation, "_save_checkpoint", save_under_a_second_sigterm)
+    run_dir = tmp_path / "r"
+    assert main(_small(run_dir, 30, "--checkpoint-every", "1000")) == 130
+    assert "interrupted; rerun the same command to resume" in capsys.readouterr().err
+    assert [a["outcome"] for a in attempts(run_dir)] == ["interrupted"]
+    monkeypatch.setattr(generate_stage, "run_generation", real_run)
+    monkeypatch.setattr(generation, "_save_checkpoint", real_save)
+    assert main(_small(run_dir, 30, "--checkpoint-every", "1000")) == 0
+    assert "resuming at 20/30 evaluations" in capsys.readouterr().out
+
+
 def _rewrite_checkpoint(run_dir, change) -> None:
     """Apply ``change`` to the state tree of ``run_dir``'s generate checkpoint."""
     path = run_dir / "generate" / CHECKPOINT

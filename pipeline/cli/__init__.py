@@ -242,11 +242,9 @@ def cmd_objects(_args) -> None:
 
 
 def _interrupt(_signum, _frame) -> None:
-    # Only the first SIGTERM stops the run; later ones are ignored, or they would cut short the
-    # save of the last generation and the attempt's journal line. They come in bursts: a
-    # sweep's object is SIGTERMed by PR_SET_PDEATHSIG once per exiting thread of its Dask
-    # worker, as the children pass from one dying thread to the next (measured: 2 signals
-    # 1 ms apart). main() puts the caller's handler back.
+    # Later SIGTERMs are ignored, or they would cut short the last generation's save and the
+    # journal line: a sweep's object gets one per exiting thread of its Dask worker
+    # (PR_SET_PDEATHSIG; measured: 2, 1 ms apart). main() puts the caller's handler back.
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise KeyboardInterrupt
 

@@ -26,7 +26,8 @@ def add_policy_parser(sub: argparse._SubParsersAction, common: Callable[..., Non
                     "checkpoint or its pretrained_model/), roll it out closed-loop in "
                     "qdgrasp/Grasp-v0 with the object at held-out poses, and report the "
                     "success rate with a 95 % Wilson interval (report.json) and a few "
-                    "rollouts as MCAP.")
+                    "rollouts as MCAP. A policy trained in a robot's own LeRobot layout (the "
+                    "SO-101's export: degrees, gripper 0-100, 30 fps) is driven in it.")
     common(parser, run_dir=False)
     BY_NAME["ingest"].add_arguments(parser)  # the same asset as the dataset's
     parser.add_argument("--policy", type=Path, required=True, help="checkpoint folder")

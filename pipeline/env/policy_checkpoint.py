@@ -259,27 +259,19 @@ def check_features(loaded: LoadedPolicy, observation_space: Any, action_space: A
 TRAIN_CONFIG = "train_config.json"  #: lerobot-train's record of the run, beside the weights
 
 
-def check_layout(loaded: LoadedPolicy, cfg: Any) -> None:
-    """The policy was not trained on a dataset in the robot's own LeRobot layout (its YAML's
-    ``lerobot:`` block: degrees, a 0-100 gripper, the block's fps): the environment speaks
-    ours (radians, the gripper command, 24 Hz), and the shapes agree, so such a policy would
-    run and fail without a word. Read from lerobot-train's ``train_config.json`` where the
-    dataset it names is on this machine; nothing to check otherwise.
-
-    Raises:
-        UserError: the training dataset's ``robot_type`` is the block's.
-    """
+def trained_layout(loaded: LoadedPolicy, cfg: Any) -> Any:
+    """The layout the policy was trained in: the robot's own LeRobot layout (its YAML's
+    ``lerobot:`` block, the only one our export writes for such a robot) unless lerobot-train's
+    ``train_config.json`` names a dataset on this machine in another one; None: ours (radians,
+    the gripper command, 24 Hz). The two have the same shapes on the SO-101, so a policy run
+    in the wrong one would fail without a word."""
     block = getattr(cfg, "lerobot", None)
     if block is None:
-        return
+        return None
     try:
         train = json.loads((loaded.path / TRAIN_CONFIG).read_text())
-        root = Path(train["dataset"]["root"])
-        info = json.loads((root / "meta" / "info.json").read_text())
+        info = json.loads((Path(train["dataset"]["root"]) / "meta" / "info.json").read_text())
     except (OSError, ValueError, KeyError, TypeError):
-        return
-    if info.get("robot_type") == block.robot_type and info.get("fps") == block.fps:
-        raise UserError(f"the policy in {loaded.path} was trained on {root}, in LeRobot's own "
-                        f"{block.robot_type} layout ({block.arm_unit}, gripper 0-100, "
-                        f"{block.fps} fps); policy-eval drives {cfg.name} in qd-grasp's layout "
-                        f"(radians, gripper command, 24 Hz) and cannot evaluate it yet")
+        return block
+    return block if (info.get("robot_type"), info.get("fps")) == (block.robot_type,
+                                                                  block.fps) else None

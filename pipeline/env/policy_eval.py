@@ -8,6 +8,8 @@ keys), and each episode runs with the object at a pose drawn from the episode's 
 the replay stage draws its training poses from another generator (``pipeline.validation.poses``),
 and the report gives each evaluation pose's distance to the nearest training pose when a dataset is
 named. Success is the environment's ``is_success``; the rate comes with a 95 % Wilson interval.
+A policy trained on a robot's own LeRobot layout (the SO-101's export) is driven in its units and
+at its fps by ``pipeline.env.layout_driver``.
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.env.layout_driver import LayoutDriver, layout_driver
 from pipeline.env.policy_checkpoint import (
     LoadedPolicy,
     check_features,
-    check_layout,
     load_policy,
+    trained_layout,
 )
 from pipeline.util.stats import wilson_interval
 from pipeline.validation.poses import PoseRegion
@@ -54,34 +57,48 @@ def policy_batch(obs: dict[str, np.ndarray], task: str) -> dict:
     from lerobot.envs.utils import preprocess_observation
 
     prefix = "observation.images."
-    gym_keys = {"agent_pos": obs["observation.state"],
-                "environment_state": obs["observation.environment_state"]}
+    gym_keys = {"agent_pos": obs["observation.state"]}
+    if "observation.environment_state" in obs:  # a robot's own layout has none
+        gym_keys["environment_state"] = obs["observation.environment_state"]
     pixels = {k[len(prefix):]: v[None] for k, v in obs.items() if k.startswith(prefix)}
     if pixels:
         gym_keys["pixels"] = pixels
     batch = preprocess_observation({k: (v[None] if k != "pixels" else v)
                                     for k, v in gym_keys.items()})
-    # lerobot's gym keys have no end-effector pose: the dataset's feature, as it is.
-    batch["observation.ee_pose"] = torch.from_numpy(obs["observation.ee_pose"])[None]
+    if "observation.ee_pose" in obs:  # not a gym key of lerobot's: the dataset's feature, as is
+        batch["observation.ee_pose"] = torch.from_numpy(obs["observation.ee_pose"])[None]
     batch["task"] = [task]
     return batch
 
 
-def rollout(env: Any, policy: Any, pre: Any, post: Any, seed: int) -> dict:
-    """One closed-loop episode from ``env.reset(seed=seed)``; its outcome."""
+def rollout(env: Any, policy: Any, pre: Any, post: Any, seed: int,
+            driver: LayoutDriver | None = None) -> dict:
+    """One closed-loop episode from ``env.reset(seed=seed)``; its outcome. ``driver``: the
+    policy acts in a robot's own layout, at its fps (``pipeline.env.layout_driver``)."""
     import torch
+
+    def ask(observation: dict) -> np.ndarray:
+        with torch.inference_mode():
+            action = post(policy.select_action(pre(policy_batch(observation, env.task))))
+        return action[0].cpu().numpy()
 
     policy.reset()
     obs, info = env.reset(seed=seed)
-    pose, steps, returns = info["pose"].tolist(), 0, 0.0
+    pose, steps, returns, frames = info["pose"].tolist(), 0, 0.0, 0
     while True:
-        with torch.inference_mode():
-            action = post(policy.select_action(pre(policy_batch(obs, env.task))))
-        obs, reward, terminated, truncated, info = env.step(action[0].cpu().numpy())
+        if driver is None:
+            action, frames = ask(obs), frames + 1
+        else:  # every frame of the policy's that falls in this step, then the last one's command
+            seen = driver.observation(obs)
+            while frames < driver.frames_by(steps):
+                asked, frames = ask(seen), frames + 1
+            action = driver.action(asked)
+        obs, reward, terminated, truncated, info = env.step(action)
         steps, returns = steps + 1, returns + reward
         if terminated or truncated:
             return {"seed": seed, "pose": pose, "success": bool(info["is_success"]),
-                    "steps": steps, "return": returns, "terminated": bool(terminated),
+                    "steps": steps, "policy_frames": frames, "return": returns,
+                    "terminated": bool(terminated),
                     "invalid_reason": info["invalid_reason"] or None}
 
 
@@ -139,10 +156,9 @@ def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
             else np.zeros((0, 3)))
     episodes, recorded = [], []
     try:
-        check_features(loaded, env.observation_space, env.action_space, robot)  # before a step
-        check_layout(loaded, env.world.robot.config)
+        block, driver = _checked_layout(loaded, env, robot, cameras, size, log)  # before a step
         for i in range(options.episodes):
-            outcome = rollout(env, policy, pre, post, options.seed + i)
+            outcome = rollout(env, policy, pre, post, options.seed + i, driver)
             outcome["nearest_training_pose"] = nearest(outcome["pose"], seen)
             episodes.append(outcome)
             log(f"policy-eval: episode {i + 1}/{options.episodes} "
@@ -160,6 +176,8 @@ def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
               "success_rate": k / n if n else None, "success_ci95": list(wilson_interval(k, n)),
               "region": vars(options.region), "seeds": [options.seed, options.seed + n - 1],
               "cameras": cameras, "mcap": MCAP_NAME if recorded else None,
+              "layout": ({"robot_type": block.robot_type, "fps": block.fps}
+                         if block is not None else "qd-grasp"),
               "per_episode": episodes}
     if episodes:
         from pipeline.card.plots import pose_distribution
@@ -170,6 +188,28 @@ def evaluate_policy(checkpoint: Path | LoadedPolicy, robot: str, manifest: dict,
                           out / POSES_NAME, colour="policy success (1) or failure (0)")
     write_json(out / REPORT_NAME, report)  # last: a report means the evaluation is complete
     return report
+
+
+def _checked_layout(loaded: LoadedPolicy, env, robot: str, cameras: list[str],
+                    size: int | None, log: Callable[[str], None]):
+    """(the robot's LeRobot block, its driver) when the policy was trained in that layout,
+    else (None, None); its features checked against the layout it is driven in.
+
+    Raises:
+        UserError: an input or action shape that differs.
+    """
+    from pipeline.env.grasp import CONTROL_HZ
+
+    block = trained_layout(loaded, env.world.robot.config)
+    if block is None:
+        check_features(loaded, env.observation_space, env.action_space, robot)
+        return None, None
+    driver = layout_driver(env.world.robot, block, CONTROL_HZ)
+    check_features(loaded, *driver.spaces(cameras, size), robot)
+    gripper = "0-100" if block.gripper_scale == "percent" else "as its joint"
+    log(f"policy-eval: in {robot}'s own LeRobot layout ({block.robot_type}, {block.arm_unit}, "
+        f"gripper {gripper}, {block.fps} fps)")
+    return block, driver
 
 
 def _write_rollouts(path: Path, env, recorded: list) -> None:

@@ -84,21 +84,45 @@ def _gripper(values: np.ndarray, block: LeRobotBlock, joints: JointMap) -> np.nd
     return np.clip(100.0 * (values - joints.gripper_closed) / span, 0.0, 100.0)
 
 
+def layout_states(positions: np.ndarray, block: LeRobotBlock, joints: JointMap) -> np.ndarray:
+    """Rows of our ``joint_positions`` (every movable joint, rad or m) as the block's
+    ``observation.state``: the arm's joints in its unit, then the gripper."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    arm = positions[:, list(joints.arm)]
+    if block.arm_unit == "degrees":
+        arm = np.degrees(arm)
+    return np.hstack([arm, _gripper(positions[:, joints.gripper], block, joints)[:, None]])
+
+
 def motor_values(episode: Episode, block: LeRobotBlock, joints: JointMap
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(states, actions) in the block's units at the control rate: the ``T + 1`` joint states
     (before each action, then after the last) and the ``T`` commands, each row the arm's
     joints then the gripper."""
     positions = np.vstack([episode.obs["joint_positions"],
-                           episode.next_obs["joint_positions"][-1:]]).astype(float)
-    arm_angles, arm_targets = positions[:, list(joints.arm)], episode.actions[:, :-1]
+                           episode.next_obs["joint_positions"][-1:]])
+    arm_targets = episode.actions[:, :-1].astype(float)
     if block.arm_unit == "degrees":
-        arm_angles, arm_targets = np.degrees(arm_angles), np.degrees(arm_targets)
+        arm_targets = np.degrees(arm_targets)
     closing = episode.actions[:, -1].astype(float)  # 0 open … 1 closed
     target = joints.gripper_open + closing * (joints.gripper_closed - joints.gripper_open)
-    states = np.hstack([arm_angles, _gripper(positions[:, joints.gripper], block, joints)[:, None]])
     actions = np.hstack([arm_targets, _gripper(target, block, joints)[:, None]])
-    return states, actions
+    return layout_states(positions, block, joints), actions
+
+
+def our_action(action: np.ndarray, block: LeRobotBlock, joints: JointMap) -> np.ndarray:
+    """One action in the block's layout (:func:`motor_values`' rows) as ours: the arm's targets
+    in rad, then the gripper command, 0 open … 1 closed (the gripper's scale inverted: the
+    environment closes the hand below 50 %)."""
+    action = np.asarray(action, dtype=float)
+    arm, value = action[:-1], float(action[-1])
+    if block.arm_unit == "degrees":
+        arm = np.radians(arm)
+    opened, closed = joints.gripper_open, joints.gripper_closed
+    if block.gripper_scale != "raw":
+        value = closed + value / 100.0 * (opened - closed)
+    closing = (value - opened) / (closed - opened)
+    return np.append(arm, closing)
 
 
 def frames(episode: Episode, block: LeRobotBlock, joints: JointMap, source_fps: int,

@@ -49,16 +49,30 @@ def test_the_grasp_reproduces_at_full_fidelity(exported):
     assert summary["candidates"] == summary["reproduced"] == 2, (robot, summary)
 
 
-def test_lerobot_train_runs_act_on_the_export(exported, tmp_path):
+def test_lerobot_train_runs_act_on_the_export_and_policy_eval_drives_it(exported, tmp_path):
+    from pipeline.cli import main
+
     robot, _, data, out = exported
     assert out["lerobot_repo_id"] == f"qd-grasp/{robot}_{ROBOTS[robot][0]}"  # not the path
     root = data / LEROBOT_NAME
     info = json.loads((root / "meta" / "info.json").read_text())
     assert info["features"]["action"]["shape"] == [ROBOTS[robot][1]]
     videos = ("--dataset.video_backend=pyav", "--policy.pretrained_backbone_weights=null")
-    log = lerobot_train("act", root, out["lerobot_repo_id"], tmp_path / "train", save=False,
+    log = lerobot_train("act", root, out["lerobot_repo_id"], tmp_path / "train", save=True,
                         extra=videos if ROBOTS[robot][2] else ())
     assert "dataset.num_episodes=1" in log and "step:2 " in log and "End of training" in log
+    # The SO-101's export is in its own LeRobot layout (degrees, gripper 0-100, 30 fps): the
+    # policy is driven in it, asked once per frame of its 30 (ours: once per 24 Hz step).
+    assert main(["policy-eval", "--robot", robot, "--object", ROBOTS[robot][0], "--policy",
+                 str(tmp_path / "train"), "--episodes", "1", "--record", "1",
+                 "--out", str(tmp_path / "eval")]) == 0
+    report = json.loads((tmp_path / "eval" / "report.json").read_text())
+    own = robot == "so101"
+    assert report["layout"] == ({"robot_type": "so_follower", "fps": 30} if own else "qd-grasp")
+    (episode,) = report["per_episode"]
+    assert episode["policy_frames"] == (-(-episode["steps"] * 30 // 24) if own
+                                        else episode["steps"])
+    assert (tmp_path / "eval" / "rollouts.mcap").stat().st_size > 0
 
 
 def test_robomimic_sequence_dataset_loads_the_export(exported):

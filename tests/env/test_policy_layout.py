@@ -82,3 +82,51 @@ def test_each_frame_sees_the_step_the_export_shows_it_and_each_step_gets_its_com
     assert list(shown[applied]) == list(commands)
     slow = layout_driver(robot, type(block)(**{**vars(block), "fps": 10}), CONTROL_FPS)
     assert [slow.frames_by(s) for s in range(5)] == [1, 1, 2, 2, 3]  # slower than 24 Hz: held
+
+
+class _Replay:
+    """A 'policy' that plays recorded layout frames in order, one per ``select_action``."""
+
+    def __init__(self, actions: list[np.ndarray]) -> None:
+        self.actions, self.asked = actions, 0
+
+    def reset(self) -> None:
+        self.asked = 0
+
+    def select_action(self, batch: dict):
+        import torch
+
+        action = self.actions[min(self.asked, len(self.actions) - 1)]
+        self.asked += 1
+        return torch.from_numpy(np.asarray(action))[None]
+
+
+@pytest.mark.slow  # real physics
+def test_the_so101_demo_exported_in_its_layout_and_played_back_as_a_policy_grasps():
+    # The whole round trip: a grasp recorded at 24 Hz, resampled to the SO-101 layout's 30 fps
+    # frames as the export writes them, then asked frame by frame through policy-eval's rollout.
+    from pipeline.env.grasp import GraspEnv
+    from pipeline.env.policy_eval import rollout
+    from pipeline.formats.episodes import trajectory_episode
+    from pipeline.formats.robot_layout import frames
+    from pipeline.sim.evaluation import evaluate
+    from tests.sim.grasps import WAYPOINT_GRASPS
+
+    env = GraspEnv("so101", "golf_ball")
+    env.reset()
+    result = evaluate(env.world, np.array(WAYPOINT_GRASPS[("so101", "golf_ball")]),
+                      record=True, closing="waypoint")
+    assert result.success
+    env.reset()
+    for action in np.column_stack([result.trajectory["arm_targets"],
+                                   result.trajectory["gripper_closed"]]):
+        env.step(action)
+    demo = trajectory_episode("demo", env.trajectory(), {"cell": -1, "fitness": 1.0})
+    block = env.world.robot.config.lerobot
+    driver = layout_driver(env.world.robot, block, CONTROL_FPS)
+    recorded = [f["action"] for f in frames(demo, block, driver.joints, CONTROL_FPS, "grasp")]
+    outcome = rollout(env, _Replay(recorded), lambda batch: batch, lambda action: action, 0,
+                      driver)
+    env.close()
+    assert outcome["success"], outcome
+    assert outcome["policy_frames"] == len(recorded) == round(len(demo) * 30 / CONTROL_FPS)

@@ -112,7 +112,11 @@ def _layout(info: dict) -> str:
             f"`action` named {', '.join(f'`{n}`' for n in layout['names'])} (arm in "
             f"{layout['arm_unit']}, gripper {gripper})"
             + (", `observation.images.<camera>` as videos" if info["cameras"] else "") + ". "
-            "Per-episode genome, fitness, cell, robustness and descriptor in "
+            + ("" if info["cameras"] else
+               "No camera was recorded, and this layout has no object pose (lerobot-record "
+               "writes none): a policy trained on it cannot see where the object is (ACT "
+               "refuses it); `replay --cameras front` records one. ")
+            + "Per-episode genome, fitness, cell, robustness and descriptor in "
             "`lerobot/episodes_qd.parquet`. Split: train episodes first, then valid; "
             "`meta/info.json` `splits` holds their ranges, `lerobot/splits.json` their indices.")
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from pipeline.objects.catalogue import file_sha256
 from pipeline.objects.ingestion import ingested_object
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.robot_check import robot_identity
+from pipeline.sim.robot_config import load_robot_config
 from pipeline.stages.arguments import (
     add_executor_arguments,
     add_protocol_arguments,
@@ -107,6 +109,12 @@ class Replay(Stage):
     def run(self, config: ReplayConfig, context: StageContext) -> dict:
         run, options, log = context.run, config.robustness, context.log
         manifest = ingested_object(run.ingest.object)
+        block = load_robot_config(config.robot).lerobot
+        if block is not None and not options.cameras:
+            print(f"warning: {config.robot}'s LeRobot layout ({block.robot_type}) has no object "
+                  "pose, and no camera is recorded: a policy trained on the dataset's LeRobot "
+                  "copy cannot see where the object is (ACT refuses it); --cameras front "
+                  "records one", file=sys.stderr)
         items = replay_candidates(run, config.grasps, options.cameras)
         # The upstream stages too: a partial file made on another object must not be resumed.
         digest = config_hash({**self.settings(config, run),

@@ -100,7 +100,8 @@ def test_robomimic_sequence_dataset_loads_the_export(exported):
 
 
 @pytest.mark.parametrize("robot", sorted(ROBOTS))
-def test_pose_diverse_demos_retarget_the_grasp(robot, tmp_path, make_run_dir, run_replay):
+def test_pose_diverse_demos_retarget_the_grasp(robot, tmp_path, make_run_dir, run_replay,
+                                               capsys):
     from pipeline.validation.poses import PoseOptions, PoseRegion
 
     obj = ROBOTS[robot][0]
@@ -110,6 +111,9 @@ def test_pose_diverse_demos_retarget_the_grasp(robot, tmp_path, make_run_dir, ru
     out = run_replay(run_dir, robot=robot, obj=obj, trials=0, poses=options)
     assert out["reproduced"] == 1 and out["pose_transfer"]["attempts"] == 3
     assert out["posed_demos"] >= 1  # a 1 cm, 0.1 rad move of a robustness-1.0 grasp transfers
+    # No camera, and the SO-101's own layout has no object pose: said before the replay runs.
+    warned = "cannot see where the object is" in capsys.readouterr().err
+    assert warned == (robot == "so101")
 
 
 def test_the_export_and_a_copy_as_another_object_merge_videos_too(exported, tmp_path):

@@ -192,3 +192,13 @@ def test_export_of_a_robot_with_the_block_writes_its_layout(grasps_h5, manifest,
     state = np.stack([dataset[k]["observation.state"].numpy() for k in range(0, 200, 7)])
     assert state[:, 7].min() >= 0.0 and state[:, 7].max() <= 100.0
     assert state[0, 7] == pytest.approx(100.0)  # the gripper starts open
+
+
+def test_the_card_says_a_layout_without_camera_or_object_pose_shows_no_object():
+    from pipeline.card.text import _layout
+
+    layout = {"robot_type": "so_follower", "fps": 30, "control_fps": 24, "arm_unit": "degrees",
+              "gripper_scale": "percent", "names": ["shoulder_pan.pos", "gripper.pos"]}
+    info = {"lerobot_repo_id": "qd-grasp/so101_golf_ball", "lerobot_layout": layout}
+    assert "cannot see where the object is" in _layout({**info, "cameras": []})
+    assert "cannot see" not in _layout({**info, "cameras": ["front"]})

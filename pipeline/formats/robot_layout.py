@@ -23,6 +23,7 @@ elsewhere differs from these by a constant offset per joint.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,3 +159,14 @@ def write_robot_layout(root: Path, episodes: Iterable[Episode], *, repo_id: str,
                               use_videos=True)
     finally:
         av.logging.set_libav_level(av.logging.INFO)  # FFmpeg's default
+
+
+def warn_without_view(cfg, cameras) -> None:
+    """Say on stderr when robot ``cfg``'s own layout is to be recorded without a camera: it has
+    no object pose (lerobot-record writes none), so a policy trained on it cannot see where
+    the object is (and ACT refuses it)."""
+    if cfg.lerobot is not None and not cameras:
+        print(f"warning: {cfg.name}'s LeRobot layout ({cfg.lerobot.robot_type}) has no object "
+              "pose, and no camera is recorded: a policy trained on the dataset's LeRobot copy "
+              "cannot see where the object is (ACT refuses it); --cameras front records one",
+              file=sys.stderr)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from pipeline.core.resume import Progress
 from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, upstream_sha256
 from pipeline.core.stage import Execution, Stage, StageContext
+from pipeline.formats.robot_layout import warn_without_view
 from pipeline.objects.catalogue import file_sha256
 from pipeline.objects.ingestion import ingested_object
 from pipeline.sim.evaluation import EVALUATION_VERSION
@@ -109,12 +109,7 @@ class Replay(Stage):
     def run(self, config: ReplayConfig, context: StageContext) -> dict:
         run, options, log = context.run, config.robustness, context.log
         manifest = ingested_object(run.ingest.object)
-        block = load_robot_config(config.robot).lerobot
-        if block is not None and not options.cameras:
-            print(f"warning: {config.robot}'s LeRobot layout ({block.robot_type}) has no object "
-                  "pose, and no camera is recorded: a policy trained on the dataset's LeRobot "
-                  "copy cannot see where the object is (ACT refuses it); --cameras front "
-                  "records one", file=sys.stderr)
+        warn_without_view(load_robot_config(config.robot), options.cameras)
         items = replay_candidates(run, config.grasps, options.cameras)
         # The upstream stages too: a partial file made on another object must not be resumed.
         digest = config_hash({**self.settings(config, run),

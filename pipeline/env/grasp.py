@@ -48,8 +48,9 @@ def _pose(value) -> Perturbation | None:
     return Perturbation(dx=dx, dy=dy, dyaw=dyaw)
 
 
-def _space(spec: dict) -> gym.spaces.Box:
-    if spec["dtype"] == "image":
+def feature_space(spec: dict) -> gym.spaces.Box:
+    """The Gymnasium space of one LeRobot feature (an image or video: its pixels)."""
+    if spec["dtype"] in ("image", "video"):
         return gym.spaces.Box(0, 255, shape=tuple(spec["shape"]), dtype=np.uint8)
     return gym.spaces.Box(-np.inf, np.inf, shape=tuple(spec["shape"]), dtype=np.float32)
 
@@ -100,7 +101,7 @@ class GraspEnv(gym.Env):
         specs = features(joints, list(self.cameras), self.image_size,
                          arm_joints=len(robot_model.arm_joints))
         self.observation_space = gym.spaces.Dict(
-            {k: _space(v) for k, v in specs.items() if k.startswith("observation.")})
+            {k: feature_space(v) for k, v in specs.items() if k.startswith("observation.")})
         from pipeline.formats.hdf5 import action_limits
 
         low, high = action_limits(self.world)

@@ -23,8 +23,14 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from pipeline.formats.robot_layout import JointMap, joint_map, layout_features, layout_states
-from pipeline.formats.robot_layout import our_action as _our_action
+from pipeline.env.grasp import feature_space
+from pipeline.formats.robot_layout import (
+    JointMap,
+    joint_map,
+    layout_features,
+    layout_states,
+    our_action,
+)
 from pipeline.sim.robot_config import LeRobotBlock
 
 IMAGES = "observation.images."
@@ -47,7 +53,7 @@ class LayoutDriver:
 
     def action(self, action: np.ndarray) -> np.ndarray:
         """The policy's action in the layout, as the environment's."""
-        return _our_action(action, self.block, self.joints).astype(np.float32)
+        return our_action(action, self.block, self.joints).astype(np.float32)
 
     def frames_by(self, step: int) -> int:
         """How many of the policy's frames fall before the end of control step ``step``
@@ -58,14 +64,9 @@ class LayoutDriver:
                ) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
         """The observation and action spaces of the layout (what the policy was trained on)."""
         features = layout_features(self.block, cameras, image_size)
-        observations = {key: gym.spaces.Box(0, 255, shape=tuple(f["shape"]), dtype=np.uint8)
-                        if key.startswith(IMAGES) else
-                        gym.spaces.Box(-np.inf, np.inf, shape=tuple(f["shape"]),
-                                       dtype=np.float32)
-                        for key, f in features.items() if key.startswith("observation.")}
-        action = features["action"]["shape"]
-        return (gym.spaces.Dict(observations),
-                gym.spaces.Box(-np.inf, np.inf, shape=tuple(action), dtype=np.float32))
+        return (gym.spaces.Dict({key: feature_space(f) for key, f in features.items()
+                                 if key.startswith("observation.")}),
+                feature_space(features["action"]))
 
 
 def layout_driver(robot, block: LeRobotBlock, control_fps: int) -> LayoutDriver:

@@ -151,16 +151,16 @@ def test_a_policy_path_that_is_no_folder_is_one_line(where, tmp_path, capsys):
 def test_the_undamaged_checkpoint_loads_and_fits_the_environment(tiny_act):
     import gymnasium as gym
 
-    from pipeline.env.grasp import _space
+    from pipeline.env.grasp import feature_space
     from pipeline.env.policy_checkpoint import check_features, load_policy
     from pipeline.formats.lerobot import features
 
     loaded = load_policy(tiny_act.parent)  # the checkpoint folder above pretrained_model/
     assert loaded.path == tiny_act and loaded.config.type == "act"
     specs = features(JOINTS, arm_joints=7)
-    spaces = gym.spaces.Dict({k: _space(v) for k, v in specs.items()
+    spaces = gym.spaces.Dict({k: feature_space(v) for k, v in specs.items()
                               if k.startswith("observation.")})
-    check_features(loaded, spaces, _space(specs["action"]), "kuka_wsg50")
+    check_features(loaded, spaces, feature_space(specs["action"]), "kuka_wsg50")
 
 
 def test_a_policy_of_another_robot_is_refused_before_its_first_step(tmp_path, capsys):

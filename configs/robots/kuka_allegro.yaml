@@ -35,6 +35,11 @@ prior:
   # object) doubled the successes on the four low tuning objects (150 genomes: 20 -> 39) but did
   # not carry to held-out ones (budget 1,500: lemon 13 -> 47 validated grasps, tuna can 20 -> 8,
   # pudding box 31 search successes -> 17): off by default (benchmarks/results/README.md)
+  # prior: pinch_centre: [0.09, 0.045, 0.035] (where the index and thumb tips meet; a share of
+  # pinches beside the palm layout, pipeline/seeding/pinch_prior.py), with waypoint_close_step: 65
+  # and fast_protocol: closing: waypoint, approach_shares: bandit. Measured on genomes only: as
+  # pinches alone, small tuning objects 22 -> 50 successes of 1,110, mug 16 -> 8 and drill 9 -> 1
+  # of 100 (benchmarks/results/README.md, "Pinch centres"); off until a search measures it.
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)

@@ -11,11 +11,11 @@ from pipeline.qd.variation import Seeding
 from pipeline.seeding.antipodal import grasp_prior, grasp_prior_settings
 from pipeline.seeding.family_prior import FamilyPrior
 from pipeline.seeding.genome_tables import InitFrom, read_init_from
+from pipeline.seeding.pinch_prior import object_sampler
 from pipeline.seeding.priors import (
     PRIORS,
     ApproachParams,
     approach_params,
-    object_prior,
     prior_settings,
 )
 from pipeline.sim.robot_config import RobotConfig
@@ -57,7 +57,7 @@ def make_seeding(prior: str, init_from: InitFrom | None, cfg: RobotConfig, manif
     Raises:
         UserError: the object prior cannot be built for this robot and object.
     """
-    sampler = {"object": object_prior,
+    sampler = {"object": object_sampler,
                "grasp": lambda m, c: FamilyPrior(grasp_prior(m, c))}.get(prior)
     sampler = None if sampler is None else sampler(manifest, cfg)
     initial = None

@@ -87,6 +87,11 @@ class ApproachParams:
     #: few clear it; None: ``table_clearance`` everywhere. The objects with enough clear
     #: approaches (the mug, the drill) keep theirs.
     low_table_clearance: float | None = None
+    #: IK link frame point where the ``pinch_primitive``'s fingertips meet: with it, a share
+    #: ``pinch_share`` of the genomes are pinches there (``pipeline.seeding.pinch_prior``)
+    pinch_centre: tuple[float, float, float] | None = None
+    pinch_primitive: int = 0
+    pinch_share: float = 0.5
 
 
 _BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
@@ -105,6 +110,8 @@ def approach_params(cfg: RobotConfig) -> ApproachParams:
     if unknown:
         raise UserError(f"robot {cfg.name}: unknown prior: setting(s) {', '.join(unknown)} "
                         f"(known: {', '.join(sorted(known))})")
+    if block.get("pinch_centre") is not None:
+        block["pinch_centre"] = tuple(float(x) for x in block["pinch_centre"])
     return ApproachParams(**block)
 
 

@@ -113,7 +113,8 @@ class Rollout:
         self.n_ctrl = cfg.control_steps
         self.total_steps = self.n_ctrl + HOLD_CONTROL_STEPS
         #: plan step at which an untouched hand closes (None: only a touch closes it)
-        self.close_step = 2 * self.n_ctrl // 3 if closing == "waypoint" else None
+        self.close_step = None if closing != "waypoint" else (
+            cfg.waypoint_close_step or 2 * self.n_ctrl // 3)
         ee0 = pb.getLinkState(robot.body, robot.ik_link, computeForwardKinematics=True,
                               physicsClientId=c)
         self.plan = Plan(self.waypoints, np.array(ee0[4]), np.array(ee0[5]), self.n_ctrl, cfg,

@@ -98,6 +98,8 @@ class RobotConfig:
     grasp: GraspBlock | None = None
     fast_protocol: dict[str, Any] = field(default_factory=dict)  #: the fast protocol's overrides
     lerobot: LeRobotBlock | None = None  #: LeRobot's own dataset layout for this robot
+    #: plan step at which ``--closing waypoint`` closes an untouched hand; None: waypoint 2's
+    waypoint_close_step: int | None = None
     #: Camera placement overrides (``pipeline.sim.cameras.CameraPlacement`` field names)
     cameras: dict[str, float] = field(default_factory=dict)
     #: Evaluations a search runs when --budget is not given; None: ``GenerateConfig.budget``.
@@ -208,7 +210,8 @@ def _optional_blocks(raw: dict) -> dict:
             "grasp_centre": vec3(raw.get("grasp_centre")), "prior": dict(raw.get("prior") or {}),
             "grasp": grasp, "fast_protocol": dict(raw.get("fast_protocol") or {}),
             "cameras": {k: float(v) for k, v in (raw.get("cameras") or {}).items()},
-            "default_budget": None if "default_budget" not in raw else int(raw["default_budget"])}
+            "default_budget": None if "default_budget" not in raw else int(raw["default_budget"]),
+            "waypoint_close_step": raw.get("waypoint_close_step")}
 
 
 def _lerobot_block(block: dict | None) -> LeRobotBlock | None:

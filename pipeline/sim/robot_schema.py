@@ -42,7 +42,8 @@ _PRIOR = mapping({}, {
     "extra_lift": number(ge=0), "roll_spread": nullable(number(ge=0)),
     "table_clearance": nullable(number()), "raise_to_clear": number(ge=0),
     "raise_below": number(ge=0), "low_table_clearance": nullable(number()),
-    "clear_points": vector(item=VEC3, min_length=0)})
+    "clear_points": vector(item=VEC3, min_length=0), "pinch_centre": nullable(VEC3),
+    "pinch_primitive": number(integer=True, ge=0), "pinch_share": number(ge=0)})
 _GRASP = mapping({"centre": VEC3, "approach_axis": VEC3, "closing_axis": VEC3,
                   "max_opening": number(gt=0)},
                  {"min_opening": number(ge=0), "max_payload": number(gt=0),
@@ -77,6 +78,7 @@ COMMON = {
 OPTIONAL = {"approach_axis": VEC3, "grasp_centre": VEC3, "prior": _PRIOR, "grasp": _GRASP,
             "lerobot": _LEROBOT, "cameras": _CAMERAS,
             "default_budget": number(integer=True, gt=0),
+            "waypoint_close_step": number(integer=True, gt=0),
             "fast_protocol": table(text(), _SCALAR, min_length=0),
             "upper_arm_links": vector(item=LINK, min_length=0)}
 #: What each hand family adds (its fingers, contacts and model parts): the family's schema.
@@ -167,6 +169,9 @@ def _consistency(raw: dict, errors: list[str]) -> None:
     elif raw["hold_control_steps"] >= control_steps:
         errors.append(f"hold_control_steps: must be below the episode's {control_steps} control "
                       f"steps, got {raw['hold_control_steps']}")
+    elif raw.get("waypoint_close_step", 0) >= control_steps:
+        errors.append(f"waypoint_close_step: must be below the episode's {control_steps} control "
+                      f"steps, got {raw['waypoint_close_step']}")
     FAMILIES[raw["kind"]].consistency(raw, errors)
 
 

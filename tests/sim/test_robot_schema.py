@@ -69,6 +69,8 @@ CASES = [
     (_set("episode_sim_steps", 0), "episode_sim_steps: must be > 0"),
     (_set("episode_sim_steps", 20), "episode_sim_steps: must be at least 30"),
     (_set("hold_control_steps", 500), "hold_control_steps: must be below"),
+    (_set("waypoint_close_step", 1000), "waypoint_close_step: must be below the episode's"),
+    (_set("prior", {"pinch_centre": [0.1, 0.0]}), "prior.pinch_centre: must have 3"),
     (_set("contact_links", [[8, 9], 10]), "contact_links[0]: must be an integer"),
     (_set("contact_links", [8, 9, 77]), "contact_links: link 77 is not in the model"),
     (_set("arm_forces", [-50, 100, 50, 50, 50, 50, 1]), "arm_forces[0]: must be > 0"),

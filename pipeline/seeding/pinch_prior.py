@@ -50,10 +50,10 @@ class PinchPrior:
 
     def families(self, genomes: np.ndarray) -> np.ndarray:
         """(n,) 1 for each genome whose primitive gene picks the pinch primitive, else 0."""
-        gene = np.clip(np.asarray(genomes, float)[:, WAYPOINT_GENES], -1.0, 1.0)
-        slot = np.minimum(((gene + 1.0) / 2.0 * self.primitives).astype(int),
-                          self.primitives - 1)  # as the synergy hand reads it
-        return (slot == self.params.pinch_primitive).astype(int)
+        cfg, pinch = self.palm.cfg, self.params.pinch_primitive
+        # The hand family reads the gene, as decode does.
+        return np.array([cfg.family.primitive(cfg, g[WAYPOINT_GENES:]) == pinch
+                         for g in np.clip(np.asarray(genomes, float), -1.0, 1.0)], dtype=int)
 
     def __call__(self, rng: np.random.Generator, n: int,
                  families: np.ndarray | None = None) -> np.ndarray:

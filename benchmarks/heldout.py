@@ -57,6 +57,12 @@ REFUSED = 2  #: the command's exit code for a refusal (one ``error:`` line)
 REFUSAL_TEXT = NOTHING_SEARCHED
 
 
+def object_set(obj: str) -> str:
+    """Which list ``obj`` is in: ``tuning``, ``heldout``, or ``other`` (a paper object such as
+    the mug, run beside them to check it does not get worse, in neither median)."""
+    return "tuning" if obj in TUNING else "heldout" if obj in HELDOUT else "other"
+
+
 def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:
     """``dataset`` on one object: what it shipped and what it cost, or why it refused."""
     folder = WORK / f"{args.robot}__{args.config_name}__budget{args.budget}" / obj
@@ -72,7 +78,7 @@ def run_object(obj: str, flags: list[str], args: argparse.Namespace) -> dict:
     done = subprocess.run(command, stderr=subprocess.PIPE, text=True)
     cpu, wall = _cpu_seconds() - cpu0, time.perf_counter() - wall0
     sys.stderr.write(done.stderr[-2000:])
-    row = {"object": obj, "set": "tuning" if obj in TUNING else "heldout",
+    row = {"object": obj, "set": object_set(obj),
            "command": shlex.join(command), "code_version": code_version(),
            "cpu_seconds": cpu, "wall_seconds": wall}
     if done.returncode != 0:

@@ -93,3 +93,13 @@ def test_the_untouched_hand_closes_at_the_robots_waypoint_close_step(allegro):
         finally:
             world.close()
 
+
+
+def test_a_bandit_shares_out_palm_and_pinch_only_where_the_robot_has_a_pinch(allegro):
+    from pipeline.seeding.options import prior_has_families
+
+    cfg, _ = allegro
+    assert prior_has_families("object", with_pinch(cfg))
+    assert not prior_has_families("object", replace(cfg, prior={**cfg.prior,
+                                                                "pinch_centre": None}))
+    assert prior_has_families("grasp", cfg) and not prior_has_families("uniform", cfg)

@@ -34,6 +34,13 @@ def read_seeding_options(prior: str, init_from: str | None,
     return None if init_from is None else read_init_from(init_from, cfg.name, cfg.genome_size)
 
 
+def prior_has_families(prior: str, cfg: RobotConfig) -> bool:
+    """Whether ``prior``'s fresh genomes come in approach families a bandit can share out:
+    the grasp prior's (top, oblique, side, long axis), or the object prior's palm and pinch
+    where ``cfg``'s ``prior:`` block gives a pinch (``pipeline.seeding.pinch_prior``)."""
+    return prior == "grasp" or prior == "object" and approach_params(cfg).pinch_centre is not None
+
+
 def seeding_settings(prior: str, init_from: InitFrom | None,
                      cfg: RobotConfig | None = None) -> dict:
     """What generate records of them (``uniform`` and None: the paper's); the object prior's

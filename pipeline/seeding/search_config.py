@@ -16,7 +16,7 @@ from pipeline.core.protocols import (
 from pipeline.core.stage import Execution
 from pipeline.qd.methods import MethodParams, check_options
 from pipeline.seeding.genome_tables import InitFrom
-from pipeline.seeding.options import read_seeding_options, seeding_settings
+from pipeline.seeding.options import prior_has_families, read_seeding_options, seeding_settings
 from pipeline.sim.evaluation import EVALUATION_VERSION
 from pipeline.sim.fidelity import FULL, Fidelity
 from pipeline.sim.robot_config import load_robot_config
@@ -55,8 +55,8 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int | Non
     Raises:
         UserError: unknown method, a negative seed, or a budget, batch size, initial population
             or checkpoint interval that is not positive (or a budget beyond ``MAX_COUNT``); an
-            unknown prior, an option the method has no use for (a bandit without the grasp
-            prior), or an unusable --init-from.
+            unknown prior, an option the method has no use for (a bandit without a prior
+            of families), or an unusable --init-from.
     """
     cfg = load_robot_config(robot)
     if budget is None:
@@ -72,9 +72,10 @@ def generate_config(robot: str, object_spec: str, method: str, budget: int | Non
                           success_sigma=success_sigma, fill=fill,
                           approach_shares=approach_shares)
     prior = options.get("prior", "uniform")
-    if approach_shares == "bandit" and prior != "grasp":
-        raise UserError(f"--approach-shares bandit draws the grasp prior's approach families: "
-                        f"it needs --prior grasp, not {prior}")
+    if approach_shares == "bandit" and not prior_has_families(prior, cfg):
+        raise UserError(f"--approach-shares bandit shares out a prior's approach families: "
+                        f"it needs --prior grasp, or --prior object on a robot whose prior: "
+                        f"block gives a pinch_centre, not --prior {prior} on {cfg.name}")
     seeds = read_seeding_options(prior, init_from, cfg)
     # The registry key, so "CMA-MAE" and "cma_mae" name the same run.
     key = check_options(method, params, seeded=prior != "uniform" or seeds is not None)

@@ -112,6 +112,6 @@ def test_a_bandit_without_families_or_fresh_fill_is_refused():
         make_method("me_scs", CFG, 0, BANDIT, Seeding(lambda rng, n: np.zeros((n, 18))))
     from pipeline.seeding.search_config import generate_config
 
-    with pytest.raises(UserError, match="needs --prior grasp, not object"):
+    with pytest.raises(UserError, match="needs --prior grasp, or --prior object on a robot"):
         generate_config("kuka_wsg50", "mug", "me_scs", 10, 0, fill="fresh",
                         approach_shares="bandit", prior="object")

@@ -31,7 +31,8 @@ import numpy as np
 from benchmarks.grasp_prior import overridden
 from pipeline.core.executors import EvaluateTask
 from pipeline.objects.assets import ingest_object
-from pipeline.seeding.priors import approach_params, object_prior
+from pipeline.seeding.approach import approach_params
+from pipeline.seeding.priors import object_prior
 from pipeline.sim.fidelity import fidelity
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.errors import UserError

@@ -15,12 +15,8 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from pipeline.objects.mesh import read_obj_groups
-from pipeline.seeding.priors import (
-    ApproachParams,
-    ObjectPrior,
-    start_orientation,
-    surface_candidates,
-)
+from pipeline.seeding.approach import ApproachParams
+from pipeline.seeding.priors import ObjectPrior, start_orientation, surface_candidates
 from pipeline.sim.bullet import pb
 from pipeline.sim.controller import decode, encode
 from pipeline.sim.robot_config import RobotConfig
@@ -160,13 +156,12 @@ class VariantPrior(ObjectPrior):
         if variant.roll == "nearest":
             self.start = start_orientation(cfg)
 
-    def _layout(self, rng, k, n_out, align):
+    def _layout(self, rng, k, n_out, align, raise_by=0.0):  # raise_by: the base class's, unused
         p, v, low, high = self.params, self.variant, self.cfg.workspace.low, self.cfg.workspace.high
         if v.roll == "random":
             roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
         elif v.roll == "nearest":
-            roll = self._nearest_roll(n_out, align) + rng.uniform(-v.roll_spread,
-                                                                  v.roll_spread, len(k))
+            roll = self._nearest_roll(k) + rng.uniform(-v.roll_spread, v.roll_spread, len(k))
         else:
             roll = self._narrow_roll(rng, k, n_out, align)
         rot = Rotation.from_rotvec(n_out * roll[:, None]) * align

@@ -10,13 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pipeline.objects.assets import ingest_object
-from pipeline.seeding.priors import (
-    ApproachParams,
-    approach_params,
-    object_prior,
-    prior_settings,
-    start_orientation,
-)
+from pipeline.seeding.approach import ApproachParams, approach_params, prior_settings
+from pipeline.seeding.priors import object_prior, start_orientation
 from pipeline.sim.controller import decode
 from pipeline.sim.robot_config import load_robot_config
 from pipeline.util.errors import UserError
@@ -37,6 +32,8 @@ def test_genomes_are_in_the_box_and_deterministic_per_seed(domain):
     assert a.shape == (50, cfg.genome_size) and np.all(np.abs(a) <= 1.0)
     np.testing.assert_array_equal(a, object_prior(manifest, cfg)(np.random.default_rng(3), 50))
     assert not np.array_equal(a, prior(np.random.default_rng(4), 50))
+    # its per-candidate caches (alignment, nearest roll) now hold what both draws used
+    np.testing.assert_array_equal(a, prior(np.random.default_rng(3), 50))
 
 
 def test_genomes_decode_to_an_approach_of_the_surface_along_its_normal(domain):

@@ -9,16 +9,12 @@ from collections.abc import Callable
 
 from pipeline.qd.variation import Seeding
 from pipeline.seeding.antipodal import grasp_prior, grasp_prior_settings
+from pipeline.seeding.approach import ApproachParams, approach_params, prior_settings
 from pipeline.seeding.family_prior import FamilyPrior
 from pipeline.seeding.genome_tables import InitFrom, read_init_from
 from pipeline.seeding.pinch_prior import object_sampler
-from pipeline.seeding.priors import (
-    PRIORS,
-    ApproachParams,
-    approach_params,
-    prior_settings,
-)
-from pipeline.sim.robot_config import RobotConfig
+from pipeline.seeding.priors import PRIORS
+from pipeline.sim.robot_config import RobotConfig, load_robot_config
 from pipeline.util.errors import UserError
 
 
@@ -41,10 +37,20 @@ def prior_has_families(prior: str, cfg: RobotConfig) -> bool:
     return prior == "grasp" or prior == "object" and approach_params(cfg).pinch_centre is not None
 
 
+def robot_prior_has_families(prior: str, robot: str | None) -> bool:
+    """``prior_has_families`` for the robot named ``robot`` (False for an unknown one, which
+    the stage reports itself)."""
+    try:
+        return robot is not None and prior_has_families(prior, load_robot_config(robot))
+    except UserError:
+        return False
+
+
 def seeding_settings(prior: str, init_from: InitFrom | None,
                      cfg: RobotConfig | None = None) -> dict:
     """What generate records of them (``uniform`` and None: the paper's); the object prior's
-    layout is ``cfg``'s (``pipeline.seeding.priors.approach_params``; None: the default layout)."""
+    layout is ``cfg``'s (``pipeline.seeding.approach.approach_params``; None: the default
+    layout)."""
     if prior == "grasp":
         recorded = grasp_prior_settings()
     elif prior == "object":

@@ -18,7 +18,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from pipeline.seeding.priors import ApproachParams, ObjectPrior, approach_params, object_prior
+from pipeline.seeding.approach import ApproachParams, approach_params
+from pipeline.seeding.priors import ObjectPrior, object_prior
 from pipeline.sim.controller import WAYPOINT_GENES
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError

@@ -34,13 +34,17 @@ generator only picks among them.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pipeline.seeding.approach import ApproachParams, approach_params
 from pipeline.seeding.hand_shape import open_hand_points, start_orientation
-from pipeline.seeding.surface import CANDIDATES, first_fitting, oriented_surface, outside
+from pipeline.seeding.surface import (
+    cached_rows,
+    first_fitting,
+    oriented_surface,
+    outside,
+)
 from pipeline.sim.controller import encode
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError
@@ -48,71 +52,6 @@ from pipeline.util.errors import UserError
 #: uniform: the paper's genomes; object: this module's; grasp: ``pipeline.seeding.antipodal``
 PRIORS = ("uniform", "object", "grasp")
 CLEARANCES = (0.005, 0.02, 0.05, 0.1)  #: m along the normal that must be outside the object
-
-
-@dataclass(frozen=True)
-class ApproachParams:
-    """How an approach is laid out (metres along the surface normal, genes for the noise)."""
-
-    far: float = 0.1  #: first waypoint: grasp centre this far outside the surface
-    depth: float = 0.02  #: second waypoint: grasp centre this far inside the surface
-    lift: float = 0.15  #: third waypoint: the second one raised this much (within the box)
-    noise: float = 0.02  #: σ of the Gaussian noise added to every gene
-    max_down: float = 0.3  #: normals pointing further down than -max_down (z) are not used
-    #: Waypoint 2 is already ``lift`` above the inside point, waypoint 3 ``extra_lift`` above
-    #: that, and waypoint 1 is ``drop`` below the outside point (for robots whose touched plan
-    #: ends at waypoint 2, see the module's docstring). False: the layout above.
-    early_lift: bool = False
-    drop: float = 0.0
-    extra_lift: float = 0.0
-    #: rad: the roll about the normal is drawn within ± this of the one that brings the IK link
-    #: closest to its start orientation; None: uniform in [0, 2π).
-    roll_spread: float | None = None
-    #: m: the robot's ``prior.clear_points`` (IK link frame) must be this far above the table top
-    #: at waypoints 1 and 2; None: not checked.
-    table_clearance: float | None = None
-    #: m: on an object where fewer than ``raise_below`` of the approaches as laid out keep the
-    #: ``clear_points`` out of the table (too few to draw from: ``first_fitting`` needs about
-    #: 0.5 %), an approach in the table at waypoint 1 or 2 is raised by up to this much (each
-    #: waypoint by its own shortfall, waypoint 3 with waypoint 2) instead of dropped; 0: never.
-    #: The Allegro's open thumb reaches 13 cm past its palm: raised, it still comes down on an
-    #: object lower than that. Where enough approaches clear the table, raising them costs
-    #: grasps (kuka_allegro, 150 genomes: mug 24 → 11 raised up to 5 cm, drill 7 → 1 up to
-    #: 10 cm), so they are not raised.
-    raise_to_clear: float = 0.0
-    raise_below: float = 0.005
-    #: m: on such a low object the clear points need only be this far above the table top
-    #: instead of ``table_clearance`` (negative: that far into it; the fingers meet the table
-    #: and slide on it, as physics lets them), and the approaches are raised only if still too
-    #: few clear it; None: ``table_clearance`` everywhere. The objects with enough clear
-    #: approaches (the mug, the drill) keep theirs.
-    low_table_clearance: float | None = None
-    #: IK link frame point where the ``pinch_primitive``'s fingertips meet: with it, a share
-    #: ``pinch_share`` of the genomes are pinches there (``pipeline.seeding.pinch_prior``)
-    pinch_centre: tuple[float, float, float] | None = None
-    pinch_primitive: int = 0
-    pinch_share: float = 0.5
-
-
-_BASE_FIELDS = ("far", "depth", "lift", "noise", "max_down")  #: the fields older runs record
-
-
-def approach_params(cfg: RobotConfig) -> ApproachParams:
-    """The robot's approach layout: ``ApproachParams`` with the overrides of its YAML's
-    ``prior:`` block (none: the defaults, the parallel gripper's).
-
-    Raises:
-        UserError: the block names an unknown field.
-    """
-    block = {k: v for k, v in cfg.prior.items() if k != "clear_points"}
-    known = {f.name for f in fields(ApproachParams)}
-    unknown = sorted(set(block) - known)
-    if unknown:
-        raise UserError(f"robot {cfg.name}: unknown prior: setting(s) {', '.join(unknown)} "
-                        f"(known: {', '.join(sorted(known))})")
-    if block.get("pinch_centre") is not None:
-        block["pinch_centre"] = tuple(float(x) for x in block["pinch_centre"])
-    return ApproachParams(**block)
 
 
 def robot_tool(cfg: RobotConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -166,6 +105,8 @@ class ObjectPrior:
         self.cfg, self.params = cfg, params
         self.points, self.normals = np.asarray(points, float), np.asarray(normals, float)
         self.axis, self.centre = robot_tool(cfg)
+        m = len(self.points)  # per candidate, as drawn (cached_rows): its alignment, nearest roll
+        self._align, self._roll = np.full((m, 3, 3), np.nan), np.full(m, np.nan)
         self.start = start_orientation(cfg) if params.roll_spread is not None else None
         self.clear_points = np.asarray(cfg.prior.get("clear_points") or [],
                                        float).reshape(-1, 3)
@@ -221,8 +162,8 @@ class ObjectPrior:
     def _aligned(self, k: np.ndarray) -> Rotation:
         """Per candidate ``k``, the rotation that points the robot's approach axis against its
         surface normal (before the roll)."""
-        return Rotation.from_matrix(np.stack(
-            [Rotation.align_vectors([-v], [self.axis])[0].as_matrix() for v in self.normals[k]]))
+        return Rotation.from_matrix(cached_rows(self._align, k, lambda i: Rotation.align_vectors(
+            [-self.normals[i]], [self.axis])[0].as_matrix()))
 
     def _layout(self, rng: np.random.Generator, k: np.ndarray, n_out: np.ndarray,
                 align: Rotation, raise_by: float) -> tuple[np.ndarray, Rotation, np.ndarray]:
@@ -233,8 +174,7 @@ class ObjectPrior:
         if p.roll_spread is None:
             roll = rng.uniform(0.0, 2.0 * np.pi, size=len(k))
         else:
-            roll = self._nearest_roll(n_out, align) + rng.uniform(-p.roll_spread,
-                                                                   p.roll_spread, len(k))
+            roll = self._nearest_roll(k) + rng.uniform(-p.roll_spread, p.roll_spread, len(k))
         rot = Rotation.from_rotvec(n_out * roll[:, None]) * align
         centre = rot.apply(self.centre)
         up, point = np.array([0.0, 0.0, 1.0]), self.points[k]
@@ -260,15 +200,16 @@ class ObjectPrior:
         fits = np.all((links >= low) & (links <= high), axis=(1, 2))
         return links, rot, fits & clear
 
-    def _nearest_roll(self, n_out: np.ndarray, align: Rotation) -> np.ndarray:
-        """Per candidate, the roll about its normal (on a 5° grid) that brings the IK link
+    def _nearest_roll(self, k: np.ndarray) -> np.ndarray:
+        """Per candidate ``k``, the roll about its normal (on a 5° grid) that brings the IK link
         closest to its orientation at the start of an episode."""
         grid = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
-        best = np.empty(len(n_out))
-        for j, v in enumerate(n_out):
-            turns = Rotation.from_rotvec(v[None, :] * grid[:, None]) * align[j]
-            best[j] = grid[np.argmin((self.start.inv() * turns).magnitude())]
-        return best
+
+        def nearest(i: int) -> float:
+            turns = (Rotation.from_rotvec(self.normals[i][None, :] * grid[:, None])
+                     * Rotation.from_matrix(self._align[i]))
+            return grid[np.argmin((self.start.inv() * turns).magnitude())]
+        return cached_rows(self._roll, k, nearest)
 
     def __call__(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` genomes in [-1, 1], drawn with ``rng``."""
@@ -290,11 +231,3 @@ def object_prior(manifest: dict, cfg: RobotConfig,
     robot_tool(cfg)  # before the meshes: the cheaper error first
     params = approach_params(cfg) if params is None else params
     return ObjectPrior(cfg, *surface_candidates(manifest, cfg, params), params)
-
-
-def prior_settings(params: ApproachParams = ApproachParams()) -> dict:
-    """What generate records of the object prior (the fields added since the first version
-    only where they differ from their defaults, so older runs keep their checkpoint keys)."""
-    default = asdict(ApproachParams())
-    values = {k: v for k, v in asdict(params).items() if k in _BASE_FIELDS or v != default[k]}
-    return {"kind": "object", **values, "candidates": CANDIDATES}

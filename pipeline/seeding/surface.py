@@ -1,6 +1,6 @@
 """What both priors need of the resting object: its surface sampled with outward normals, the
 collision hulls as half-spaces, and the rejection loop that keeps the first laid-out grasps that
-fit (``pipeline.seeding.priors``, ``pipeline.seeding.antipodal``)."""
+fit (``pipeline.seeding.priors``, ``pipeline.seeding.antipodal``), and a per-candidate cache."""
 
 from __future__ import annotations
 
@@ -78,3 +78,13 @@ def first_fitting(n: int, rounds: int, draw: Callable[[], tuple],
             return (np.concatenate(positions)[:n], np.concatenate(quaternions)[:n],
                     np.concatenate(chosen)[:n])
     raise UserError(refusal if isinstance(refusal, str) else refusal())
+
+
+def cached_rows(cache: np.ndarray, k: np.ndarray, compute: Callable[[int], np.ndarray]
+                ) -> np.ndarray:
+    """``cache[k]``, computing each row not yet filled (its first value NaN) once, by
+    ``compute(i)``: what depends on the candidate alone costs one computation per candidate
+    and search, not one per draw, and the values are the ones a draw would compute."""
+    for i in np.unique(k[np.isnan(cache[k].reshape(len(k), -1)[:, 0])]):
+        cache[i] = compute(int(i))
+    return cache[k]

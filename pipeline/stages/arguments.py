@@ -110,20 +110,12 @@ def search_options(args: argparse.Namespace) -> dict:
         paper = PROTOCOLS["paper"][name]
         options[name] = given if given is not None else (
             protocol_option(args, name) if key in applies else paper)
-    if args.approach_shares is None and not (options["fill"] == "fresh" and _has_families(
-            options["prior"], getattr(args, "robot", None))):
+    from pipeline.seeding.options import robot_prior_has_families
+
+    families = robot_prior_has_families(options["prior"], getattr(args, "robot", None))
+    if args.approach_shares is None and not (options["fill"] == "fresh" and families):
         options["approach_shares"] = "prior"  # a protocol's bandit needs both: no refusal
     return options
-
-
-def _has_families(prior: str, robot: str | None) -> bool:
-    from pipeline.seeding.options import prior_has_families
-    from pipeline.sim.robot_config import load_robot_config
-
-    try:
-        return robot is not None and prior_has_families(prior, load_robot_config(robot))
-    except UserError:
-        return False  # the stage reports the unknown robot itself
 
 
 SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")

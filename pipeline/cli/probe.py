@@ -17,7 +17,9 @@ the gap between the finger surfaces along the closing axis around grasp.centre, 
 closed, against max_opening/min_opening (a warning beyond {opening:.0%}); (3) reach, by IK on a
 robot-only kinematic copy: a {grid} grid of the workspace box, and the grasp centre over the
 object position at {heights} cm above the table, the hand pointing down; (4) self-collision:
-the rollout's own check at the initial pose and at every reached pose.
+the rollout's own check at the initial pose and at every reached pose; (5) pinch (hands with
+grasp primitives, no grasp: block): each primitive's fingers swept from open to closed, where
+their tips come closest in front of the palm, against the YAML's prior: pinch_centre.
 Prints PASS/WARN/FAIL per check with the numbers and the usual fix, and writes
 robot_check.png (the robot at rest over the table, the object position and workspace box
 marked, and its open hand up close) and robot_check.json (every number)."""

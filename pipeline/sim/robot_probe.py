@@ -232,11 +232,12 @@ def probe_robot(name: str, out: Path) -> dict:
         hand = probe_hand(bench, on_closed)
         names = bench.names(12)
         image = render_views(bench)
+        pinch = pinch_report(cfg, bench)
     opening = (None if cfg.grasp is None
                else opening_report(cfg, gaps["open"], gaps["closed"]))
     reach, collisions = probe_reach(cfg, names)
-    report = {"robot": cfg.name, "robot_sha256": sha, "hand": hand,
-              "opening": opening, "reach": reach, "self_collision": collisions}
+    report = {"robot": cfg.name, "robot_sha256": sha, "hand": hand, "opening": opening,
+              "reach": reach, "self_collision": collisions, "pinch": pinch}
     checks = verdicts(cfg, report)
     report["checks"] = [v.to_dict() for v in checks]
     report["verdict"] = worst(checks)
@@ -245,3 +246,17 @@ def probe_robot(name: str, out: Path) -> dict:
     write_png(out / "robot_check.png", image)
     write_json(out / "robot_check.json", report)
     return report
+
+
+def pinch_report(cfg: RobotConfig, bench: Bench) -> dict | None:
+    """Each grasp primitive's closest tips and the hand's pinch (``pipeline.sim.pinch_probe``);
+    None for a hand without grasp primitives or an object-prior layout (a parallel gripper)."""
+    from pipeline.sim.pinch_probe import best_pinch, pinch_points
+
+    if not getattr(cfg.hand, "primitives", None) or cfg.grasp is not None or (
+            cfg.approach_axis is None or cfg.grasp_centre is None):
+        return None
+
+    primitives = pinch_points(bench.robot, bench.client, cfg.hand.fingers, cfg.hand.primitives)
+    return {"primitives": primitives,
+            "best": best_pinch(primitives, cfg.approach_axis, cfg.grasp_centre)}

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from pipeline.sim.robot_config import RobotConfig
 
 PASS, WARN, FAIL, SKIP = "PASS", "WARN", "FAIL", "SKIP"
@@ -206,7 +208,36 @@ def collision_verdict(collisions: dict) -> Verdict:
                    f"nor at the {grid['poses']} reached grid poses", note=note)
 
 
+PINCH_TOLERANCE = 0.03  #: m between a YAML's pinch_centre and the measured one: a warning
+
+
+def pinch_verdict(cfg: RobotConfig, pinch: dict | None) -> Verdict:
+    """Where a multi-finger hand's two-finger primitive meets in front of its palm
+    (``pipeline.sim.pinch_probe``), against the YAML's ``prior: pinch_centre``."""
+    if pinch is None:
+        return Verdict("pinch", SKIP, "no grasp primitives to pinch with, or a parallel "
+                       "gripper (its grasp: block is its pinch)")
+    best, given = pinch["best"], cfg.prior.get("pinch_centre")
+    if best is None:
+        return Verdict("pinch", PASS, "no two-finger primitive's tips meet in front of the "
+                       "palm layout's grasp_centre: the palm layout alone")
+    where = (f"primitive {best['primitive']} ({', '.join(best['fingers'])}): tips within "
+             f"{best['spread_m'] * 100:.1f} cm at {best['centre_ik']} m (IK frame), "
+             f"{best['closing_share']:.0%} closed")
+    if given is None:
+        return Verdict("pinch", PASS, where, note=f"pinches are off; prior: pinch_centre: "
+                       f"{best['centre_ik']} and pinch_primitive: {best['primitive']} turn "
+                       f"them on (pipeline/seeding/pinch_prior.py)")
+    off = float(np.linalg.norm(np.subtract(given, best["centre_ik"])))
+    summary = f"{where}; prior: pinch_centre {list(given)} is {off * 100:.1f} cm from it"
+    if off > PINCH_TOLERANCE:
+        return Verdict("pinch", WARN, summary, f"prior: pinch_centre: {best['centre_ik']}, "
+                       "or measure why not (the sweep is kinematic)")
+    return Verdict("pinch", PASS, summary)
+
+
 def verdicts(cfg: RobotConfig, report: dict) -> list[Verdict]:
-    """The four checks' verdicts, in the order they are printed."""
+    """The checks' verdicts, in the order they are printed."""
     return [hand_verdict(cfg, report["hand"]), opening_verdict(report["opening"]),
-            reach_verdict(report["reach"]), collision_verdict(report["self_collision"])]
+            reach_verdict(report["reach"]), collision_verdict(report["self_collision"]),
+            pinch_verdict(cfg, report.get("pinch"))]

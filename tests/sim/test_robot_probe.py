@@ -75,7 +75,8 @@ def test_the_png_and_the_json_are_written(kuka):
     assert written["robot_sha256"] == robot_sha256("kuka_wsg50")
     assert written["verdict"] == report["verdict"]
     assert [c["check"] for c in written["checks"]] == ["hand", "opening", "reach",
-                                                      "self-collision"]
+                                                      "self-collision", "pinch"]
+    assert written["pinch"] is None  # a parallel gripper: its grasp: block is its pinch
     assert not list(out.glob(".*.tmp"))  # atomic writes left nothing behind
 
 
@@ -153,4 +154,4 @@ def test_the_help_says_what_is_checked(capsys):
         main(["robot-check", "--help"])
     assert stop.value.code == 0
     text = capsys.readouterr().out
-    assert "ROBOT" in text and "--out" in text and "self-collision" in text
+    assert "ROBOT" in text and "--out" in text and "self-collision" in text and "pinch" in text

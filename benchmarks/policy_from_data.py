@@ -143,31 +143,42 @@ def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -
     return folder / "dataset"
 
 
-def most_robust(run: Path, k: int, one_cell: bool = False) -> list[int]:
+def most_robust(run: Path, k: int, one_cell: bool = False, family: str | None = None
+                ) -> list[int]:
     """The search evaluations of ``run``'s ``k`` most robust validated grasps (then fittest),
     one per success cell; with ``one_cell``, all ``k`` from one cell: the cell whose ``k`` best
-    grasps are the most robust (one grasping strategy per object, as in the drill's study)."""
+    grasps are the most robust (one grasping strategy per object, as in the drill's study);
+    with ``family`` (``pipeline.seeding.families``: top, oblique, side), only grasps whose
+    fingers come from that direction, so that every object's demos share one strategy."""
     import h5py
     import pandas as pd
 
     from pipeline.core.rundir import RunDir
+    from pipeline.seeding.families import FAMILY_NAMES, approach_directions, classify
+    from pipeline.sim.robot_config import load_robot_config
 
     folder = RunDir(run)
     successes = pd.read_csv(folder.generate.successes)
     genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
+    keep = np.ones(len(genes), bool)
+    if family is not None:  # no long axis: "end" grasps count as oblique or side here
+        robot = json.loads((run / "generate" / "manifest.json").read_text())["config"]["robot"]
+        keep = classify(approach_directions(genes, load_robot_config(robot)),
+                        None) == FAMILY_NAMES.index(family)
     by_cell: dict[int, list[tuple[float, float, int]]] = {}
     with h5py.File(folder.replay.grasps, "r") as h5:
         for name in sorted(h5):
             attrs = h5[name].attrs
             match = np.flatnonzero(np.all(np.abs(genes - np.asarray(attrs["genome"])) < 1e-12,
                                           axis=1))
-            if not len(match):
-                continue  # a grasp the successes table does not hold (an --init-from seed)
+            if not len(match) or not keep[match[0]]:
+                continue  # an --init-from seed the successes table does not hold, or another family
             by_cell.setdefault(int(attrs["cell"]), []).append(
                 (-float(attrs["robustness"]), -float(attrs["fitness"]),
                  int(successes["evaluation"].iloc[match[0]])))
     if not by_cell:
-        raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5)")
+        raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5"
+                         + (f", family {family})" if family else ")"))
     ranked = {cell: sorted(grasps) for cell, grasps in by_cell.items()}
     if one_cell:
         def score(cell: int) -> tuple:  # fuller cells first, then their k best most robust
@@ -185,14 +196,14 @@ def run_spec(spec: str) -> tuple[Path, list[int]]:
 
 
 def build_merged(specs: list[str], k: int, poses: int, folder: Path,
-                 one_cell: bool = False) -> Path:
+                 one_cell: bool = False, family: str | None = None) -> Path:
     """``folder/merged``: each ``RUN[:EVALS]`` of ``specs`` re-targeted into
     ``folder/<object>`` (``build_dataset``), merged into one dataset by ``pipeline merge``."""
     datasets = []
     for spec in specs:
         run, evaluations = run_spec(spec)
         manifest = json.loads((run / "generate" / "manifest.json").read_text())
-        evaluations = evaluations or most_robust(run, k, one_cell)
+        evaluations = evaluations or most_robust(run, k, one_cell, family)
         obj = manifest["config"]["object"]
         print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
         datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
@@ -253,6 +264,10 @@ def main() -> None:
     parser.add_argument("--one-cell", action="store_true",
                         help="with several --from-run: an object's grasps all from one success "
                              "cell (its most robust), not one per cell")
+    parser.add_argument("--family", choices=("top", "oblique", "side"), default=None,
+                        help="with several --from-run: only grasps whose fingers come from "
+                             "this direction (pipeline/seeding/families.py), one strategy for "
+                             "every object")
     parser.add_argument("--poses", type=int, default=100, help="with --from-run: poses per grasp")
     parser.add_argument("--demos", default="4,16,64",
                         help="numbers of train episodes ('all': the whole train split)")
@@ -290,7 +305,7 @@ def main() -> None:
         dataset = args.dataset
     elif several:
         dataset = build_merged(args.from_run, args.grasps_per_object, args.poses, out / "data",
-                               args.one_cell)
+                               args.one_cell, args.family)
     else:
         dataset = build_dataset(Path(args.from_run[0]), evaluations, args.poses, out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())

@@ -39,12 +39,7 @@ from scipy.spatial.transform import Rotation
 
 from pipeline.seeding.approach import ApproachParams, approach_params
 from pipeline.seeding.hand_shape import open_hand_points, start_orientation
-from pipeline.seeding.surface import (
-    cached_rows,
-    first_fitting,
-    oriented_surface,
-    outside,
-)
+from pipeline.seeding.surface import cached_rows, first_fitting, oriented_surface, outside
 from pipeline.sim.controller import encode
 from pipeline.sim.robot_config import RobotConfig
 from pipeline.util.errors import UserError
@@ -204,6 +199,7 @@ class ObjectPrior:
         """Per candidate ``k``, the roll about its normal (on a 5° grid) that brings the IK link
         closest to its orientation at the start of an episode."""
         grid = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+        self._aligned(k)  # the alignments nearest() reads, filled if not yet
 
         def nearest(i: int) -> float:
             turns = (Rotation.from_rotvec(self.normals[i][None, :] * grid[:, None])

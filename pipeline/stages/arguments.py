@@ -91,7 +91,9 @@ def add_search_arguments(group) -> None:
                        help="which approach family (top, oblique, side, along the long axis) "
                             "fresh genomes come from: in the grasp prior's own shares, or "
                             "following which families succeed in this run (a bandit; needs "
-                            "--prior grasp and --fill fresh); default: the protocol's, prior")
+                            "--fill fresh and --prior grasp, or --prior object on a hand "
+                            "whose prior: block gives a pinch: palm and pinch); default: the "
+                            "protocol's, prior")
 
 
 def search_options(args: argparse.Namespace) -> dict:

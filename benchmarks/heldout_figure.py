@@ -37,8 +37,8 @@ def load(robot: str, budget: int, configs: list[str] | None) -> dict[str, dict]:
 
 def figure(robot: str, budget: int, results: dict[str, dict]):
     rows = {c: {r["object"]: r for r in d["rows"]} for c, d in results.items()}
-    objects = sorted({o for r in rows.values() for o in r},
-                     key=lambda o: (next(r[o]["set"] for r in rows.values() if o in r), o))
+    sets = {o: r[o]["set"] for r in rows.values() for o in r}
+    objects = sorted(sets, key=lambda o: (sets[o], o))
     height = 0.8 / len(rows)
     fig, axis = plt.subplots(figsize=(7.5, 0.45 * len(objects) + 1.5))
     for i, (config, by_object) in enumerate(rows.items()):
@@ -63,7 +63,6 @@ def figure(robot: str, budget: int, results: dict[str, dict]):
         if value is not None:
             axis.axvline(value, color="k", ls=style, lw=1)
             axis.text(value, at, f" {text} {value:g}", fontsize=7)
-    sets = {o: next(r[o]["set"] for r in rows.values() if o in r) for o in objects}
     axis.set_yticks(np.arange(len(objects)) + (len(rows) - 1) * height / 2,
                     [f"{o} ({sets[o]})" if sets[o] != "heldout" else o for o in objects])
     axis.invert_yaxis()

@@ -256,7 +256,6 @@ def pinch_report(cfg: RobotConfig, bench: Bench) -> dict | None:
     if not getattr(cfg.hand, "primitives", None) or cfg.grasp is not None or (
             cfg.approach_axis is None or cfg.grasp_centre is None):
         return None
-
     primitives = pinch_points(bench.robot, bench.client, cfg.hand.fingers, cfg.hand.primitives)
     return {"primitives": primitives,
             "best": best_pinch(primitives, cfg.approach_axis, cfg.grasp_centre)}

@@ -21,7 +21,8 @@ average strategies.
 
 Several objects (issue 29, item 3): ``--from-run`` once per object, as ``RUN:203,1012,1332``
 or just ``RUN`` (its ``--grasps-per-object`` most robust validated grasps, in distinct cells, or
-with ``--one-cell`` all from its most robust cell):
+with ``--one-cell`` all from its most robust cell; with ``--select transfer`` the ones of its
+``--screen-grasps`` most robust that grasp at the most of ``--screen-poses`` poses):
 each object's grasps are re-targeted to ``--poses`` poses into ``OUT/data/<object>``, merged
 into one dataset (``python -m pipeline merge``, ``OUT/data/merged``), one policy trains on the
 merged train split, and it is evaluated on every object apart: a row per (subset, object).
@@ -52,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.policy_grasps import most_robust, most_transferable
 from pipeline.objects.catalogue import file_sha256
 from pipeline.util.atomic import write_json
 
@@ -143,68 +145,21 @@ def build_dataset(run: Path, evaluations: list[int], poses: int, folder: Path) -
     return folder / "dataset"
 
 
-def most_robust(run: Path, k: int, one_cell: bool = False, family: str | None = None
-                ) -> list[int]:
-    """The search evaluations of ``run``'s ``k`` most robust validated grasps (then fittest),
-    one per success cell; with ``one_cell``, all ``k`` from one cell: the cell whose ``k`` best
-    grasps are the most robust (one grasping strategy per object, as in the drill's study);
-    with ``family`` (``pipeline.seeding.families``: top, oblique, side), only grasps whose
-    fingers come from that direction, so that every object's demos share one strategy."""
-    import h5py
-    import pandas as pd
-
-    from pipeline.core.rundir import RunDir
-    from pipeline.seeding.families import FAMILY_NAMES, approach_directions, classify
-    from pipeline.sim.robot_config import load_robot_config
-
-    folder = RunDir(run)
-    successes = pd.read_csv(folder.generate.successes)
-    genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
-    keep = np.ones(len(genes), bool)
-    if family is not None:  # no long axis: "end" grasps count as oblique or side here
-        robot = json.loads((run / "generate" / "manifest.json").read_text())["config"]["robot"]
-        keep = classify(approach_directions(genes, load_robot_config(robot)),
-                        None) == FAMILY_NAMES.index(family)
-    by_cell: dict[int, list[tuple[float, float, int]]] = {}
-    with h5py.File(folder.replay.grasps, "r") as h5:
-        for name in sorted(h5):
-            attrs = h5[name].attrs
-            match = np.flatnonzero(np.all(np.abs(genes - np.asarray(attrs["genome"])) < 1e-12,
-                                          axis=1))
-            if not len(match) or not keep[match[0]]:
-                continue  # an --init-from seed the successes table does not hold, or another family
-            by_cell.setdefault(int(attrs["cell"]), []).append(
-                (-float(attrs["robustness"]), -float(attrs["fitness"]),
-                 int(successes["evaluation"].iloc[match[0]])))
-    if not by_cell:
-        raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5"
-                         + (f", family {family})" if family else ")"))
-    ranked = {cell: sorted(grasps) for cell, grasps in by_cell.items()}
-    if one_cell:
-        def score(cell: int) -> tuple:  # fuller cells first, then their k best most robust
-            best = ranked[cell][:k]
-            return (-len(best), sum(g[0] for g in best) / len(best), cell)
-        return [g[2] for g in ranked[min(ranked, key=score)][:k]]
-    best = sorted((grasps[0][:2], cell, grasps[0][2]) for cell, grasps in ranked.items())
-    return [evaluation for _, _, evaluation in best[:k]]
-
-
 def run_spec(spec: str) -> tuple[Path, list[int]]:
     """``RUN[:E1,E2]`` → (the run folder, the evaluations it names; empty: none)."""
     run, _, evaluations = spec.partition(":")
     return Path(run), [int(e) for e in evaluations.split(",") if e]
 
 
-def build_merged(specs: list[str], k: int, poses: int, folder: Path,
-                 one_cell: bool = False, family: str | None = None) -> Path:
+def build_merged(specs: list[str], k: int, poses: int, folder: Path, args) -> Path:
     """``folder/merged``: each ``RUN[:EVALS]`` of ``specs`` re-targeted into
     ``folder/<object>`` (``build_dataset``), merged into one dataset by ``pipeline merge``."""
     datasets = []
     for spec in specs:
         run, evaluations = run_spec(spec)
         manifest = json.loads((run / "generate" / "manifest.json").read_text())
-        evaluations = evaluations or most_robust(run, k, one_cell, family)
         obj = manifest["config"]["object"]
+        evaluations = evaluations or choose_grasps(run, k, folder / Path(obj).stem, args)
         print(f"policy_from_data: {obj}: evaluations {evaluations} of {run}", flush=True)
         datasets.append(build_dataset(run, evaluations, poses, folder / Path(obj).stem))
     merged = folder / "merged"
@@ -218,6 +173,23 @@ def build_merged(specs: list[str], k: int, poses: int, folder: Path,
         subprocess.run([sys.executable, "-m", "pipeline", "merge", "--datasets",
                         ",".join(str(d) for d in datasets), "--out", str(merged)], check=True)
     return merged
+
+
+def choose_grasps(run: Path, k: int, folder: Path, args) -> list[int]:
+    """The ``k`` search evaluations of ``run`` to re-target, by ``--select``; a transfer
+    screen's choice and table are kept in ``folder/screen.json`` and read back on a rerun of
+    the same screen."""
+    if args.select == "robust":
+        return most_robust(run, k, args.one_cell, args.family)
+    settings = {"run": str(run.resolve()), "k": k, "one_cell": args.one_cell,
+                "family": args.family, "grasps": args.screen_grasps, "poses": args.screen_poses}
+    screen = folder / "screen.json"
+    if screen.is_file() and json.loads(screen.read_text())["settings"] == settings:
+        return json.loads(screen.read_text())["chosen"]
+    chosen, table = most_transferable(run, k, args.one_cell, args.family, args.screen_grasps,
+                                      args.screen_poses)
+    write_json(screen, {"settings": settings, "chosen": chosen, **table})
+    return chosen
 
 
 def _merged_from(merged: Path) -> list[tuple[str, str]]:
@@ -268,6 +240,14 @@ def main() -> None:
                         help="with several --from-run: only grasps whose fingers come from "
                              "this direction (pipeline/seeding/families.py), one strategy for "
                              "every object")
+    parser.add_argument("--select", choices=("robust", "transfer"), default="robust",
+                        help="with several --from-run: an object's grasps by their robustness "
+                             "score, or by how many poses of a screen they grasp at "
+                             "(benchmarks/policy_grasps.py)")
+    parser.add_argument("--screen-grasps", type=int, default=24,
+                        help="with --select transfer: the most robust grasps screened")
+    parser.add_argument("--screen-poses", type=int, default=8,
+                        help="with --select transfer: poses of the default region per grasp")
     parser.add_argument("--poses", type=int, default=100, help="with --from-run: poses per grasp")
     parser.add_argument("--demos", default="4,16,64",
                         help="numbers of train episodes ('all': the whole train split)")
@@ -305,7 +285,7 @@ def main() -> None:
         dataset = args.dataset
     elif several:
         dataset = build_merged(args.from_run, args.grasps_per_object, args.poses, out / "data",
-                               args.one_cell, args.family)
+                               args)
     else:
         dataset = build_dataset(Path(args.from_run[0]), evaluations, args.poses, out / "data")
     info = json.loads((dataset / "dataset_info.json").read_text())

@@ -35,6 +35,7 @@ def with_pinch(cfg, **extra):
 
 def test_without_a_pinch_centre_the_sampler_is_the_object_prior_draw_for_draw(allegro):
     cfg, manifest = allegro
+    cfg = replace(cfg, prior={**cfg.prior, "pinch_centre": None})
     sampler = object_sampler(manifest, cfg)
     assert isinstance(sampler, ObjectPrior)
     np.testing.assert_array_equal(sampler(np.random.default_rng(3), 12),
@@ -83,7 +84,8 @@ def test_a_pinch_primitive_the_hand_lacks_is_one_line(allegro):
 def test_the_untouched_hand_closes_at_the_robots_waypoint_close_step(allegro):
     cfg, manifest = allegro
     genome = np.zeros(cfg.genome_size)
-    for robot, expected in ((cfg, 100), (replace(cfg, waypoint_close_step=65), 65)):
+    for robot, expected in ((replace(cfg, waypoint_close_step=None), 100),
+                            (replace(cfg, waypoint_close_step=65), 65)):
         world = World(robot, asset_from_manifest(manifest))
         try:
             rollout = Rollout(world, genome, "interpolate", PlausibilityLimits(),

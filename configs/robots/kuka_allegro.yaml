@@ -40,13 +40,15 @@ prior:
   # and fast_protocol: closing: waypoint, approach_shares: bandit. Measured on genomes only: as
   # pinches alone, small tuning objects 22 -> 50 successes of 1,110, mug 16 -> 8 and drill 9 -> 1
   # of 100 (benchmarks/results/README.md, "Pinch centres"); off until a search measures it.
+  pinch_centre: [0.09, 0.045, 0.035]
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
                                             # finger tips, palm's lower corners (open hand)
 # The fast protocol (pipeline/stages/arguments.py) with the paper's physics in search: at 20 solver
 # iterations only 56 % of this hand's successes held at full fidelity, and its search found
 # fewer (benchmarks/results/throughput/kuka_allegro__mug__budget2000.json: fast vs fast_outcome).
-fast_protocol: {fidelity: outcome}
+fast_protocol: {fidelity: outcome, closing: waypoint, approach_shares: bandit}
+waypoint_close_step: 65
 base_position: [0.0, -0.5, -0.5]            # (ref)
 base_orientation: [0.0, 0.0, 0.0, 1.0]
 arm_joints: [0, 1, 2, 3, 4, 5, 6]

@@ -42,10 +42,15 @@ def test_fast_protocol_is_the_default_and_records_its_fidelity(stage, tmp_path):
 
 
 @pytest.mark.parametrize("stage", [Difficulty(), Generate()], ids=lambda s: s.name)
-def test_a_robot_without_a_described_gripper_keeps_the_touch_rule(stage, tmp_path):
+def test_a_robot_without_a_described_gripper_takes_its_yamls_protocol(stage, tmp_path):
     allegro = _settings(stage, ["--robot", "kuka_allegro"], tmp_path)
-    assert "closing" not in allegro
+    # its fast_protocol: block: the paper's physics in search, and the untouched hand closed
+    # early (waypoint_close_step), which its pinches need
+    assert allegro["closing"] == "waypoint"
     assert allegro["fidelity"] == fidelity("outcome").to_dict()
+    if stage.name == "generate":
+        assert allegro["params"]["approach_shares"] == "bandit"
+        assert allegro["prior"]["pinch_centre"] is not None
 
 
 def test_robustness_trials_follow_the_protocol_unless_given():

@@ -35,11 +35,13 @@ prior:
   # object) doubled the successes on the four low tuning objects (150 genomes: 20 -> 39) but did
   # not carry to held-out ones (budget 1,500: lemon 13 -> 47 validated grasps, tuna can 20 -> 8,
   # pudding box 31 search successes -> 17): off by default (benchmarks/results/README.md)
-  # prior: pinch_centre: [0.09, 0.045, 0.035] (where the index and thumb tips meet; a share of
-  # pinches beside the palm layout, pipeline/seeding/pinch_prior.py), with waypoint_close_step: 65
-  # and fast_protocol: closing: waypoint, approach_shares: bandit. Measured on genomes only: as
-  # pinches alone, small tuning objects 22 -> 50 successes of 1,110, mug 16 -> 8 and drill 9 -> 1
-  # of 100 (benchmarks/results/README.md, "Pinch centres"); off until a search measures it.
+  # pinch_centre: where the index and thumb tips meet (robot-check's pinch note); the object
+  # prior then lays out pinches beside the palm layout (pipeline/seeding/pinch_prior.py), the
+  # fast protocol closes an untouched hand at plan step 65 and its bandit learns each object's
+  # share of pinches. Budget 1,500, seed 0, validated grasps per CPU-hour against the palm layout
+  # alone (benchmarks/results/README.md, "kuka_allegro held out: pinches with the bandit"):
+  # held-out median 51 -> 152 (12 objects: lemon 49 -> 444, tuna can 54 -> 220, sponge 9 -> 4);
+  # mug 477 -> 616; power drill 543 -> 566, but 260 -> 184 grasps in the 1,500 evaluations.
   pinch_centre: [0.09, 0.045, 0.035]
   clear_points: [[0.13, 0.03, -0.08], [-0.03, 0.055, 0.14], [-0.03, -0.055, 0.14],
                  [-0.03, 0.0, 0.14], [0.0, 0.05, -0.1], [0.0, -0.05, -0.1]]  # thumb tip,
@@ -47,8 +49,10 @@ prior:
 # The fast protocol (pipeline/stages/arguments.py) with the paper's physics in search: at 20 solver
 # iterations only 56 % of this hand's successes held at full fidelity, and its search found
 # fewer (benchmarks/results/throughput/kuka_allegro__mug__budget2000.json: fast vs fast_outcome).
+# closing: waypoint and approach_shares: bandit are the pinch's (above).
 fast_protocol: {fidelity: outcome, closing: waypoint, approach_shares: bandit}
-waypoint_close_step: 65
+waypoint_close_step: 65                     # the best of 50, 65, 75, 85 on tuning objects: the
+                                            # reflex's 50-step hold must leave time for the lift
 base_position: [0.0, -0.5, -0.5]            # (ref)
 base_orientation: [0.0, 0.0, 0.0, 1.0]
 arm_joints: [0, 1, 2, 3, 4, 5, 6]

@@ -184,8 +184,9 @@ def choose_grasps(run: Path, k: int, folder: Path, args) -> list[int]:
     settings = {"run": str(run.resolve()), "k": k, "one_cell": args.one_cell,
                 "family": args.family, "grasps": args.screen_grasps, "poses": args.screen_poses}
     screen = folder / "screen.json"
-    if screen.is_file() and json.loads(screen.read_text())["settings"] == settings:
-        return json.loads(screen.read_text())["chosen"]
+    earlier = json.loads(screen.read_text()) if screen.is_file() else {}
+    if earlier.get("settings") == settings:
+        return earlier["chosen"]
     chosen, table = most_transferable(run, k, args.one_cell, args.family, args.screen_grasps,
                                       args.screen_poses)
     write_json(screen, {"settings": settings, "chosen": chosen, **table})

@@ -64,14 +64,19 @@ def _robot(run: Path) -> str:
     return json.loads((run / "generate" / "manifest.json").read_text())["config"]["robot"]
 
 
+def by_cell(grasps: list[Grasp]) -> dict[int, list[Grasp]]:
+    """``grasps`` grouped by success cell, each group in the order given."""
+    cells: dict[int, list[Grasp]] = {}
+    for grasp in grasps:
+        cells.setdefault(grasp.cell, []).append(grasp)
+    return cells
+
+
 def best_cell(grasps: list[Grasp], k: int, score) -> list[Grasp]:
     """The ``k`` best grasps (by ``score``, higher first; then the order given) of the cell
     whose ``k`` best score highest on average, fuller cells first."""
-    by_cell: dict[int, list[Grasp]] = {}
-    for grasp in grasps:
-        by_cell.setdefault(grasp.cell, []).append(grasp)
     ranked = {cell: sorted(members, key=lambda g: -score(g))[:k]
-              for cell, members in by_cell.items()}
+              for cell, members in by_cell(grasps).items()}
     cell = min(ranked, key=lambda c: (-len(ranked[c]),
                                       -np.mean([score(g) for g in ranked[c]]), c))
     return ranked[cell]
@@ -85,10 +90,8 @@ def most_robust(run: Path, k: int, one_cell: bool = False, family: str | None = 
     grasps = validated(run, family)
     if one_cell:
         return [g.evaluation for g in best_cell(grasps, k, lambda g: g.robustness)]
-    firsts: dict[int, Grasp] = {}
-    for grasp in grasps:  # most robust first: each cell's first is its best
-        firsts.setdefault(grasp.cell, grasp)
-    best = sorted(firsts.values(), key=lambda g: (-g.robustness, -g.fitness, g.cell))
+    firsts = [members[0] for members in by_cell(grasps).values()]  # most robust first
+    best = sorted(firsts, key=lambda g: (-g.robustness, -g.fitness, g.cell))
     return [g.evaluation for g in best[:k]]
 
 
@@ -98,11 +101,9 @@ def screen_candidates(grasps: list[Grasp], k: int, n: int, one_cell: bool) -> li
     cells first, until ``n`` (at least one cell)."""
     if not one_cell:
         return grasps[:n]
-    by_cell: dict[int, list[Grasp]] = {}
-    for grasp in grasps:
-        by_cell.setdefault(grasp.cell, []).append(grasp)
-    full = [members[:k] for members in by_cell.values() if len(members) >= k] or [
-        max(by_cell.values(), key=len)[:k]]
+    cells = by_cell(grasps)
+    full = [members[:k] for members in cells.values() if len(members) >= k] or [
+        max(cells.values(), key=len)[:k]]
     full.sort(key=lambda members: (-np.mean([g.robustness for g in members]),
                                    members[0].evaluation))
     chosen: list[Grasp] = []

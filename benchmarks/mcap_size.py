@@ -43,6 +43,12 @@ VARIANTS = {
     "2^-16, velocities 2^-12": (16, 12, 3, 1, IndexType.ALL),
     "2^-16, velocities 2^-12, level 9, 4 MB": (16, 12, 9, 4, IndexType.ALL),
     "2^-14 (61 µm), velocities 2^-12": (14, 12, 3, 1, IndexType.ALL),
+    "2^-14, velocities 2^-12, level 9, 4 MB": (14, 12, 9, 4, IndexType.ALL),
+    "2^-12 (0.24 mm), velocities 2^-10": (12, 10, 3, 1, IndexType.ALL),
+    "2^-12, velocities 2^-10, level 9, 4 MB": (12, 10, 9, 4, IndexType.ALL),
+    "2^-12, velocities 2^-10, 4 MB": (12, 10, 3, 4, IndexType.ALL),
+    "2^-12, velocities 2^-10, 16 MB": (12, 10, 3, 16, IndexType.ALL),
+    "2^-10 (1 mm), velocities 2^-8": (10, 8, 3, 1, IndexType.ALL),
 }
 
 

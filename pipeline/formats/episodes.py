@@ -22,8 +22,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-OBS_KEYS = ("joint_positions", "joint_velocities", "ee_pose", "object_pose", "gripper_closed",
-            "n_contacts")
+OBS_KEYS = ("joint_positions", "joint_velocities", "ee_pose", "object_pose", "object_size",
+            "gripper_closed", "n_contacts")
 SPLITS = ("train", "valid")
 #: every split a dataset may hold, in episode order: ``heldout`` is a merged dataset's objects
 #: kept out of training (``pipeline.formats.merge``)
@@ -88,7 +88,7 @@ def initial_observation(world, cameras: list[str] = (), image_size: int | None =
     opos, oquat = pb.getBasePositionAndOrientation(world.object, physicsClientId=c)
     row = {"joint_positions": [s[0] for s in states], "joint_velocities": [s[1] for s in states],
            "ee_pose": [*ee[4], *ee[5]], "object_pose": [*opos, *oquat],
-           "gripper_closed": 0.0, "n_contacts": 0.0}
+           "object_size": world.asset.extents, "gripper_closed": 0.0, "n_contacts": 0.0}
     row = {key: np.asarray(value, dtype=float) for key, value in row.items()}
     for name in cameras:
         row[f"image_{name}"] = render(world, name, image_size)
@@ -101,6 +101,9 @@ def _columns(values: np.ndarray) -> np.ndarray:
 
 def _aligned(data: dict[str, np.ndarray], initial: dict | None) -> tuple[dict, dict, dict]:
     """(rows of the T actions, obs before each action, obs after each action)."""
+    if "object_size" not in data and initial is not None:  # recorded before it was; constant
+        steps = len(data["control_step"])
+        data = {**data, "object_size": np.tile(initial["object_size"], (steps, 1))}
     keys = [k for k in data if k in OBS_KEYS or k.startswith("image_")]
     if data["control_step"][0] < 0:  # the artifact recorded the initial state itself
         rows = {key: values[1:] for key, values in data.items()}

@@ -1,7 +1,8 @@
 """LeRobot v3.0 datasets through lerobot's own API (create → add_frame → save_episode → finalize).
 
 One episode per grasp at the control rate, features named as LeRobot's policies read them:
-``observation.state`` (joint positions), ``observation.environment_state`` (object pose),
+``observation.state`` (joint positions), ``observation.environment_state`` (object pose, then
+the object's size: a policy for several objects tells them apart by it),
 ``observation.ee_pose`` (the IK link's pose: the arm's flange, not the tool centre point),
 ``action``, ``next.reward``, ``next.done`` and optional ``observation.images.<camera>``. Frame
 ``t`` holds the observation before action ``t``. The train episodes come first, then the valid
@@ -32,17 +33,20 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")  # everything is local; never reach
 EPISODES_META = "episodes_qd.parquet"
 SPLITS = "splits.json"
 POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
-#: Recorded quantity → LeRobot feature (and ``image_<camera>`` → ``observation.images.<camera>``);
-#: the Gymnasium environment (``pipeline.env``) observes through the same table.
-OBSERVATIONS = {"joint_positions": "observation.state",
-                "object_pose": "observation.environment_state",
-                "ee_pose": "observation.ee_pose"}
+SIZE = ["size_x", "size_y", "size_z"]
+#: LeRobot feature → the recorded quantities it holds, in order (and ``image_<camera>`` →
+#: ``observation.images.<camera>``); the Gymnasium environment (``pipeline.env``) observes
+#: through the same table.
+OBSERVATIONS = {"observation.state": ("joint_positions",),
+                "observation.environment_state": ("object_pose", "object_size"),
+                "observation.ee_pose": ("ee_pose",)}
 
 
 def observation(row: dict[str, np.ndarray], cameras: list[str] = ()) -> dict[str, np.ndarray]:
     """One frame's LeRobot observation from a recorded row (arrays by recorded name)."""
-    return {**{feature: np.asarray(row[key], dtype=np.float32)
-               for key, feature in OBSERVATIONS.items()},
+    return {**{feature: np.concatenate([np.asarray(row[key], dtype=np.float32).reshape(-1)
+                                        for key in keys])
+               for feature, keys in OBSERVATIONS.items()},
             **{f"observation.images.{name}": row[f"image_{name}"] for name in cameras}}
 
 
@@ -57,8 +61,8 @@ def features(joint_names: list[str], cameras: list[str] = (), image_size: int | 
     return {**images,
         "observation.state": {"dtype": "float32", "shape": (len(joint_names),),
                               "names": list(joint_names)},
-        "observation.environment_state": {"dtype": "float32", "shape": (7,),
-                                          "names": [f"object_{k}" for k in POSE]},
+        "observation.environment_state": {"dtype": "float32", "shape": (len(POSE + SIZE),),
+                                          "names": [f"object_{k}" for k in POSE + SIZE]},
         "observation.ee_pose": {"dtype": "float32", "shape": (7,),
                                 "names": [f"flange_{k}" for k in POSE]},
         "action": {"dtype": "float32", "shape": (arm_joints + 1,),

@@ -18,7 +18,7 @@ from pipeline.formats.lerobot import SPLITS
 
 OBSERVATION_KEYS = ("observation.state", "observation.ee_pose",
                     "observation.environment_state")
-HDF5_OBS_KEYS = ("joint_positions", "ee_pose", "object_pose")
+HDF5_OBS_KEYS = ("joint_positions", "ee_pose", "object_pose", "object_size")
 
 
 def _windows(lengths: list[int], seq_len: int) -> list[tuple[int, int]]:
@@ -31,9 +31,9 @@ class RobomimicFrames(Dataset):
 
     Items are ``{"observation": (seq_len, D) float32, "action": (seq_len, A + 1) float32}``
     (A arm joint targets, then the gripper command); the observation concatenates joint
-    positions, end-effector pose and object pose. Actions are the file's, normalised to
-    [-1, 1]; ``raw_actions=True`` undoes the scaling (joint targets in rad, gripper 0/1), as in
-    the LeRobot dataset.
+    positions, end-effector pose, object pose and object size. Actions are the file's,
+    normalised to [-1, 1]; ``raw_actions=True`` undoes the scaling (joint targets in rad,
+    gripper 0/1), as in the LeRobot dataset.
     """
 
     def __init__(self, path: Path, split: str = "train", seq_len: int = 1,

@@ -48,7 +48,8 @@ def _assert_replays(env, robot: str, obj: str, options: dict | None = None) -> N
         assert np.array_equal(obs["observation.state"],
                               demo["joint_positions"][t].astype(np.float32)), t
         assert np.array_equal(obs["observation.environment_state"],
-                              demo["object_pose"][t].astype(np.float32)), t
+                              np.concatenate([demo["object_pose"][t], demo["object_size"][t]])
+                              .astype(np.float32)), t
         assert not terminated
     assert truncated and info["is_success"]
     assert rewards == demo["grasp_ok"].tolist()
@@ -56,8 +57,13 @@ def _assert_replays(env, robot: str, obj: str, options: dict | None = None) -> N
 
 def test_one_env_of_several_objects_grasps_the_one_each_reset_picks():
     env = gym.make(ENV_ID, robot="kuka_wsg50", object=["mug", "power_drill"]).unwrapped
-    _, info = env.reset(seed=0, options={"object": "mug"})
+    obs, info = env.reset(seed=0, options={"object": "mug"})
     assert info["object"] == "mug" and env.task == "grasp the mug and lift it"
+    # The environment state ends with the object's size: what tells a policy which it holds.
+    for name in ("mug", "power_drill"):
+        size = env.reset(seed=0, options={"object": name})[0]["observation.environment_state"][7:]
+        assert np.allclose(size, env.manifests[name]["extents"], atol=1e-6), name
+    env.reset(seed=0, options={"object": "mug"})
     env.step(env.action_space.sample())  # an episode on the mug, then the drill's demo
     _assert_replays(env, "kuka_wsg50", "power_drill", {"object": "power_drill"})
     assert env.task == "grasp the power drill and lift it"

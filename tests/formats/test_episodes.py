@@ -68,6 +68,19 @@ def test_an_artifact_that_recorded_the_initial_state_is_read_the_same(episodes, 
         next(read_replay(grasps_h5))
 
 
+def test_an_artifact_recorded_before_the_objects_size_gets_it_from_the_initial_state(
+        episodes, initial, grasps_h5, tmp_path):
+    path = tmp_path / "without_size.h5"
+    with h5py.File(grasps_h5) as source, h5py.File(path, "w") as target:
+        for name in source:
+            source.copy(source[name], target, name)
+            del target[name]["object_size"]
+    expected, got = next(episodes()), next(read_replay(path, initial))
+    assert np.array_equal(expected.obs["object_size"], got.obs["object_size"])
+    assert np.array_equal(expected.next_obs["object_size"], got.next_obs["object_size"])
+    assert np.allclose(got.obs["object_size"], initial["object_size"])
+
+
 def test_valid_episodes_come_last_and_form_lerobot_ranges(episodes):
     parts = [e.split for e in episodes(valid_fraction=0.5)]
     assert parts == ["train", "valid"]

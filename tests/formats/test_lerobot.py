@@ -17,7 +17,7 @@ from tests.formats.conftest import JOINTS, REPO
 
 pytestmark = pytest.mark.slow  # a real replay (session fixture) behind it
 
-def test_reloads_with_lerobot_dataset(lerobot_root, episodes, lerobot_repo_id):
+def test_reloads_with_lerobot_dataset(lerobot_root, episodes, lerobot_repo_id, manifest):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     dataset = LeRobotDataset(lerobot_repo_id, root=lerobot_root)
@@ -27,7 +27,13 @@ def test_reloads_with_lerobot_dataset(lerobot_root, episodes, lerobot_repo_id):
     assert dataset.meta.robot_type == "kuka_wsg50"
     frame = dataset[0]
     assert frame["observation.state"].shape == (11,) and frame["action"].shape == (8,)
-    assert frame["observation.environment_state"].shape == (7,)
+    # The object's pose, then its size (the same in every frame: it tells objects apart).
+    env_state = frame["observation.environment_state"].numpy()
+    assert env_state.shape == (10,)
+    assert np.allclose(env_state[:7], expected[0].obs["object_pose"][0])
+    for t in (0, len(expected[0]) - 1):
+        size = dataset[t]["observation.environment_state"][7:].numpy()
+        assert np.allclose(size, manifest["extents"], atol=1e-6), t
     assert frame["observation.ee_pose"].dtype == torch.float32
     assert frame["task"] == "grasp the power drill and lift it"
     first = expected[0]
@@ -48,7 +54,7 @@ def test_reloads_with_lerobot_dataset(lerobot_root, episodes, lerobot_repo_id):
 def test_lerobot_frames_loader_honours_the_split(lerobot_root, lerobot_repo_id):
     train = LeRobotFrames(lerobot_root, lerobot_repo_id, split="train")
     item = train[0]
-    assert item["observation"].shape == (1, 11 + 7 + 7) and item["action"].shape == (1, 8)
+    assert item["observation"].shape == (1, 11 + 7 + 10) and item["action"].shape == (1, 8)
     assert item["observation"].dtype == torch.float32
     sequences = LeRobotFrames(lerobot_root, lerobot_repo_id, split="valid", seq_len=5)
     assert sequences[0]["action"].shape == (5, 8)
@@ -60,7 +66,7 @@ def test_robomimic_frames_loader(episodes, tmp_path):
     train = RobomimicFrames(path, split="train")
     steps = len(next(episodes()))
     assert len(train) == steps
-    assert train[0]["observation"].shape == (1, 11 + 7 + 7)
+    assert train[0]["observation"].shape == (1, 11 + 7 + 10)
     assert train[0]["action"].abs().max() <= 1.0
     raw = RobomimicFrames(path, split="train", raw_actions=True)
     assert np.allclose(raw[0]["action"][0].numpy(), next(episodes()).actions[0], atol=1e-5)
@@ -68,7 +74,7 @@ def test_robomimic_frames_loader(episodes, tmp_path):
     assert len(window) == steps - 7 and window[3]["action"].shape == (8, 8)
     loader = torch.utils.data.DataLoader(train, batch_size=16, shuffle=False)
     batch = next(iter(loader))
-    assert batch["observation"].shape == (16, 1, 25) and batch["action"].dtype == torch.float32
+    assert batch["observation"].shape == (16, 1, 28) and batch["action"].dtype == torch.float32
 
 
 def test_stats_follow_the_features_order(lerobot_root):

@@ -246,9 +246,14 @@ def check_features(loaded: LoadedPolicy, observation_space: Any, action_space: A
             raise UserError(f"the policy in {loaded.path} reads {key}, which the {robot} "
                             f"environment does not give (it gives {', '.join(sorted(given))})")
         if shape != given[key]:
+            # Before the object's size joined it, the environment state was its pose alone.
+            older = (key == "observation.environment_state" and shape == (7,)
+                     and given[key] == (10,))
+            cause = ("on a dataset exported before the environment state held the object's "
+                     "size (its pose alone, 7 values)? Export the dataset again and retrain"
+                     if older else "on another robot's data?")
             raise UserError(f"the policy in {loaded.path} expects {key} of shape {shape}, the "
-                            f"{robot} environment gives {given[key]}: was it trained on "
-                            f"another robot's data?")
+                            f"{robot} environment gives {given[key]}: was it trained {cause}")
     for key, feature in loaded.config.output_features.items():
         if key == "action" and tuple(feature.shape) != tuple(action_space.shape):
             raise UserError(f"the policy in {loaded.path} outputs actions of shape "

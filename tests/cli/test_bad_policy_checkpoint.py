@@ -21,9 +21,11 @@ JOINTS = [f"j{i}" for i in range(11)]  # kuka_wsg50's movable joints, as the exp
 PRE_STATS = "policy_preprocessor_step_3_normalizer_processor.safetensors"
 
 
-def save_tiny_act(folder: Path, state_size: int = len(JOINTS)) -> Path:
+def save_tiny_act(folder: Path, state_size: int = len(JOINTS),
+                  environment_state_size: int | None = None) -> Path:
     """A few-hundred-parameter ACT checkpoint on our dataset's features (``observation.state``
-    of ``state_size``), with its pre- and postprocessor."""
+    of ``state_size``; ``observation.environment_state`` of its own size, or
+    ``environment_state_size``), with its pre- and postprocessor."""
     from lerobot.datasets.utils import dataset_to_policy_features
     from lerobot.policies.act.configuration_act import ACTConfig
     from lerobot.policies.act.modeling_act import ACTPolicy
@@ -32,6 +34,10 @@ def save_tiny_act(folder: Path, state_size: int = len(JOINTS)) -> Path:
     from pipeline.formats.lerobot import features
 
     specs = features([f"j{i}" for i in range(state_size)], arm_joints=7)
+    if environment_state_size is not None:
+        specs["observation.environment_state"] = {
+            "dtype": "float32", "shape": (environment_state_size,),
+            "names": [f"e{i}" for i in range(environment_state_size)]}
     policy_features = dataset_to_policy_features(specs)
     inputs = {k: v for k, v in policy_features.items() if k.startswith("observation.")}
     config = ACTConfig(dim_model=8, n_heads=2, dim_feedforward=8, n_encoder_layers=1,
@@ -172,6 +178,18 @@ def test_a_policy_of_another_robot_is_refused_before_its_first_step(tmp_path, ca
     assert "expects observation.state of shape (16,), the kuka_wsg50 environment gives " \
            "(11,)" in line
     assert not (tmp_path / "eval").exists()
+
+
+def test_a_policy_of_an_export_without_the_objects_size_says_to_export_again(tmp_path,
+                                                                             capsys):
+    folder = save_tiny_act(tmp_path / "older_export", environment_state_size=7)
+    status = main(["policy-eval", "--object", "power_drill", "--policy", str(folder),
+                   "--out", str(tmp_path / "eval")])
+    assert status == 2
+    line = _one_error_line(capsys)
+    assert "expects observation.environment_state of shape (7,)" in line
+    assert "before the environment state held the object's size" in line
+    assert "Export the dataset again and retrain" in line
 
 
 @pytest.mark.parametrize("device, message", [

@@ -62,8 +62,11 @@ def record_evaluations(world, robot: str) -> dict:
         rows = {}
         for name, genome in evaluation_genomes(robot, world.robot_config.genome_size).items():
             result = evaluate(world, np.array(genome), schedule=schedule, record=True)
+            # The recorded object size is the asset's extents, repeated, not simulated: the
+            # fixture guards what the physics gives, as recorded before the size was.
+            simulated = {k: v for k, v in result.trajectory.items() if k != "object_size"}
             rows[name] = {"genome": genome, "result": json.loads(json.dumps(result.to_dict())),
-                          "trajectory_sha256": digest(result.trajectory)}
+                          "trajectory_sha256": digest(simulated)}
         out[schedule] = rows
     return out
 

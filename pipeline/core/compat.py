@@ -25,6 +25,13 @@ GENERATE_DEFAULTS = {"prior": "uniform", "init_from": None}
 GENERATE_PARAM_DEFAULTS = {"success_sigma": None, "fill": "elites", "approach_shares": "prior"}
 
 
+def export_settings(settings: dict) -> dict:
+    """An export manifest's settings as this code writes them: one from before the layout was
+    recorded has an unknown one (None), which never matches today's, so its dataset is written
+    again once rather than reused with, say, the 7-value environment state."""
+    return {"layout_sha256": None, **settings}
+
+
 def generate_settings(settings: dict) -> dict:
     """A generate manifest's settings as this code writes them: older code kept the method as
     typed ("CMA-MAE"), today's the registry key ("cma_mae"); settings added since (``prior``,

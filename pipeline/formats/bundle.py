@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipeline.core.runner import config_hash
 from pipeline.formats.episodes import (
     Episode,
     grasp_order,
@@ -24,7 +25,7 @@ from pipeline.formats.episodes import (
     replay_cameras,
 )
 from pipeline.formats.hdf5 import action_limits, env_args, write_robomimic
-from pipeline.formats.lerobot import write_lerobot
+from pipeline.formats.lerobot import OBSERVATIONS, features, write_lerobot
 from pipeline.formats.mcap import write_mcap
 from pipeline.formats.quiet import quiet_third_party
 from pipeline.formats.robot_layout import joint_map, write_robot_layout
@@ -39,6 +40,18 @@ DECOMPOSITION_PNG = "decomposition.png"
 #: robomimic, MCAP and the pictures (420 drill episodes: 38 CPU-s against 54). A smaller one
 #: does not pay for the process's start (importing lerobot, building a scene: about 4 s).
 SIDE_FROM = 50
+#: Raise it whenever what export writes changes in a way the LeRobot feature table does not
+#: show (a value's meaning or units, a recorded key, a file's encoding), so that a dataset an
+#: older version exported is written again rather than reused as up to date. 2: the environment
+#: state gained the object's size.
+LAYOUT_VERSION = 2
+
+
+def layout_sha256() -> str:
+    """The layout this code exports, as the export stage's settings record it: a dataset
+    written in another layout is stale, like one written from other grasps."""
+    return config_hash({"version": LAYOUT_VERSION, "observations": OBSERVATIONS,
+                        "features": features(["joint"], arm_joints=1)})
 
 
 @dataclass(frozen=True)

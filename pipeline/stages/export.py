@@ -17,7 +17,7 @@ from pipeline.core.rundir import RunDir
 from pipeline.core.runner import config_hash, read_manifest
 from pipeline.core.stage import Stage, StageContext
 from pipeline.formats import dataset_folder, destination
-from pipeline.formats.bundle import Source, write_formats
+from pipeline.formats.bundle import Source, layout_sha256, write_formats
 from pipeline.objects.catalogue import file_sha256
 from pipeline.objects.ingestion import ingested_object
 from pipeline.sim.robot_check import robot_identity
@@ -76,14 +76,17 @@ class Export(Stage):
                                         context.forced(self.name), config.dataset_dir)
 
     def settings(self, config: ExportConfig, run: RunDir) -> dict:
-        grasps = run.replay.grasps
+        grasps, stages = run.replay.grasps, [read_manifest(run, name) for name in CARD_STAGES]
         return {"robot": config.robot, "object": config.object, "clean_only": config.clean_only,
                 "valid_fraction": config.valid_fraction, "dataset_dir": str(config.dataset_dir),
                 **robot_identity(config.robot, layout=True),  # the lerobot: block counts
+                "layout_sha256": layout_sha256(),  # a dataset in an older layout is redone
                 "grasps_sha256": file_sha256(grasps) if grasps.exists() else None,
                 # The card describes every earlier stage, so their configs are inputs too.
-                "stages_sha256": config_hash([(read_manifest(run, name) or {})
-                                              .get("config_hash") for name in CARD_STAGES])}
+                "stages_sha256": config_hash([(m or {}).get("config_hash") for m in stages])}
+
+    def normalize(self, settings: dict) -> dict:
+        return compat.export_settings(settings)  # an unrecorded layout: stale, export again
 
     def outputs(self, config: ExportConfig, run: RunDir) -> list[Path]:
         """The dataset folder lives outside the run directory: its file list is written last."""
@@ -98,17 +101,15 @@ class Export(Stage):
 
 
 def _env_args(cfg, manifest: dict) -> dict:
-    return {"simulator": "pybullet", "sim_hz": SIM_HZ,
-            "sim_steps_per_control": SIM_STEPS_PER_CONTROL,
-            "control_hz": SIM_HZ / SIM_STEPS_PER_CONTROL, "robot": cfg.raw,
+    return {"simulator": "pybullet", "sim_hz": SIM_HZ, "sim_steps_per_control":
+            SIM_STEPS_PER_CONTROL, "control_hz": SIM_HZ / SIM_STEPS_PER_CONTROL, "robot": cfg.raw,
             "object": {k: manifest[k] for k in ("name", "mass", "extents", "source",
                                                   "resting_pose", "decomposition")},
             "reset": "rebuild", "schedule": "interpolate"}
 
 
 def export(config: ExportConfig, context: StageContext) -> dict:
-    """Write the dataset into a staging folder, then move its files into place; returns the
-    manifest's outputs.
+    """Write the dataset in a staging folder, then move its files into place (its outputs).
 
     Raises:
         UserError: no replayed grasps, or the destination holds something export may not
@@ -127,8 +128,7 @@ def export(config: ExportConfig, context: StageContext) -> dict:
 
 
 def _write_dataset(staging: Path, config: ExportConfig, run: RunDir) -> tuple[int, list]:
-    """Every format, the scene, the card and its plots into ``staging``; returns (demos,
-    cameras)."""
+    """Every format, the scene, the card and its plots into ``staging``: (demos, cameras)."""
     manifest = ingested_object(run.ingest.object)
     cfg = load_robot_config(config.robot)
     formats = write_formats(staging, Source(run.replay.grasps, config.robot, manifest,

@@ -187,6 +187,24 @@ def test_a_rerun_keeps_what_the_user_put_in_the_dataset_and_redoes_what_was_dele
     assert not [p for p in tmp_path.iterdir() if ".old-" in p.name or ".partial-" in p.name]
 
 
+def test_a_dataset_in_an_older_layout_is_written_again_not_reused(tmp_path, capsys):
+    """A dataset exported by a version that wrote another layout (the 7-value environment
+    state) is stale: the rerun exports it again once, then finds it up to date."""
+    dest = tmp_path / "dataset"
+    assert _tiny_dataset(tmp_path, dest) == 0
+    manifest_path = tmp_path / "run" / "export" / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    today = manifest["config"].pop("layout_sha256")  # as exports before the layout was recorded
+    manifest_path.write_text(json.dumps(manifest))
+    capsys.readouterr()
+    assert _tiny_dataset(tmp_path, dest) == 0
+    out = capsys.readouterr().out
+    assert "export: its inputs changed (layout_sha256), rerunning" in out
+    assert json.loads(manifest_path.read_text())["config"]["layout_sha256"] == today
+    assert _tiny_dataset(tmp_path, dest) == 0
+    assert "export: up to date" in capsys.readouterr().out
+
+
 def test_a_dataset_of_another_run_is_refused_before_the_search(tmp_path, capsys):
     dest = tmp_path / "dataset"
     assert _tiny_dataset(tmp_path, dest) == 0

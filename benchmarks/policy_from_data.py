@@ -180,15 +180,17 @@ def choose_grasps(run: Path, k: int, folder: Path, args) -> list[int]:
     screen's choice and table are kept in ``folder/screen.json`` and read back on a rerun of
     the same screen."""
     if args.select == "robust":
-        return most_robust(run, k, args.one_cell, args.family)
+        return most_robust(run, k, args.one_cell, args.family, args.max_tilt)
     settings = {"run": str(run.resolve()), "k": k, "one_cell": args.one_cell,
-                "family": args.family, "grasps": args.screen_grasps, "poses": args.screen_poses}
+                "family": args.family, "grasps": args.screen_grasps, "poses": args.screen_poses,
+                # only when set: a screen made before the option existed is still read back
+                **({"max_tilt": args.max_tilt} if args.max_tilt is not None else {})}
     screen = folder / "screen.json"
     earlier = json.loads(screen.read_text()) if screen.is_file() else {}
     if earlier.get("settings") == settings:
         return earlier["chosen"]
     chosen, table = most_transferable(run, k, args.one_cell, args.family, args.screen_grasps,
-                                      args.screen_poses)
+                                      args.screen_poses, max_tilt=args.max_tilt)
     write_json(screen, {"settings": settings, "chosen": chosen, **table})
     return chosen
 
@@ -241,6 +243,11 @@ def main() -> None:
                         help="with several --from-run: only grasps whose fingers come from "
                              "this direction (pipeline/seeding/families.py), one strategy for "
                              "every object")
+    parser.add_argument("--max-tilt", type=float, default=None, metavar="DEG",
+                        help="with several --from-run: only grasps whose fingers point within "
+                             "DEG of straight down at the grasp (--family top allows 30; one "
+                             "object's tilted grasps beside the others' vertical ones were not "
+                             "learnt)")
     parser.add_argument("--select", choices=("robust", "transfer"), default="robust",
                         help="with several --from-run: an object's grasps by their robustness "
                              "score, or by how many poses of a screen they grasp at "

@@ -26,24 +26,33 @@ class Grasp:
     genome: np.ndarray
 
 
-def validated(run: Path, family: str | None = None) -> list[Grasp]:
+def validated(run: Path, family: str | None = None, max_tilt: float | None = None
+              ) -> list[Grasp]:
     """``run``'s validated grasps (replay's ``grasps.h5``), most robust then fittest first; with
     ``family`` (``pipeline.seeding.families``: top, oblique, side), only grasps whose fingers
-    come from that direction."""
+    come from that direction; with ``max_tilt``, only those whose fingers point within that
+    many degrees of straight down (one strategy across objects: "top" allows 30°)."""
     import h5py
     import pandas as pd
 
     from pipeline.core.rundir import RunDir
-    from pipeline.seeding.families import FAMILY_NAMES, approach_directions, classify
+    from pipeline.seeding.families import (
+        FAMILY_NAMES,
+        approach_directions,
+        classify,
+        tilt_degrees,
+    )
     from pipeline.sim.robot_config import load_robot_config
 
     folder = RunDir(run)
     successes = pd.read_csv(folder.generate.successes)
     genes = successes[[c for c in successes if c.startswith("gene_")]].to_numpy()
+    directions = approach_directions(genes, load_robot_config(_robot(run)))
     keep = np.ones(len(genes), bool)
     if family is not None:  # no long axis: "end" grasps count as oblique or side here
-        keep = classify(approach_directions(genes, load_robot_config(_robot(run))),
-                        None) == FAMILY_NAMES.index(family)
+        keep &= classify(directions, None) == FAMILY_NAMES.index(family)
+    if max_tilt is not None:
+        keep &= tilt_degrees(directions) <= max_tilt
     grasps = []
     with h5py.File(folder.replay.grasps, "r") as h5:
         for name in sorted(h5):
@@ -56,7 +65,8 @@ def validated(run: Path, family: str | None = None) -> list[Grasp]:
                                 float(attrs["robustness"]), float(attrs["fitness"]), genome))
     if not grasps:
         raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5"
-                         + (f", family {family})" if family else ")"))
+                         + (f", family {family}" if family else "")
+                         + (f", within {max_tilt}° of straight down" if max_tilt else "") + ")")
     return sorted(grasps, key=lambda g: (-g.robustness, -g.fitness, g.evaluation))
 
 
@@ -82,12 +92,12 @@ def best_cell(grasps: list[Grasp], k: int, score) -> list[Grasp]:
     return ranked[cell]
 
 
-def most_robust(run: Path, k: int, one_cell: bool = False, family: str | None = None
-                ) -> list[int]:
+def most_robust(run: Path, k: int, one_cell: bool = False, family: str | None = None,
+                max_tilt: float | None = None) -> list[int]:
     """The search evaluations of ``run``'s ``k`` most robust validated grasps (then fittest),
     one per success cell; with ``one_cell``, all ``k`` from one cell: the cell whose ``k`` best
     grasps are the most robust (one grasping strategy per object, as in the drill's study)."""
-    grasps = validated(run, family)
+    grasps = validated(run, family, max_tilt)
     if one_cell:
         return [g.evaluation for g in best_cell(grasps, k, lambda g: g.robustness)]
     firsts = [members[0] for members in by_cell(grasps).values()]  # most robust first
@@ -116,7 +126,7 @@ def screen_candidates(grasps: list[Grasp], k: int, n: int, one_cell: bool) -> li
 
 def most_transferable(run: Path, k: int, one_cell: bool = False, family: str | None = None,
                       screen_grasps: int = 24, screen_poses: int = 8, seed: int = 0,
-                      log=print) -> tuple[list[int], dict]:
+                      log=print, max_tilt: float | None = None) -> tuple[list[int], dict]:
     """The search evaluations of ``run``'s ``k`` validated grasps that grasp at the most of
     ``screen_poses`` poses of the default region (then most robust), among its
     ``screen_grasps`` most robust (``screen_candidates``); returns them and the screen's
@@ -134,7 +144,8 @@ def most_transferable(run: Path, k: int, one_cell: bool = False, family: str | N
         transfer_table,
     )
 
-    candidates = screen_candidates(validated(run, family), k, screen_grasps, one_cell)
+    candidates = screen_candidates(validated(run, family, max_tilt), k, screen_grasps,
+                                   one_cell)
     poses = sample_poses(PoseRegion.parse(DEFAULT_REGION), screen_poses, seed)
     cfg = load_robot_config(_robot(run))
     ingested = json.loads((run / "ingest" / "object.json").read_text())

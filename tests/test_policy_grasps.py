@@ -35,3 +35,17 @@ def test_screen_candidates_takes_whole_cells_most_robust_first():
     assert [g.evaluation for g in screen_candidates(GRASPS, 3, 2, one_cell=True)] == [2, 3, 6]
     # no cell holds k: the fullest one
     assert [g.evaluation for g in screen_candidates(GRASPS, 4, 8, one_cell=True)] == [1, 4, 8]
+
+
+def test_the_tilt_filter_is_the_angle_from_straight_down_and_narrows_the_top_family():
+    from pipeline.seeding.families import approach_directions, classify, tilt_degrees
+    from pipeline.sim.robot_config import load_robot_config
+
+    directions = np.array([[0, 0, -1], [1, 0, -1], [0, 1, 0], [0, 0, 2]], float)
+    assert np.allclose(tilt_degrees(directions), [0, 45, 90, 180])
+    cfg = load_robot_config("kuka_wsg50")
+    genomes = np.random.default_rng(0).uniform(-1, 1, (400, cfg.genome_size))
+    found = approach_directions(genomes, cfg)
+    tilt, top = tilt_degrees(found), classify(found, None) == 0
+    assert np.array_equal(top, tilt <= 30.0)  # "top" is a tilt of at most 30°
+    assert 0 < np.sum(tilt <= 10.0) < np.sum(top)  # a tighter limit keeps some, not all

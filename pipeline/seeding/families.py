@@ -47,6 +47,13 @@ def approach_directions(genomes: np.ndarray, cfg: RobotConfig) -> np.ndarray:
     return Rotation.from_euler("xyz", eulers).apply(np.asarray(axis, float))
 
 
+def tilt_degrees(direction: np.ndarray) -> np.ndarray:
+    """(n,) angle in degrees between each approach ``direction`` (n, 3) and straight down."""
+    direction = np.asarray(direction, float)
+    down = -direction[:, 2] / np.linalg.norm(direction, axis=1)
+    return np.degrees(np.arccos(np.clip(down, -1.0, 1.0)))
+
+
 def classify(direction: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
     """(n,) index into ``FAMILY_NAMES`` of approach ``direction`` (n, 3), world frame, for an
     object of long horizontal ``axis`` (None: not elongated)."""

@@ -66,7 +66,7 @@ def validated(run: Path, family: str | None = None, max_tilt: float | None = Non
     if not grasps:
         raise SystemExit(f"{run}: no validated grasp to re-target (replay/grasps.h5"
                          + (f", family {family}" if family else "")
-                         + (f", within {max_tilt}° of straight down" if max_tilt else "") + ")")
+                         + ("" if max_tilt is None else f", within {max_tilt}° of down") + ")")
     return sorted(grasps, key=lambda g: (-g.robustness, -g.fitness, g.evaluation))
 
 

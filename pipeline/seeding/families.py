@@ -47,18 +47,22 @@ def approach_directions(genomes: np.ndarray, cfg: RobotConfig) -> np.ndarray:
     return Rotation.from_euler("xyz", eulers).apply(np.asarray(axis, float))
 
 
+def _downward(direction: np.ndarray) -> np.ndarray:
+    """(n,) cosine of the angle between each approach ``direction`` (n, 3) and straight down."""
+    direction = np.asarray(direction, float)
+    return -direction[:, 2] / np.linalg.norm(direction, axis=1)
+
+
 def tilt_degrees(direction: np.ndarray) -> np.ndarray:
     """(n,) angle in degrees between each approach ``direction`` (n, 3) and straight down."""
-    direction = np.asarray(direction, float)
-    down = -direction[:, 2] / np.linalg.norm(direction, axis=1)
-    return np.degrees(np.arccos(np.clip(down, -1.0, 1.0)))
+    return np.degrees(np.arccos(np.clip(_downward(direction), -1.0, 1.0)))
 
 
 def classify(direction: np.ndarray, axis: np.ndarray | None) -> np.ndarray:
     """(n,) index into ``FAMILY_NAMES`` of approach ``direction`` (n, 3), world frame, for an
     object of long horizontal ``axis`` (None: not elongated)."""
     direction = np.asarray(direction, float)
-    down = -direction[:, 2] / np.linalg.norm(direction, axis=1)
+    down = _downward(direction)
     family = np.where(down >= np.cos(np.radians(TOP_DEG)), 0,
                       np.where(down >= np.sin(np.radians(SIDE_DEG)), 1, 2))
     if axis is not None:
